@@ -1,0 +1,666 @@
+"""World files: one YAML format for the batch simulator and the ROS stack.
+
+A world fixes everything a run of the paper's model (1) needs: the parameters (Sec. V or VI
+presets, Table of ``lf_nav.core.params``), the initial group (explicit poses, or drawn at random
+around and behind the leader's start), the leader's target path (Sec. IV-B), the obstacles
+(circles and polygons; the set O of (3), (8)-(10)), the finish line and the step budget. The format
+is documented in ``docs/WORLD_FILE.md``.
+
+``load_world(path)`` reads and validates a file and returns a :class:`World`. Every problem found
+is reported at once in one :class:`WorldError`, each naming the key path, the rule and the value.
+
+Sensing uses the exact polygon edges (``World.obstacles.segments``), which makes the occlusion
+rule (10) exact for polygons; the sampled boundary points (``World.boundary_points``, spacing
+``obstacles.spacing``) are for plots and exports only.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+import yaml
+from numpy.typing import NDArray
+
+from lf_nav.core import params as core_params
+from lf_nav.core.graph import is_connected
+from lf_nav.core.sensing import (
+    Obstacles,
+    neighbor_graph,
+    point_obstacle_distance,
+    segment_obstacle_distance,
+    sensing_graph,
+)
+
+TOP_LEVEL_KEYS = (
+    "name", "params", "param_overrides", "robots", "leader", "path", "obstacles", "finish",
+    "max_steps", "sensing",
+)
+REQUIRED_KEYS = ("name", "params", "robots", "path", "finish", "max_steps")
+DEFAULT_SPACING = 0.05
+"""Default spacing [m] of the sampled polygon boundary points (plots/exports only)."""
+DEFAULT_N_RAYS = 360
+GENERATE_MARGIN = 0.05
+"""Margin [m] added to d_c, d_o, d_l and taken off d_n when drawing a random group."""
+GENERATE_MAX_ATTEMPTS = 20000
+"""Draws allowed per follower before the generator gives up."""
+
+
+class WorldError(ValueError):
+    """A world file broke one or more rules; ``problems`` lists every one of them."""
+
+    def __init__(self, source: str, problems: Sequence[str]) -> None:
+        self.source = source
+        self.problems = list(problems)
+        lines = "\n".join(f"  - {p}" for p in self.problems)
+        super().__init__(f"invalid world {source}: {len(self.problems)} problem(s)\n{lines}")
+
+
+@dataclass(frozen=True)
+class RobotPose:
+    """Initial pose of one robot: position [m; world frame] and yaw [rad; world frame]."""
+
+    name: str
+    x: float
+    y: float
+    yaw: float
+
+
+@dataclass(frozen=True)
+class World:
+    """A validated world.
+
+    Attributes
+    ----------
+    name : str
+        World name.
+    params : lf_nav.core.params.Params
+        Parameters after the preset/file and ``param_overrides``.
+    params_source : str
+        The ``params`` value as written (preset name or path).
+    robots : tuple of RobotPose
+        Initial poses, index i is robot i of the arrays below.
+    leader : int
+        Index of the leader in ``robots``.
+    path : (K, 2) float64
+        The leader's target path [m; world frame].
+    circles : (C, 3) float64
+        Circular obstacles ``[x, y, r]`` [m; world frame].
+    polygons : tuple of (V, 2) float64
+        Polygonal obstacles (closed implicitly) [m; world frame].
+    spacing : float
+        Spacing of ``boundary_points`` [m].
+    finish_arc_length : float
+        Success when every robot projects onto the path at arc length >= this [m].
+    max_steps : int
+        Step budget of a run.
+    n_rays : int
+        Rays of the emulated range sensor, (9)-(10).
+    circles_mode : bool
+        Appendix D mode: the controller sees the obstacle circles themselves.
+    generate : dict or None
+        ``{"count", "seed"}`` when the group was drawn at random.
+    warnings : tuple of str
+        Non-fatal findings (Theorem 3 conditions not met).
+    """
+
+    name: str
+    params: Any
+    params_source: str
+    robots: tuple[RobotPose, ...]
+    leader: int
+    path: NDArray[np.float64]
+    circles: NDArray[np.float64]
+    polygons: tuple[NDArray[np.float64], ...]
+    spacing: float
+    finish_arc_length: float
+    max_steps: int
+    n_rays: int = DEFAULT_N_RAYS
+    circles_mode: bool = False
+    generate: dict | None = None
+    warnings: tuple[str, ...] = ()
+    source: str = "<mapping>"
+    raw: dict = field(default_factory=dict, repr=False, compare=False)
+    base_dir: str | None = field(default=None, repr=False, compare=False)
+
+    @property
+    def names(self) -> list[str]:
+        """Robot names, index order."""
+        return [r.name for r in self.robots]
+
+    @property
+    def positions(self) -> NDArray[np.float64]:
+        """Initial positions (N, 2) [m; world frame]."""
+        return np.array([[r.x, r.y] for r in self.robots], dtype=np.float64).reshape(-1, 2)
+
+    @property
+    def yaws(self) -> NDArray[np.float64]:
+        """Initial yaws (N,) [rad; world frame]."""
+        return np.array([r.yaw for r in self.robots], dtype=np.float64)
+
+    @property
+    def obstacles(self) -> Obstacles:
+        """The core's obstacle set: circles and the exact polygon edges as segments."""
+        return make_obstacles(self.circles, self.polygons)
+
+    @property
+    def boundary_points(self) -> NDArray[np.float64]:
+        """Polygon boundaries sampled every ``spacing`` metres (P, 2) [m; world frame]."""
+        pts = [sample_polygon_boundary(p, self.spacing) for p in self.polygons]
+        return np.concatenate(pts) if pts else np.zeros((0, 2))
+
+    def with_seed(self, seed: int) -> "World":
+        """The same world with ``robots.generate.seed`` replaced (error if not generated)."""
+        if self.generate is None:
+            raise WorldError(self.source, ["robots: --seed needs 'robots: {generate: ...}'"])
+        raw = dict(self.raw)
+        raw["robots"] = {"generate": {**self.generate, "seed": int(seed)}}
+        return world_from_mapping(raw, base_dir=self.base_dir, source=self.source)
+
+
+def make_obstacles(circles: NDArray[np.float64],
+                   polygons: Sequence[NDArray[np.float64]]) -> Obstacles:
+    """Build the core's ``Obstacles`` from circles (C, 3) and polygons (edges -> segments)."""
+    segs = [polygon_segments(p) for p in polygons]
+    segments = np.concatenate(segs) if segs else np.zeros((0, 2, 2))
+    return Obstacles(circles=np.asarray(circles, dtype=np.float64).reshape(-1, 3),
+                     segments=np.asarray(segments, dtype=np.float64).reshape(-1, 2, 2))
+
+
+def polygon_segments(polygon: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Edges (V, 2, 2) of a closed polygon (V, 2), the last vertex joined to the first."""
+    p = np.asarray(polygon, dtype=np.float64)
+    return np.stack([p, np.roll(p, -1, axis=0)], axis=1)
+
+
+def sample_polygon_boundary(polygon: NDArray[np.float64], spacing: float) -> NDArray[np.float64]:
+    """Points along a closed polygon's boundary, at most ``spacing`` [m] apart, vertices included.
+
+    Each edge of length L is split into ceil(L / spacing) equal parts.
+    """
+    out = []
+    for a, b in polygon_segments(polygon):
+        n = max(1, int(math.ceil(np.linalg.norm(b - a) / spacing - 1e-9)))
+        t = np.arange(n)[:, None] / n
+        out.append(a + t * (b - a))
+    return np.concatenate(out)
+
+
+def path_length(path: NDArray[np.float64]) -> float:
+    """Total length [m] of a polyline (K, 2)."""
+    return float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum())
+
+
+def load_world(path: str | os.PathLike) -> World:
+    """Read, validate and build a world file.
+
+    Raises
+    ------
+    WorldError
+        Listing every problem found (file unreadable, YAML syntax, each bad field).
+    """
+    p = Path(path)
+    try:
+        text = p.read_text()
+    except OSError as e:
+        raise WorldError(str(p), [f"cannot read the file: {e.strerror}"]) from None
+    try:
+        mapping = yaml.safe_load(text)
+    except yaml.YAMLError as e:
+        raise WorldError(str(p), [f"not valid YAML: {e}"]) from None
+    return world_from_mapping(mapping, base_dir=str(p.resolve().parent), source=str(p))
+
+
+def dump_world(mapping: Mapping[str, Any], path: str | os.PathLike) -> None:
+    """Write a world mapping (as produced by ``lf_sim.model.envgen``) to a YAML file."""
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    with open(path, "w") as f:
+        yaml.safe_dump(_plain(mapping), f, sort_keys=False, default_flow_style=None, width=99)
+
+
+def _plain(x: Any) -> Any:
+    if isinstance(x, Mapping):
+        return {str(k): _plain(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple, np.ndarray)):
+        return [_plain(v) for v in x]
+    if isinstance(x, (np.floating, float)):
+        return float(x)
+    if isinstance(x, (np.integer,)):
+        return int(x)
+    return x
+
+
+# --------------------------------------------------------------------------------------------
+# validation helpers: each returns the parsed value or None and appends its problems
+
+
+class _Problems(list):
+    def add(self, key: str, rule: str, value: Any = ...) -> None:
+        self.append(f"{key}: {rule}" + ("" if value is ... else f" (got {value!r})"))
+
+
+def _number(v: Any, key: str, probs: _Problems, *, positive: bool = False,
+            nonneg: bool = False) -> float | None:
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        probs.add(key, "must be a number", v)
+        return None
+    f = float(v)
+    if not math.isfinite(f):
+        probs.add(key, "must be finite", v)
+        return None
+    if positive and f <= 0:
+        probs.add(key, "must be > 0", v)
+        return None
+    if nonneg and f < 0:
+        probs.add(key, "must be >= 0", v)
+        return None
+    return f
+
+
+def _integer(v: Any, key: str, probs: _Problems, *, minimum: int) -> int | None:
+    if isinstance(v, bool) or not isinstance(v, int):
+        probs.add(key, "must be an integer", v)
+        return None
+    if v < minimum:
+        probs.add(key, f"must be >= {minimum}", v)
+        return None
+    return int(v)
+
+
+def _mapping(v: Any, key: str, probs: _Problems, allowed: Sequence[str],
+             required: Sequence[str] = ()) -> dict | None:
+    if not isinstance(v, Mapping):
+        probs.add(key, "must be a mapping", v)
+        return None
+    for k in v:
+        if k not in allowed:
+            probs.add(f"{key}.{k}" if key else str(k),
+                      f"unknown key (allowed: {', '.join(allowed)})")
+    for k in required:
+        if k not in v:
+            probs.add(f"{key}.{k}" if key else str(k), "is required")
+    return {k: v[k] for k in v if k in allowed}
+
+
+def _point(v: Any, key: str, probs: _Problems) -> tuple[float, float] | None:
+    if not isinstance(v, (list, tuple)) or len(v) != 2:
+        probs.add(key, "must be a point [x, y]", v)
+        return None
+    x = _number(v[0], f"{key}[0]", probs)
+    y = _number(v[1], f"{key}[1]", probs)
+    return None if x is None or y is None else (x, y)
+
+
+def _points(v: Any, key: str, probs: _Problems, min_len: int,
+            what: str) -> NDArray[np.float64] | None:
+    if not isinstance(v, (list, tuple)) or len(v) < min_len:
+        probs.add(key, f"must be a list of at least {min_len} points [x, y] ({what})",
+                  v if not isinstance(v, (list, tuple)) else f"{len(v)} point(s)")
+        return None
+    pts = [_point(p, f"{key}[{i}]", probs) for i, p in enumerate(v)]
+    if any(p is None for p in pts):
+        return None
+    arr = np.array(pts, dtype=np.float64)
+    return arr
+
+
+def _params(v: Any, overrides: Any, base_dir: str | None, probs: _Problems) -> Any:
+    """Resolve ``params`` (preset or ROS params file) and apply ``param_overrides``."""
+    base = None
+    if not isinstance(v, str) or not v:
+        probs.add("params", f"must be a preset name ({' or '.join(core_params.PRESETS)}) "
+                  "or a path to a ROS parameters YAML", v)
+    elif v in core_params.PRESETS:
+        base = core_params.PRESETS[v]
+    else:
+        base = _params_file(v, base_dir, probs)
+    if base is None:
+        return None
+    if overrides is None:
+        return base
+    if not isinstance(overrides, Mapping):
+        probs.add("param_overrides", "must be a mapping symbol -> value", overrides)
+        return None
+    good = {}
+    known = {f.name for f in fields(base)}
+    for k, val in overrides.items():
+        if k not in known:
+            probs.add(f"param_overrides.{k}", "unknown parameter symbol")
+        elif _number(val, f"param_overrides.{k}", probs) is not None:
+            good[k] = val
+    if len(good) != len(overrides):
+        return None
+    try:
+        return core_params.params_from_mapping(good, base=base)
+    except (ValueError, TypeError) as e:
+        probs.add("param_overrides", str(e))
+        return None
+
+
+def _params_file(v: str, base_dir: str | None, probs: _Problems) -> Any:
+    p = Path(v)
+    if not p.is_absolute() and base_dir is not None:
+        p = Path(base_dir) / p
+    if not p.is_file():
+        probs.add("params", f"neither a preset ({', '.join(core_params.PRESETS)}) "
+                  f"nor an existing file (looked for {p})", v)
+        return None
+    try:
+        doc = yaml.safe_load(p.read_text())
+    except (OSError, yaml.YAMLError) as e:
+        probs.add("params", f"cannot read the parameters file {p}: {e}")
+        return None
+    if not isinstance(doc, Mapping):
+        probs.add("params", f"{p} must map node names to {{ros__parameters: ...}}")
+        return None
+    merged: dict[str, Any] = {}
+    known = {f.name for f in fields(core_params.Params)}
+    for node, section in doc.items():
+        if not isinstance(section, Mapping) or not isinstance(
+                section.get("ros__parameters"), Mapping):
+            probs.add(f"params[{p.name}].{node}", "must be {ros__parameters: {symbol: value}}")
+            return None
+        for k, val in section["ros__parameters"].items():
+            if k in known:
+                merged[k] = val
+    try:
+        return core_params.params_from_mapping(merged)
+    except (ValueError, TypeError) as e:
+        probs.add(f"params[{p.name}]", str(e))
+        return None
+
+
+def _robots_list(v: list, probs: _Problems) -> list[RobotPose] | None:
+    if not v:
+        probs.add("robots", "must list at least one robot")
+        return None
+    out: list[RobotPose] | None = []
+    for i, r in enumerate(v):
+        key = f"robots[{i}]"
+        m = _mapping(r, key, probs, ("name", "x", "y", "yaw"), ("x", "y", "yaw"))
+        if m is None:
+            out = None
+            continue
+        name = m.get("name", f"robot_{i + 1}")
+        if not isinstance(name, str) or not name or not name.replace("_", "a").isalnum() \
+                or not name[0].isalpha():
+            probs.add(f"{key}.name", "must be a ROS-namespace-safe name ([A-Za-z][A-Za-z0-9_]*)",
+                      name)
+            out = None
+        vals = [_number(m.get(k), f"{key}.{k}", probs) if k in m else None
+                for k in ("x", "y", "yaw")]
+        if any(x is None for x in vals) or out is None:
+            out = None
+            continue
+        out.append(RobotPose(name, *vals))  # type: ignore[arg-type]
+    if out is not None:
+        seen: dict[str, int] = {}
+        for i, r in enumerate(out):
+            if r.name in seen:
+                probs.add(f"robots[{i}].name", f"duplicates robots[{seen[r.name]}].name", r.name)
+                out = None
+                break
+            seen[r.name] = i
+    return out
+
+
+def world_from_mapping(mapping: Any, *, base_dir: str | None = None,
+                       source: str = "<mapping>") -> World:
+    """Validate a parsed world mapping and build the :class:`World`. See :func:`load_world`."""
+    probs = _Problems()
+    top = _mapping(mapping, "", probs, TOP_LEVEL_KEYS, REQUIRED_KEYS)
+    if top is None:
+        raise WorldError(source, probs)
+
+    name = top.get("name")
+    if "name" in top and (not isinstance(name, str) or not name.strip()):
+        probs.add("name", "must be a non-empty string", name)
+
+    params = None
+    if "params" in top:
+        params = _params(top["params"], top.get("param_overrides"), base_dir, probs)
+    if params is not None:
+        for viol in core_params.validate(params):
+            if viol.severity == "error":
+                probs.add("params", f"{viol.rule} ({viol.equation}): {viol.message}")
+
+    path = None
+    if "path" in top:
+        path = _points(top["path"], "path", probs, 2, "the leader's polyline")
+        if path is not None:
+            seg = np.linalg.norm(np.diff(path, axis=0), axis=1)
+            for i in np.flatnonzero(seg <= 1e-9):
+                probs.add(f"path[{i + 1}]", "repeats the previous point (zero-length segment)",
+                          path[i + 1].tolist())
+                path = None
+                break
+
+    circles = np.zeros((0, 3))
+    polygons: list[NDArray[np.float64]] = []
+    spacing = DEFAULT_SPACING
+    obs = top.get("obstacles", {}) or {}
+    obs = _mapping(obs, "obstacles", probs, ("circles", "polygons", "spacing"))
+    if obs is not None:
+        circles, polygons, spacing = _obstacles(obs, probs)
+
+    finish = None
+    if "finish" in top:
+        fin = _mapping(top["finish"], "finish", probs, ("arc_length",), ("arc_length",))
+        if fin is not None and "arc_length" in fin:
+            finish = _number(fin["arc_length"], "finish.arc_length", probs, positive=True)
+            if finish is not None and path is not None and finish > path_length(path) + 1e-9:
+                probs.add("finish.arc_length", f"must be <= the path length "
+                          f"{path_length(path):.6g} m", finish)
+                finish = None
+
+    max_steps = None
+    if "max_steps" in top:
+        max_steps = _integer(top["max_steps"], "max_steps", probs, minimum=1)
+
+    n_rays, circles_mode = DEFAULT_N_RAYS, False
+    if "sensing" in top:
+        sen = _mapping(top["sensing"], "sensing", probs, ("n_rays", "circles"))
+        if sen is not None:
+            if "n_rays" in sen:
+                n_rays = _integer(sen["n_rays"], "sensing.n_rays", probs, minimum=4) or n_rays
+            if "circles" in sen:
+                if not isinstance(sen["circles"], bool):
+                    probs.add("sensing.circles", "must be true or false", sen["circles"])
+                else:
+                    circles_mode = sen["circles"]
+
+    robots: list[RobotPose] | None = None
+    leader = None
+    generate = None
+    rv = top.get("robots")
+    if "robots" in top:
+        if isinstance(rv, Mapping):
+            g = _mapping(rv, "robots", probs, ("generate",), ("generate",))
+            gen = None if g is None or "generate" not in g else _mapping(
+                g["generate"], "robots.generate", probs, ("count", "seed"), ("count", "seed"))
+            if gen is not None and "count" in gen and "seed" in gen:
+                count = _integer(gen["count"], "robots.generate.count", probs, minimum=1)
+                seed = _integer(gen["seed"], "robots.generate.seed", probs, minimum=0)
+                if count is not None and seed is not None:
+                    generate = {"count": count, "seed": seed}
+                    lname = f"robot_{count}"
+                    if "leader" in top and top["leader"] != lname:
+                        probs.add("leader", f"with robots.generate the leader is {lname}",
+                                  top["leader"])
+        elif isinstance(rv, list):
+            robots = _robots_list(rv, probs)
+            if "leader" not in top:
+                probs.add("leader", "is required when robots are listed")
+            elif robots is not None:
+                names = [r.name for r in robots]
+                if top["leader"] not in names:
+                    probs.add("leader", f"must name one of the robots ({', '.join(names)})",
+                              top["leader"])
+                else:
+                    leader = names.index(top["leader"])
+        else:
+            probs.add("robots", "must be a list of {name, x, y, yaw} or {generate: "
+                      "{count, seed}}", rv)
+
+    if probs:
+        raise WorldError(source, probs)
+
+    obstacles = make_obstacles(circles, polygons)
+    if generate is not None:
+        try:
+            robots = generate_group(generate["count"], generate["seed"], path, obstacles, params)
+        except ValueError as e:
+            raise WorldError(source, [f"robots.generate: {e}"]) from None
+        leader = generate["count"] - 1
+    assert robots is not None and leader is not None and path is not None
+    _check_initial_state(robots, obstacles, params, n_rays, probs)
+    if probs:
+        raise WorldError(source, probs)
+
+    warnings = tuple(f"{v.rule} ({v.equation}): {v.message}"
+                     for v in core_params.validate(params) if v.severity != "error")
+    return World(
+        name=name, params=params, params_source=str(top["params"]), robots=tuple(robots),
+        leader=leader, path=path, circles=circles, polygons=tuple(polygons), spacing=spacing,
+        finish_arc_length=float(finish), max_steps=int(max_steps), n_rays=n_rays,
+        circles_mode=circles_mode, generate=generate, warnings=warnings, source=source,
+        raw=dict(top), base_dir=base_dir)
+
+
+def _obstacles(obs: dict, probs: _Problems):
+    circles = np.zeros((0, 3))
+    polygons: list[NDArray[np.float64]] = []
+    spacing = DEFAULT_SPACING
+    cv = obs.get("circles", []) or []
+    if not isinstance(cv, list):
+        probs.add("obstacles.circles", "must be a list of {x, y, r}", cv)
+    else:
+        rows = []
+        for i, c in enumerate(cv):
+            key = f"obstacles.circles[{i}]"
+            m = _mapping(c, key, probs, ("x", "y", "r"), ("x", "y", "r"))
+            if m is None or not all(k in m for k in ("x", "y", "r")):
+                continue
+            x = _number(m["x"], f"{key}.x", probs)
+            y = _number(m["y"], f"{key}.y", probs)
+            r = _number(m["r"], f"{key}.r", probs, positive=True)
+            if None in (x, y, r):
+                continue
+            rows.append((x, y, r))
+        circles = np.array(rows, dtype=np.float64).reshape(-1, 3)
+    pv = obs.get("polygons", []) or []
+    if not isinstance(pv, list):
+        probs.add("obstacles.polygons", "must be a list of polygons [[x, y], ...]", pv)
+    else:
+        for i, poly in enumerate(pv):
+            key = f"obstacles.polygons[{i}]"
+            arr = _points(poly, key, probs, 3, "one polygon")
+            if arr is None:
+                continue
+            area = 0.5 * abs(np.sum(arr[:, 0] * np.roll(arr[:, 1], -1)
+                                    - np.roll(arr[:, 0], -1) * arr[:, 1]))
+            edges = np.linalg.norm(arr - np.roll(arr, -1, axis=0), axis=1)
+            if np.any(edges <= 1e-9):
+                probs.add(key, "has a repeated vertex (zero-length edge)")
+            elif area <= 1e-12:
+                probs.add(key, "has zero area (all vertices on one line)")
+            else:
+                polygons.append(arr)
+    if "spacing" in obs:
+        s = _number(obs["spacing"], "obstacles.spacing", probs, positive=True)
+        spacing = s if s is not None else spacing
+    return circles, polygons, spacing
+
+
+def _check_initial_state(robots: Sequence[RobotPose], obstacles: Obstacles, params: Any,
+                         n_rays: int, probs: _Problems) -> None:
+    """The paper's assumptions at k = 0: (2), (3) hold and G_n is connected."""
+    x = np.array([[r.x, r.y] for r in robots], dtype=np.float64)
+    n = len(x)
+    for i in range(n):
+        for j in range(i + 1, n):
+            d = float(np.linalg.norm(x[i] - x[j]))
+            if d < params.d_c:
+                probs.add("robots", f"{robots[i].name} and {robots[j].name} start {d:.4g} m "
+                          f"apart, closer than d_c = {params.d_c} m (2)")
+    if len(obstacles.circles) or len(obstacles.segments):
+        dist = point_obstacle_distance(x, obstacles)
+        for i in np.flatnonzero(dist < params.d_o):
+            probs.add("robots", f"{robots[i].name} starts {dist[i]:.4g} m from an obstacle, "
+                      f"closer than d_o = {params.d_o} m (3)")
+    if n > 1:
+        e_n = neighbor_graph(x, sensing_graph(x, obstacles, params), params)
+        if not is_connected(e_n):
+            probs.add("robots", "the initial G_n (11) is not connected: every robot needs a "
+                      f"chain of neighbours within d_n = {params.d_n} m with line-of-sight "
+                      f"clearance d_l = {params.d_l} m")
+
+
+def generate_group(count: int, seed: int, path: NDArray[np.float64], obstacles: Obstacles,
+                   params: Any) -> list[RobotPose]:
+    """Draw a random initial group around and behind the leader's start.
+
+    Drawn from ``numpy.random.default_rng(seed)``; with m = ``GENERATE_MARGIN``:
+
+    1. The leader ``robot_<count>`` sits at ``path[0]``, its yaw along the first segment.
+    2. Followers ``robot_1`` ... ``robot_<count-1>`` are drawn one at a time, each from the
+       uniform distribution on the half-disc behind the start, centre ``path[0]``, radius
+       ``R = d_n * max(1, sqrt(count / 2))``, {p : (p - path[0]) . t <= 0} with t the unit
+       direction of the first path segment (polar draw: r = R sqrt(U1), angle uniform over the
+       half-disc), then its yaw uniform on [-pi, pi).
+    3. A draw is accepted only if it is >= d_c + m from every placed robot, >= d_o + m from every
+       obstacle, and within d_n - m of at least one placed robot whose connecting segment has
+       obstacle clearance >= d_l + m (so G_n stays connected); otherwise it is drawn again.
+
+    Raises
+    ------
+    ValueError
+        If a follower cannot be placed in ``GENERATE_MAX_ATTEMPTS`` draws.
+    """
+    rng = np.random.default_rng(seed)
+    start = np.asarray(path[0], dtype=np.float64)
+    t = path[1] - path[0]
+    t = t / np.linalg.norm(t)
+    heading = math.atan2(t[1], t[0])
+    radius = params.d_n * max(1.0, math.sqrt(count / 2.0))
+    m = GENERATE_MARGIN
+    has_obstacles = len(obstacles.circles) + len(obstacles.segments) > 0
+    placed = [start]
+    yaws = [heading]
+    for k in range(count - 1):
+        for _ in range(GENERATE_MAX_ATTEMPTS):
+            r = radius * math.sqrt(rng.uniform())
+            ang = heading + rng.uniform(0.5 * math.pi, 1.5 * math.pi)
+            p = start + r * np.array([math.cos(ang), math.sin(ang)])
+            yaw = rng.uniform(-math.pi, math.pi)
+            x = np.array(placed)
+            d = np.linalg.norm(x - p, axis=1)
+            if d.min() < params.d_c + m:
+                continue
+            if has_obstacles and point_obstacle_distance(p[None], obstacles)[0] < params.d_o + m:
+                continue
+            near = np.flatnonzero(d <= params.d_n - m)
+            if not any(not has_obstacles
+                       or segment_obstacle_distance(p, x[j], obstacles) >= params.d_l + m
+                       for j in near):
+                continue
+            placed.append(p)
+            yaws.append(yaw)
+            break
+        else:
+            raise ValueError(f"could not place robot_{k + 1} in {GENERATE_MAX_ATTEMPTS} draws "
+                             f"(half-disc radius {radius:.3g} m behind the start)")
+    order = list(range(1, count)) + [0]  # followers robot_1.., leader last
+    return [RobotPose(f"robot_{i + 1}", float(placed[o][0]), float(placed[o][1]),
+                      float(yaws[o])) for i, o in enumerate(order)]
+
+
+__all__ = [
+    "World", "RobotPose", "WorldError", "load_world", "world_from_mapping", "dump_world",
+    "make_obstacles", "polygon_segments", "sample_polygon_boundary", "path_length",
+    "generate_group",
+]

@@ -1,0 +1,98 @@
+"""Per-run metrics (lf_sim.model.metrics) on a hand-made 3-robot trajectory."""
+
+import math
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose
+
+from lf_nav.core.params import PRESETS
+from lf_nav.core.sensing import Obstacles
+from lf_sim.model.metrics import (
+    METRIC_KEYS, compute_metrics, preserved_links, step_metrics, time_series,
+)
+
+P = PRESETS["simulation"]  # d_c 0.3, d_o 0.1, d_n 1.0, d_l 0.05
+OBS = Obstacles(circles=np.array([[0.5, 0.5, 0.2]]), segments=np.zeros((0, 2, 2)))
+X = np.array([
+    [[0, 0], [0.5, 0], [1.0, 0]],        # chain; robot 1 is 0.3 from the circle
+    [[0, 0], [0.5, 0.27], [1.2, 0]],     # robot 1 is 0.03 from the circle: d_o; both links los
+    [[0, 0], [0.25, 0], [1.3, 0]],       # triangle: d_c (0-1), d_n (1-2 and 0-2)
+], dtype=float)
+CHAIN = np.array([[0, 1, 0], [1, 0, 1], [0, 1, 0]], dtype=bool)
+FULL = ~np.eye(3, dtype=bool)
+SIGMA = np.array([CHAIN, CHAIN, FULL])
+
+
+def test_step_by_hand():
+    m = step_metrics(X[0], CHAIN, OBS, P)
+    assert m["fiedler"] == pytest.approx(1.0)  # path graph P3
+    assert m["min_robot_distance"] == pytest.approx(0.5)
+    assert m["min_obstacle_distance"] == pytest.approx(0.3)
+    assert m["min_los_clearance"] == pytest.approx(0.3)
+    assert m["violations"] == {"d_c": 0, "d_o": 0, "d_n": 0, "los": 0}
+    m = step_metrics(X[1], CHAIN, OBS, P)
+    assert m["min_robot_distance"] == pytest.approx(math.hypot(0.5, 0.27))
+    assert m["min_obstacle_distance"] == pytest.approx(0.03)
+    assert m["violations"] == {"d_c": 0, "d_o": 1, "d_n": 0, "los": 2}
+    m = step_metrics(X[2], FULL, OBS, P)
+    assert m["fiedler"] == pytest.approx(3.0)  # K3
+    assert m["min_los_clearance"] == pytest.approx(0.3)  # link 0-2 passes under the circle
+    assert m["violations"] == {"d_c": 1, "d_o": 0, "d_n": 2, "los": 0}
+
+
+def test_run_by_hand():
+    m = compute_metrics(X, ["a", "b", "c"], 2, OBS, P, SIGMA, outcome="stuck")
+    assert list(m) == list(METRIC_KEYS)
+    assert m["outcome"] == "stuck" and m["steps"] == 2
+    assert m["min_fiedler"] == pytest.approx(1.0)
+    assert m["min_robot_distance"] == pytest.approx(0.25)
+    assert m["min_obstacle_distance"] == pytest.approx(0.03)
+    assert m["min_los_clearance"] == pytest.approx(0.03)
+    assert m["violations"] == {"d_c": 1, "d_o": 1, "d_n": 2, "los": 2}
+
+
+def test_disconnected_sigma_has_zero_fiedler():
+    s = np.zeros((3, 3), dtype=bool)
+    s[0, 1] = s[1, 0] = True
+    assert step_metrics(X[0], s, OBS, P)["fiedler"] == pytest.approx(0.0, abs=1e-12)
+
+
+def test_link_needs_both_ends():
+    s = np.zeros((3, 3), dtype=bool)
+    s[0, 1] = True  # only robot 0 keeps it
+    assert len(preserved_links(s)) == 0
+    s[1, 0] = True
+    assert preserved_links(s).tolist() == [[0, 1]]
+
+
+def test_no_obstacles_gives_none():
+    empty = Obstacles(circles=np.zeros((0, 3)), segments=np.zeros((0, 2, 2)))
+    m = compute_metrics(X, ["a", "b", "c"], 0, empty, P, SIGMA, outcome="success")
+    assert m["min_obstacle_distance"] is None and m["min_los_clearance"] is None
+    assert m["violations"]["d_o"] == 0 and m["violations"]["los"] == 0
+
+
+def test_time_series():
+    ts = time_series(X, SIGMA, OBS, P)
+    assert_allclose(ts["fiedler"], [1, 1, 3])
+    assert_allclose(ts["min_obstacle_distance"], [0.3, 0.03, math.hypot(0.25, 0.5) - 0.2])
+
+
+def test_outcome_from_path():
+    path = np.array([[0.0, 0.0], [2.0, 0.0]])
+    m = compute_metrics(X, ["a", "b", "c"], 2, OBS, P, SIGMA, path=path, finish=0.2)
+    assert m["outcome"] == "stuck"  # robot 0 stays at arc length 0 < 0.2
+    m = compute_metrics(X[:, 1:], ["b", "c"], 1, OBS, P, SIGMA[:, 1:, 1:], path=path,
+                        finish=0.25)
+    assert m["outcome"] == "success"
+
+
+@pytest.mark.parametrize("bad", [dict(positions=np.zeros((3, 2, 2))), dict(leader=5),
+                                 dict(sigma=np.zeros((2, 3, 3), dtype=bool))])
+def test_shape_errors(bad):
+    kw = dict(positions=X, names=["a", "b", "c"], leader=0, obstacles=OBS, params=P,
+              sigma=SIGMA, outcome="stuck")
+    kw.update(bad)
+    with pytest.raises(ValueError):
+        compute_metrics(**kw)
