@@ -1,0 +1,150 @@
+"""Magnitude of the input, (36)-(50) and Appendix D (104)-(108) of the paper.
+
+All in robot i's body frame (x_i = 0): x_ji = robots, x_oi = obstacle points, v = v_i. Every
+bound is a length [m]; an empty set gives +inf for that bound.
+
+- (36) u_bar_con1 = (d_n - max_{j in N_ib} ||x_ji||) / 2, N_ib (38): j in N_i^sigma with
+  v^T x_ji <= 0.
+- (37)/(40) u_bar_con2 = min_{j in N_if} v^T x_ji / ||v||, N_if (39): v^T x_ji > 0.
+- (43) u_bar_col = (min_{j in S_if} ||x_ji|| - d_c) / 2, S_if (42) over all sensed robots.
+- (44) u_bar_obs: the largest s ||v|| such that ||x_oi - s' v|| >= d_o for every detected
+  point and every s' in [0, s] (the first contact; the proof of Theorem 2, (81)-(82), needs
+  the whole segment). Exact: Appendix D with r = 0. Discretized: see `u_bar_obs_points`.
+- (104)-(108) u_bar_obs for circles.
+- (45)-(48) u_bar_los = min_j (||phi(o_bar - x_i, x_ji)|| - d_l) / sin theta_ij.
+- (49) u_bar = min of all and u_max (u_max_leader for the leader, Remark 3).
+- (50) u = u_bar v / ||v|| if ||v|| > u_bar else v (u = 0 when v = 0).
+
+Bounds are clamped at 0 from below (a negative value means the constraint is already broken;
+the robot then does not move in that direction).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .geometry import cross2
+
+__all__ = [
+    "u_bar_con1", "u_bar_con2", "u_bar_col", "u_bar_obs_points", "u_bar_obs_circles",
+    "u_bar_los", "input_from_bound",
+]
+
+F = NDArray[np.float64]
+INF = math.inf
+
+
+def u_bar_con1(x_js: F, v: F, d_n: float) -> float:
+    """Return (36) over N_ib (38) for preserved neighbours x_js (k,2) [m]."""
+    behind = x_js @ v <= 0.0
+    if not np.any(behind):
+        return INF
+    r = math.sqrt(float(np.max(np.sum(x_js[behind] ** 2, axis=1))))
+    return max(0.5 * (d_n - r), 0.0)
+
+
+def u_bar_con2(x_js: F, v: F) -> float:
+    """Return (40) over N_if (39) for preserved neighbours x_js (k,2) [m]."""
+    proj = x_js @ v
+    front = proj > 0.0
+    if not np.any(front):
+        return INF
+    return float(np.min(proj[front]) / math.sqrt(float(v @ v)))
+
+
+def u_bar_col(robots: F, v: F, d_c: float) -> float:
+    """Return (43) over S_if (42), all sensed robots (n,2) [m]."""
+    front = robots @ v > 0.0
+    if not np.any(front):
+        return INF
+    r = math.sqrt(float(np.min(np.sum(robots[front] ** 2, axis=1))))
+    return max(0.5 * (r - d_c), 0.0)
+
+
+def u_bar_obs_points(points: F, v: F, d_o: float, resolution: float = 0.0) -> float:
+    """Return (44) for detected points (p,2) [m].
+
+    Exact (``resolution == 0``): with e = v / ||v||, b = x_oi^T e and l^2 = ||x_oi||^2 - b^2,
+    a point with b > 0 and l < d_o is reached at distance b - sqrt(d_o^2 - l^2) (Appendix D,
+    (108), with r = 0); other points never come closer than d_o along the ray.
+
+    Discretized (``resolution = h > 0``): s ||v|| on the grid {0, h, 2h, ...}; the result is
+    the largest grid value t_k such that every t in [0, t_k] is feasible, i.e.
+    floor(exact / h) h. This is never larger than the exact value (conservative), and is
+    exact up to h.
+    """
+    nv2 = float(v @ v)
+    if points.shape[0] == 0 or nv2 == 0.0:
+        return INF
+    e = v / math.sqrt(nv2)
+    b = points @ e
+    l2 = np.sum(points * points, axis=1) - b * b
+    hit = (b > 0.0) & (l2 < d_o * d_o)
+    if not np.any(hit):
+        return INF
+    t = float(np.min(b[hit] - np.sqrt(d_o * d_o - l2[hit])))
+    t = max(t, 0.0)
+    if resolution > 0.0:
+        t = math.floor(t / resolution) * resolution
+    return t
+
+
+def u_bar_obs_circles(circles: F, v: F, d_o: float) -> float:
+    """Return (104)-(108) for circles (c,3) rows [x, y, r] [m].
+
+    l_c = ||phi(x_C - x_i, v)|| (106); finite iff (x_C - x_i)^T v > 0 and l_c - r < d_o (107);
+    then l_v - sqrt((d_o + r)^2 - l_c^2) with l_v = (x_C - x_i)^T v / ||v|| (108).
+    """
+    nv2 = float(v @ v)
+    if circles.shape[0] == 0 or nv2 == 0.0:
+        return INF
+    e = v / math.sqrt(nv2)
+    xc, rc = circles[:, :2], circles[:, 2]
+    lv = xc @ e
+    lc = np.abs(cross2(e[None, :], xc))
+    hit = (lv > 0.0) & (lc - rc < d_o)                                     # (107)
+    if not np.any(hit):
+        return INF
+    val = lv[hit] - np.sqrt((d_o + rc[hit]) ** 2 - lc[hit] ** 2)           # (108)
+    return max(float(np.min(val)), 0.0)
+
+
+def u_bar_los(x_js: F, points: F, v: F, d_l: float,
+              los: tuple[NDArray[np.bool_], F, F] | None = None) -> float:
+    """Return (47)-(48) over preserved neighbours x_js (k,2) and detected points (p,2) [m].
+
+    O_ijf^los (45): points in D_ij with v^T phi(x_oi, x_ji) > 0, i.e. on the side of L_ij
+    towards which v moves; o_bar (46) the closest of them to the line; (48) divides the
+    clearance beyond d_l by sin theta_ij = |cross(x_ji, v)| / (||x_ji|| ||v||). theta = 0
+    (moving along L_ij) leaves O_ijf empty, so u_bar_ij = inf.
+
+    `los` is the optional precomputed `potentials.los_geometry(x_js, points)`.
+    """
+    nv2 = float(v @ v)
+    if x_js.shape[0] == 0 or points.shape[0] == 0 or nv2 == 0.0:
+        return INF
+    if los is None:
+        from .potentials import los_geometry
+        los = los_geometry(x_js, points)
+    in_d, g, dist = los
+    s = cross2(x_js, v[None, :])                            # v^T H x_ji
+    front = in_d & (g * s[None, :] > 0.0)                   # (45)
+    dmin = np.where(front, dist, INF).min(axis=0)           # (46)
+    ok = np.isfinite(dmin)
+    if not np.any(ok):
+        return INF
+    sin_t = np.abs(s[ok]) / (np.sqrt(np.sum(x_js[ok] ** 2, axis=1)) * math.sqrt(nv2))
+    return float(np.min(np.maximum(dmin[ok] - d_l, 0.0) / sin_t))   # (48), (47)
+
+
+def input_from_bound(v: F, u_bar: float) -> F:
+    """Return u of (50): u_bar v / ||v|| if ||v|| > u_bar, else v [m]."""
+    nv = math.sqrt(float(v @ v))
+    if nv == 0.0:
+        return np.zeros(2)
+    if nv > u_bar:
+        return (u_bar / nv) * v
+    return np.array(v, dtype=np.float64, copy=True)

@@ -1,0 +1,151 @@
+"""One robot's step: link deactivation, direction and magnitude (Sec. IV of the paper).
+
+Step 1: sigma_ij by (24) (`deactivation.preserved_neighbors`). Step 2: v_i by (25)-(31) for a
+follower (`potentials.follower_direction`) or along the target path for the leader
+(`leader.leader_direction`). Step 3: ||u_i|| by (36)-(50) (`bounds`), identical for leader and
+followers (Sec. IV-C) except u_max_leader in (49) (Remark 3). Everything is computed from the
+local observation in robot i's body frame (Remark 1).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .bounds import (input_from_bound, u_bar_col, u_bar_con1, u_bar_con2, u_bar_los,
+                     u_bar_obs_circles, u_bar_obs_points)
+from .deactivation import preserved_neighbors
+from .leader import leader_direction
+from .observation import LocalObservation
+from .params import Params
+from .potentials import follower_direction, los_geometry
+
+__all__ = ["ControlResult", "compute_input", "BOUND_KEYS"]
+
+BOUND_KEYS = ("u_bar_con1", "u_bar_con2", "u_bar_col", "u_bar_obs", "u_bar_los", "u_bar")
+_ON_CIRCLE_TOL = 1e-9
+
+
+@dataclass(frozen=True)
+class ControlResult:
+    """Result of `compute_input` for robot i.
+
+    Attributes
+    ----------
+    u : NDArray[np.float64], shape (2,)
+        Displacement u_i(k) for this step (50) [m; body frame of robot i].
+    v : NDArray[np.float64], shape (2,)
+        Direction vector v_i (25) (leader: along the path) [m; body frame of robot i].
+    neighbors : NDArray[np.bool_], shape (n,)
+        neighbors[j] is j in N_i (12), rows of ``obs.robots``.
+    sigma : NDArray[np.bool_], shape (n,)
+        sigma[j] is j in N_i^sigma (13).
+    bounds : dict[str, float]
+        u_bar_con1 (36), u_bar_con2 (40), u_bar_col (43), u_bar_obs (44)/(104),
+        u_bar_los (47), u_bar (49) [m]; +inf for an empty set.
+    """
+
+    u: NDArray[np.float64]
+    v: NDArray[np.float64]
+    neighbors: NDArray[np.bool_]
+    sigma: NDArray[np.bool_]
+    bounds: dict[str, float]
+
+
+def _checked(value: object, cols: int, name: str, min_rows: int = 0) -> NDArray[np.float64]:
+    try:
+        arr = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a numeric array of shape (n, {cols})") from None
+    if arr.size == 0 and min_rows == 0:
+        return arr.reshape(0, cols)
+    if arr.ndim != 2 or arr.shape[1] != cols or arr.shape[0] < min_rows:
+        raise ValueError(f"{name} must have shape (n, {cols}) with n >= {min_rows}, "
+                         f"got {arr.shape}")
+    if not np.isfinite(arr).all():
+        raise ValueError(f"{name} contains NaN or inf")
+    return arr
+
+
+def compute_input(obs: LocalObservation, params: Params, *, path_body: NDArray[np.float64]
+                  | None = None, deactivation: bool = True,
+                  use_circles: bool = False) -> ControlResult:
+    """Return robot i's input for this step from its local observation.
+
+    Parameters
+    ----------
+    obs : LocalObservation
+        x_ji of S_i, O_i and optionally circles [m; body frame of robot i].
+    params : Params
+        Validated parameters (see `params.check`).
+    path_body : NDArray[np.float64], shape (K, 2), optional
+        The leader's target path in its body frame [m]; None for a follower.
+    deactivation : bool
+        False keeps every E_n edge (sigma = N_i), the paper's Fig. 7 comparison.
+    use_circles : bool
+        If True, u_bar_obs uses Appendix D (104)-(108) for ``obs.obstacle_circles`` and (44)
+        only for the detected points that do not lie on one of those circles. The potentials
+        (28)-(29), (31) and the LOS bound always use the points O_i.
+
+    Returns
+    -------
+    ControlResult
+
+    Raises
+    ------
+    ValueError
+        On NaN/inf, a wrong shape, a robot at the origin or a circle radius <= 0; the message
+        names the field. A robot never moves on malformed data.
+    """
+    robots = _checked(obs.robots, 2, "obs.robots")
+    points = _checked(obs.obstacle_points, 2, "obs.obstacle_points")
+    p = params
+    r2 = np.einsum("ij,ij->i", robots, robots)
+    if np.any(r2 == 0.0):
+        raise ValueError("obs.robots contains a robot at the origin (x_ji = 0)")
+    r = np.sqrt(r2)
+    neighbors = r2 <= p.d_n * p.d_n                                   # (11), (12)
+    if deactivation:
+        sigma = preserved_neighbors(robots, points, p, neighbors)     # (24)
+    else:
+        sigma = neighbors.copy()
+    xs = robots[sigma]
+    los = los_geometry(xs, points) if xs.shape[0] and points.shape[0] else None
+
+    if path_body is not None:
+        path = _checked(path_body, 2, "path_body", min_rows=1)
+        v = leader_direction(path, p)
+        limit = p.u_max_leader
+    else:
+        v = follower_direction(robots, r, sigma, points, p, los)      # (25)-(31)
+        limit = p.u_max
+    if not np.isfinite(v).all():
+        raise FloatingPointError(f"direction v is not finite: {v}")
+
+    b_con1 = u_bar_con1(xs, v, p.d_n)                                 # (36), (38)
+    b_con2 = u_bar_con2(xs, v)                                        # (40), (39)
+    b_col = u_bar_col(robots, v, p.d_c)                               # (43), (42)
+    if use_circles:
+        circles = _checked(obs.obstacle_circles, 3, "obs.obstacle_circles")
+        if circles.shape[0] and np.any(circles[:, 2] <= 0.0):
+            raise ValueError("obs.obstacle_circles radii must be > 0")
+        b_obs = u_bar_obs_circles(circles, v, p.d_o)                  # (104)-(108)
+        rest = points
+        if circles.shape[0] and points.shape[0]:
+            gap = np.abs(np.linalg.norm(points[:, None, :] - circles[None, :, :2], axis=-1)
+                         - circles[None, :, 2])
+            rest = points[~np.any(gap <= _ON_CIRCLE_TOL, axis=1)]
+        b_obs = min(b_obs, u_bar_obs_points(rest, v, p.d_o, p.u_obs_resolution))
+    else:
+        b_obs = u_bar_obs_points(points, v, p.d_o, p.u_obs_resolution)   # (44)
+    b_los = u_bar_los(xs, points, v, p.d_l, los)                      # (45)-(48)
+    u_bar = min(b_con1, b_con2, b_col, b_obs, b_los, limit)           # (49)
+    u = input_from_bound(v, u_bar)                                    # (50)
+    if not (math.isfinite(u[0]) and math.isfinite(u[1])):
+        raise FloatingPointError(f"input u is not finite: {u}")
+    bounds = {"u_bar_con1": b_con1, "u_bar_con2": b_con2, "u_bar_col": b_col,
+              "u_bar_obs": b_obs, "u_bar_los": b_los, "u_bar": u_bar}
+    return ControlResult(u=u, v=v, neighbors=neighbors, sigma=sigma, bounds=bounds)

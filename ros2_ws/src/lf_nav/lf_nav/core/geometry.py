@@ -1,0 +1,115 @@
+"""Planar geometry used by the control law: phi (17) and exact distances.
+
+The paper (Sec. III-IV) defines, for p, q in R^2,
+
+    phi(p, q) = (p^T H q / ||H q||^2) H q,   H = [[0, -1], [1, 0]]        (17)
+
+the projection of p on the line orthogonal to q, so ||phi(x_mi, x_ji)|| = |x_mi^T H x_ji| /
+||x_ji|| is the distance of x_m from the line through x_i and x_j. Note
+p^T H q = q_x p_y - q_y p_x = cross(q, p).
+
+All functions are frame-agnostic (any one Cartesian frame, [m]) and vectorized.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+__all__ = [
+    "H", "cross2", "phi", "phi_norm", "rotation", "point_segment_distance",
+    "segment_segment_distance", "segment_circle_boundary_distance", "segment_points_distance",
+    "segments_segments_distance", "segments_circles_distance",
+]
+
+#: The rotation by +pi/2 of (17).
+H: NDArray[np.float64] = np.array([[0.0, -1.0], [1.0, 0.0]])
+
+
+def cross2(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Return a_x b_y - a_y b_x (= b^T H a, the z component of a x b) along the last axis."""
+    return a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
+
+
+def phi(p: NDArray[np.float64], q: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Return phi(p, q) of (17), broadcasting over leading axes (q must be non-zero) [m]."""
+    hq = np.stack([-q[..., 1], q[..., 0]], axis=-1)
+    coef = cross2(q, p) / np.sum(q * q, axis=-1)
+    return coef[..., None] * hq
+
+
+def phi_norm(p: NDArray[np.float64], q: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Return ||phi(p, q)|| = |cross(q, p)| / ||q||, (17), broadcasting [m]."""
+    return np.abs(cross2(q, p)) / np.sqrt(np.sum(q * q, axis=-1))
+
+
+def rotation(yaw: float) -> NDArray[np.float64]:
+    """Return the rotation matrix R(yaw) (body -> world for a robot with heading `yaw` [rad])."""
+    c, s = np.cos(yaw), np.sin(yaw)
+    return np.array([[c, -s], [s, c]])
+
+
+def point_segment_distance(points: NDArray[np.float64], a: NDArray[np.float64],
+                           b: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Return the distances of points (n,2) to segments L(a_k, b_k), a, b (m,2): shape (n, m)."""
+    ab = b - a                                           # (m,2)
+    ap = points[:, None, :] - a[None, :, :]              # (n,m,2)
+    den = np.sum(ab * ab, axis=-1)                       # (m,)
+    safe = np.where(den > 0.0, den, 1.0)
+    t = np.clip(np.sum(ap * ab[None], axis=-1) / safe, 0.0, 1.0)
+    t = np.where(den > 0.0, t, 0.0)
+    d = ap - t[..., None] * ab[None]
+    return np.sqrt(np.sum(d * d, axis=-1))
+
+
+def segment_points_distance(p: NDArray[np.float64], q: NDArray[np.float64],
+                            points: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Return the distance of each point (n,2) to the segment L(p, q) (4): shape (n,)."""
+    return point_segment_distance(points, p[None, :], q[None, :])[:, 0]
+
+
+def segments_segments_distance(p: NDArray[np.float64], q: NDArray[np.float64],
+                               a: NDArray[np.float64], b: NDArray[np.float64]
+                               ) -> NDArray[np.float64]:
+    """Return the exact distances between segments L(p_k, q_k) (K) and L(a_l, b_l) (S): (K, S).
+
+    0 where two segments cross; otherwise the smallest endpoint-to-segment distance.
+    """
+    d = np.minimum(point_segment_distance(p, a, b), point_segment_distance(q, a, b))
+    d = np.minimum(d, np.minimum(point_segment_distance(a, p, q),
+                                 point_segment_distance(b, p, q)).T)
+    pq = (q - p)[:, None, :]
+    o1, o2 = cross2(pq, a[None] - p[:, None]), cross2(pq, b[None] - p[:, None])
+    ba = (b - a)[None, :, :]
+    o3, o4 = cross2(ba, p[:, None] - a[None]), cross2(ba, q[:, None] - a[None])
+    crossing = (o1 * o2 < 0.0) & (o3 * o4 < 0.0)
+    return np.where(crossing, 0.0, d)
+
+
+def segments_circles_distance(p: NDArray[np.float64], q: NDArray[np.float64],
+                              circles: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Return the exact distances between segments L(p_k, q_k) (K) and circle boundaries.
+
+    circles (C,3) rows [x, y, r]; result (K, C). The obstacle set of (3) is the boundary:
+    outside the disc the distance is (distance from the centre to the segment) - r; a segment
+    inside the disc has distance r - (largest distance from the centre, attained at an
+    endpoint); a segment meeting the boundary has distance 0.
+    """
+    c, r = circles[:, :2], circles[None, :, 2]
+    dmin = point_segment_distance(c, p, q).T                       # (K, C)
+    dmax = np.maximum(np.linalg.norm(c[None] - p[:, None], axis=-1),
+                      np.linalg.norm(c[None] - q[:, None], axis=-1))
+    return np.where(dmin >= r, dmin - r, np.where(dmax <= r, r - dmax, 0.0))
+
+
+def segment_segment_distance(p: NDArray[np.float64], q: NDArray[np.float64],
+                             a: NDArray[np.float64], b: NDArray[np.float64]
+                             ) -> NDArray[np.float64]:
+    """Return the exact distances between L(p, q) and each L(a_k, b_k), a, b (S,2): (S,)."""
+    return segments_segments_distance(p[None], q[None], a, b)[0]
+
+
+def segment_circle_boundary_distance(p: NDArray[np.float64], q: NDArray[np.float64],
+                                     circles: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Return the exact distances between L(p, q) and each circle boundary (C,3): (C,)."""
+    return segments_circles_distance(p[None], q[None], circles)[0]

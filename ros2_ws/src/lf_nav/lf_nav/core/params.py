@@ -1,0 +1,421 @@
+"""Parameters of the control law, the two paper presets and their validation.
+
+Sakai, Fukushima, Matsuno, *Leader-Follower Navigation in Obstacle Environments While
+Preserving Connectivity Without Data Transmission* (the paper). Symbols are the paper's:
+Sec. III (d_s, d_n, d_c, d_o, d_l, u_max), Sec. IV (c1..c4, kappa1, kappa2, d_r, d_or, d_lr,
+delta, d_del, eps_n, eps_c of Remark 2, u_max_leader of Remark 3), Sec. V (simulation preset),
+Sec. VI (experiment preset, control period T).
+
+Validation checks the orderings of Sec. III-IV and the conditions of the three theorems:
+(20) and assumption 4 (Theorem 1), (51) with (20) (Theorem 2), (52) and (53) (Theorem 3).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+from typing import Any, Mapping
+
+__all__ = [
+    "Params",
+    "ParamSpec",
+    "PARAMETER_TABLE",
+    "PRESETS",
+    "Violation",
+    "ParameterError",
+    "validate",
+    "check",
+    "params_from_mapping",
+    "ASSUMPTION4_TOL",
+]
+
+#: Tolerance of Theorem 1 assumption 4: pi / asin(d_c / (2 d_n)) is treated as an integer when
+#: it is within this absolute distance of one.
+ASSUMPTION4_TOL = 1e-6
+
+
+@dataclass(frozen=True)
+class Params:
+    """All parameters of the control law (paper symbols; lengths in [m]).
+
+    Attributes
+    ----------
+    d_s : float
+        Maximum sensing range, (7) and (9) [m].
+    d_n : float
+        Maximum neighbour distance, E_n (11) [m].
+    d_c : float
+        Minimum inter-robot distance, (2) [m].
+    d_o : float
+        Minimum robot-obstacle distance, (3) [m].
+    d_l : float
+        Minimum line-of-sight clearance, (8) [m].
+    u_max : float
+        Input limit per step, (1) [m].
+    u_max_leader : float
+        Leader input limit u_max^l, Remark 3 [m].
+    c1, c2, c3, c4 : float
+        Weights of the potential (26) [-].
+    kappa1, kappa2 : float
+        Values of Phi_col at d_c and d_n, (27) [-].
+    d_r : float
+        Desired neighbour distance, minimum of Phi_col (27) [m].
+    d_or : float
+        Range of Phi_obs [m].
+    d_lr : float
+        Range of Phi_los [m].
+    delta : float
+        Small constant keeping Phi_obs and Phi_los finite [-].
+    d_del : float
+        Deactivation distance of (18) [m].
+    eps_n, eps_c : float
+        Tolerances of Remark 2 for the isosceles rule (22) [m].
+    T : float
+        Control period of the ROS stack [s] (the batch model has no time).
+    u_obs_resolution : float
+        Step of the grid on which (44) is discretized [m]; 0 is the exact analytic solution
+        (Appendix D with radius 0).
+    leader_lookahead : float
+        Distance along the target path from the leader's projection to its target point [m];
+        must exceed u_max so one step never passes the target point.
+    """
+
+    d_s: float
+    d_n: float
+    d_c: float
+    d_o: float
+    d_l: float
+    u_max: float
+    u_max_leader: float
+    c1: float
+    c2: float
+    c3: float
+    c4: float
+    kappa1: float
+    kappa2: float
+    d_r: float
+    d_or: float
+    d_lr: float
+    delta: float
+    d_del: float
+    eps_n: float
+    eps_c: float
+    T: float
+    u_obs_resolution: float
+    leader_lookahead: float
+
+
+@dataclass(frozen=True)
+class ParamSpec:
+    """One row of the parameter table (what a ROS node declares).
+
+    Attributes
+    ----------
+    name : str
+        Field name of `Params` and ROS parameter name.
+    default : float
+        Default value (the simulation preset, Sec. V).
+    description : str
+        One line, with the paper equation.
+    unit : str
+        Unit, e.g. ``"m"``.
+    min, max : float
+        Inclusive range. A field listed in `STRICTLY_POSITIVE` must also be > 0.
+    """
+
+    name: str
+    default: float
+    description: str
+    unit: str
+    min: float
+    max: float
+
+
+_INF = math.inf
+_SIM_U_MAX = 0.01
+_EXP_U_MAX = 0.04
+
+PARAMETER_TABLE: tuple[ParamSpec, ...] = (
+    ParamSpec("d_s", 2.0, "maximum sensing range, (7) and (9)", "m", 0.0, _INF),
+    ParamSpec("d_n", 1.0, "maximum neighbour distance of E_n, (11)", "m", 0.0, _INF),
+    ParamSpec("d_c", 0.3, "minimum inter-robot distance, (2)", "m", 0.0, _INF),
+    ParamSpec("d_o", 0.1, "minimum robot-obstacle distance, (3)", "m", 0.0, _INF),
+    ParamSpec("d_l", 0.05, "minimum line-of-sight clearance to obstacles, (8)", "m", 0.0, _INF),
+    ParamSpec("u_max", _SIM_U_MAX, "input limit per step, (1)", "m", 0.0, _INF),
+    ParamSpec("u_max_leader", 2.0 / 3.0 * _SIM_U_MAX,
+              "leader input limit u_max^l, Remark 3 (<= u_max)", "m", 0.0, _INF),
+    ParamSpec("c1", 0.5, "weight of Psi_col in (26)", "-", 0.0, _INF),
+    ParamSpec("c2", 0.01, "weight of Psi_obs in (26)", "-", 0.0, _INF),
+    ParamSpec("c3", 0.01, "weight of Psi_los in (26)", "-", 0.0, _INF),
+    ParamSpec("c4", 5.0, "weight of Psi_coh in (26)", "-", 0.0, _INF),
+    ParamSpec("kappa1", 10.0, "Phi_col(d_c), (27)", "-", 0.0, _INF),
+    ParamSpec("kappa2", 10.0, "Phi_col(d_n), (27)", "-", 0.0, _INF),
+    ParamSpec("d_r", 0.7, "desired neighbour distance, argmin of Phi_col (27)", "m", 0.0, _INF),
+    ParamSpec("d_or", 0.2, "range of Phi_obs (Sec. IV-B)", "m", 0.0, _INF),
+    ParamSpec("d_lr", 0.1, "range of Phi_los (Sec. IV-B)", "m", 0.0, _INF),
+    ParamSpec("delta", 0.02, "keeps Phi_obs and Phi_los finite (Sec. IV-B)", "-", 0.0, _INF),
+    ParamSpec("d_del", 0.25, "deactivation distance of (18); (20) needs d_del < d_c sin(pi/3)",
+              "m", 0.0, _INF),
+    ParamSpec("eps_n", 0.1, "tolerance on d_n for (22), Remark 2", "m", 0.0, _INF),
+    ParamSpec("eps_c", 0.03, "tolerance on d_c for (22), Remark 2", "m", 0.0, _INF),
+    ParamSpec("T", 0.1, "control period of the ROS stack (not used by the batch model)",
+              "s", 0.0, _INF),
+    ParamSpec("u_obs_resolution", 0.0,
+              "grid step of s in (44); 0 = exact analytic solution (Appendix D, r = 0)",
+              "m", 0.0, _INF),
+    ParamSpec("leader_lookahead", 0.2,
+              "leader target point distance ahead along the path (> u_max)", "m", 0.0, _INF),
+)
+
+#: Fields that must be strictly positive (all except the resolution, where 0 means exact).
+STRICTLY_POSITIVE = frozenset(s.name for s in PARAMETER_TABLE) - {"u_obs_resolution"}
+
+_FIELDS = tuple(f.name for f in dataclasses.fields(Params))
+assert tuple(s.name for s in PARAMETER_TABLE) == _FIELDS, "PARAMETER_TABLE must match Params"
+
+
+def _simulation() -> Params:
+    """Sec. V preset (T = 0.1 s is our choice: the paper's simulation has no time)."""
+    return Params(**{s.name: s.default for s in PARAMETER_TABLE})
+
+
+def _experiment() -> Params:
+    """Sec. VI preset; eps_n = 0.1 d_n and eps_c = 0.1 d_c are ours (not given in Sec. VI)."""
+    d_n, d_c = 0.8, 0.4
+    return Params(
+        d_s=1.6, d_n=d_n, d_c=d_c, d_o=0.3, d_l=0.2, u_max=_EXP_U_MAX,
+        u_max_leader=2.0 / 3.0 * _EXP_U_MAX, c1=0.6, c2=0.1, c3=1.0, c4=1.0,
+        kappa1=100.0, kappa2=100.0, d_r=0.7, d_or=0.4, d_lr=0.4, delta=0.02, d_del=0.3,
+        eps_n=0.1 * d_n, eps_c=0.1 * d_c, T=0.5, u_obs_resolution=0.0, leader_lookahead=0.2,
+    )
+
+
+PRESETS: dict[str, Params] = {"simulation": _simulation(), "experiment": _experiment()}
+
+
+@dataclass(frozen=True)
+class Violation:
+    """One broken rule.
+
+    Attributes
+    ----------
+    rule : str
+        Short rule identifier, e.g. ``"range.d_s"``, ``"order.d_c<d_n"``, ``"theorem3.(52)"``.
+        Rules starting with ``"range."`` are never waivable.
+    equation : str
+        The paper's equation or section, e.g. ``"(52)"``.
+    guarantee : str
+        What is no longer guaranteed when the rule is broken.
+    message : str
+        The rule with the numbers that break it.
+    severity : str
+        ``"error"`` (orderings, ranges, Theorems 1-2) or ``"theorem3"`` (a warning unless strict).
+    """
+
+    rule: str
+    equation: str
+    guarantee: str
+    message: str
+    severity: str
+
+    def __str__(self) -> str:
+        """Return ``"[severity] equation rule: message -- guarantee lost: guarantee"``."""
+        return (f"[{self.severity}] {self.equation} {self.rule}: {self.message}"
+                f" -- guarantee lost: {self.guarantee}")
+
+
+class ParameterError(ValueError):
+    """Raised by `check` and `params_from_mapping`; ``violations`` holds the broken rules."""
+
+    def __init__(self, message: str, violations: tuple[Violation, ...] = ()) -> None:
+        super().__init__(message)
+        self.violations = violations
+
+
+_G_ALL = "the whole control law is undefined"
+_G_THM1 = "Theorem 1: connectivity of G_sigma after link deactivation"
+_G_THM2 = ("Theorem 2: conditions 1)-4), i.e. preservation of E_sigma, collision and obstacle "
+           "avoidance and line of sight, along the whole step")
+_G_52 = ("Theorem 3 (52): collision avoidance (33) with robots not sensed at time k, i.e. "
+         "robots beyond d_s or hidden behind obstacles")
+_G_53 = ("Theorem 3 (53): obstacle avoidance (34) with undetected obstacle points "
+         "(beyond d_s)")
+
+
+def _order(out: list[Violation], p: Params, lo: str, hi: str, eq: str, guarantee: str) -> None:
+    a, b = getattr(p, lo), getattr(p, hi)
+    if not a < b:
+        out.append(Violation(f"order.{lo}<{hi}", eq, guarantee,
+                             f"{lo} < {hi} required, got {lo}={a:g}, {hi}={b:g}", "error"))
+
+
+def validate(params: Params) -> list[Violation]:
+    """Return every broken rule of `params` (empty list if none).
+
+    Parameters
+    ----------
+    params : Params
+        The parameters to check.
+
+    Returns
+    -------
+    list of Violation
+        Ranges of `PARAMETER_TABLE` (``range.*``, severity ``"error"``); orderings
+        d_c < d_n < d_s, d_c < d_r < d_n, d_o < d_or, d_l < d_lr (Sec. III-IV); (20) and
+        assumption 4 (Theorem 1); u_max_leader <= u_max and (51) (Theorem 2) -- all
+        ``"error"``; (52) and (53) (Theorem 3) with severity ``"theorem3"``.
+
+    Notes
+    -----
+    Assumption 4 of Theorem 1 ("pi is not an integer multiple of asin(d_c / (2 d_n))") is
+    broken when pi / asin(d_c / (2 d_n)) is within `ASSUMPTION4_TOL` of an integer.
+    """
+    out: list[Violation] = []
+    for spec in PARAMETER_TABLE:
+        value = getattr(params, spec.name)
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            out.append(Violation(f"range.{spec.name}", "table", _G_ALL,
+                                 f"{spec.name} must be a real number, got {value!r}", "error"))
+            continue
+        if not math.isfinite(value):
+            out.append(Violation(f"range.{spec.name}", "table", _G_ALL,
+                                 f"{spec.name} must be finite, got {value!r}", "error"))
+        elif spec.name in STRICTLY_POSITIVE and not value > 0.0:
+            out.append(Violation(f"range.{spec.name}", "table", _G_ALL,
+                                 f"{spec.name} must be > 0 [{spec.unit}], got {value:g}",
+                                 "error"))
+        elif not spec.min <= value <= spec.max:
+            out.append(Violation(f"range.{spec.name}", "table", _G_ALL,
+                                 f"{spec.name} must be in [{spec.min:g}, {spec.max:g}] "
+                                 f"[{spec.unit}], got {value:g}", "error"))
+    if out:
+        return out  # the remaining rules need real positive numbers
+    p = params
+    _order(out, p, "d_c", "d_n", "(11)", _G_THM1 + "; " + _G_THM2)
+    _order(out, p, "d_n", "d_s", "(11)", _G_THM2)
+    _order(out, p, "d_c", "d_r", "(27)", "Phi_col (27) has its minimum inside (d_c, d_n)")
+    _order(out, p, "d_r", "d_n", "(27)", "Phi_col (27) has its minimum inside (d_c, d_n)")
+    _order(out, p, "d_o", "d_or", "Phi_obs", "Phi_obs is finite and decreasing on [d_o, d_or)")
+    _order(out, p, "d_l", "d_lr", "Phi_los", "Phi_los is finite and decreasing on [d_l, d_lr)")
+    if p.d_c >= 2.0 * p.d_n:
+        out.append(Violation("order.d_c<2d_n", "Theorem 1", _G_THM1,
+                             f"asin(d_c/(2 d_n)) needs d_c <= 2 d_n, got d_c={p.d_c:g}, "
+                             f"d_n={p.d_n:g}", "error"))
+    bound20 = p.d_c * math.sin(math.pi / 3.0)
+    if not p.d_del < bound20:
+        out.append(Violation("theorem1.(20)", "(20)", _G_THM1,
+                             f"d_del < d_c sin(pi/3) required, got d_del={p.d_del:g} >= "
+                             f"{p.d_c:g}*sin(pi/3)={bound20:.6g}", "error"))
+    if p.d_c < 2.0 * p.d_n:
+        ratio = math.pi / math.asin(p.d_c / (2.0 * p.d_n))
+        if abs(ratio - round(ratio)) <= ASSUMPTION4_TOL:
+            out.append(Violation("theorem1.assumption4", "Theorem 1 assumption 4", _G_THM1,
+                                 f"pi / asin(d_c/(2 d_n)) = {ratio:.9g} is an integer (within "
+                                 f"{ASSUMPTION4_TOL:g}) for d_c={p.d_c:g}, d_n={p.d_n:g}",
+                                 "error"))
+    if not p.u_max_leader <= p.u_max:
+        out.append(Violation("theorem2.u_max_leader", "(1), Remark 3", _G_THM2,
+                             f"u_max_leader <= u_max required, got u_max_leader="
+                             f"{p.u_max_leader:g} > u_max={p.u_max:g}", "error"))
+    if not p.u_max <= p.d_o - p.d_l:
+        out.append(Violation("theorem2.(51a)", "(51)", _G_THM2,
+                             f"u_max <= d_o - d_l required, got u_max={p.u_max:g} > "
+                             f"{p.d_o:g} - {p.d_l:g} = {p.d_o - p.d_l:.6g}", "error"))
+    reach = math.hypot(p.d_o, p.d_n)
+    if not reach <= p.d_s:
+        out.append(Violation("theorem2.(51b)", "(51)", _G_THM2,
+                             f"sqrt(d_o^2 + d_n^2) <= d_s required, got sqrt({p.d_o:g}^2 + "
+                             f"{p.d_n:g}^2) = {reach:.6g} > d_s={p.d_s:g}", "error"))
+    if p.leader_lookahead <= p.u_max:
+        out.append(Violation("leader.lookahead", "Sec. IV-B (leader)",
+                             "the leader's step never passes its target point",
+                             f"leader_lookahead > u_max required, got {p.leader_lookahead:g} "
+                             f"<= {p.u_max:g}", "error"))
+    hidden = math.sqrt(p.d_o ** 2 - p.d_l ** 2) if p.d_o > p.d_l else float("nan")
+    bound52 = min(p.d_s / 2.0, hidden) - p.d_c / 2.0
+    if not p.u_max <= bound52:
+        out.append(Violation("theorem3.(52)", "(52)", _G_52,
+                             f"u_max <= min{{d_s/2, sqrt(d_o^2 - d_l^2)}} - d_c/2 required, "
+                             f"got u_max={p.u_max:g} > min{{{p.d_s / 2.0:g}, "
+                             f"{hidden:.6g}}} - {p.d_c / 2.0:g} = {bound52:.6g}", "theorem3"))
+    if not p.u_max <= p.d_s - p.d_o:
+        out.append(Violation("theorem3.(53)", "(53)", _G_53,
+                             f"u_max <= d_s - d_o required, got u_max={p.u_max:g} > "
+                             f"{p.d_s:g} - {p.d_o:g} = {p.d_s - p.d_o:.6g}", "theorem3"))
+    return out
+
+
+def check(params: Params, *, outside_guarantees: bool = False,
+          strict: bool = False) -> list[Violation]:
+    """Validate and raise on errors; return the remaining warnings.
+
+    Parameters
+    ----------
+    params : Params
+        The parameters to check.
+    outside_guarantees : bool
+        If True, broken orderings and Theorem 1-2 conditions become warnings (the caller runs
+        outside the guarantees on purpose). ``range.*`` violations always raise.
+    strict : bool
+        If True, broken Theorem 3 conditions (52), (53) raise (this wins over
+        `outside_guarantees`).
+
+    Returns
+    -------
+    list of Violation
+        The violations that did not raise (warnings).
+
+    Raises
+    ------
+    ParameterError
+        Listing every violation that is an error under the chosen mode.
+    """
+    raised: list[Violation] = []
+    warned: list[Violation] = []
+    for v in validate(params):
+        if v.rule.startswith("range."):
+            raised.append(v)
+        elif v.severity == "theorem3":
+            (raised if strict else warned).append(v)
+        else:
+            (warned if outside_guarantees else raised).append(v)
+    if raised:
+        raise ParameterError("invalid parameters:\n  " + "\n  ".join(map(str, raised)),
+                             tuple(raised))
+    return warned
+
+
+def params_from_mapping(mapping: Mapping[str, Any], base: Params | None = None) -> Params:
+    """Return `base` (default: the simulation preset) with the values of `mapping` replaced.
+
+    Parameters
+    ----------
+    mapping : Mapping[str, Any]
+        Paper symbol -> value (int or float; numeric strings are accepted, bool is not).
+    base : Params, optional
+        Starting point, default ``PRESETS["simulation"]``.
+
+    Returns
+    -------
+    Params
+        Not validated; call `check` on it.
+
+    Raises
+    ------
+    ParameterError
+        For an unknown name or a value that is not a real number; the message names the field.
+    """
+    base = PRESETS["simulation"] if base is None else base
+    updates: dict[str, float] = {}
+    for name, value in mapping.items():
+        if name not in _FIELDS:
+            raise ParameterError(f"unknown parameter {name!r}; known: {', '.join(_FIELDS)}")
+        if isinstance(value, bool):
+            raise ParameterError(f"parameter {name!r} must be a real number, got bool {value!r}")
+        try:
+            updates[name] = float(value)
+        except (TypeError, ValueError):
+            raise ParameterError(
+                f"parameter {name!r} must be a real number, got {value!r}") from None
+    return dataclasses.replace(base, **updates)
