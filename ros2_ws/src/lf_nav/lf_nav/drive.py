@@ -1,0 +1,284 @@
+"""Kobuki-style rotate-then-drive execution of one control period (pure; no ROS imports).
+
+Sec. VI of the paper (Sakai, Fukushima, Matsuno): "Since the robots were not omnidirectional,
+their orientation was controlled in the direction of the control input u_i before moving
+forward." The paper's model (1) moves robot i along the segment L(x_i(k), x_i(k) + u_i(k)); the
+guarantees of Theorems 1-3 hold at every point of that segment, (49). A unicycle with
+acceleration limits executes it here as
+
+1. rotate in place until the heading is within `DriveLimits.heading_tolerance` of u_i and the
+   robot is at rest, then
+2. drive straight (zero angular rate) with a speed profile that comes to rest by the end of the
+   segment and by the end of the period.
+
+The displacement over the period is therefore a prefix of a segment of length <= ||u_i|| whose
+direction is within the heading tolerance of u_i, and the robot is at rest at every period
+boundary (so the next plan starts from rest). Braking uses only `brake_fraction` of the
+acceleration limits and assumes the command takes effect up to `lag` = 3 dt late (one odometry
+tick of latency, one tick of discretisation and a tick of the limiter's staircase), because the base (or simulator) applies its
+own acceleration limiter to every command.
+
+All poses are in the odometry frame [m, rad]; times are sim time [s].
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+
+import numpy as np
+from numpy.typing import NDArray
+
+__all__ = [
+    "DriveLimits", "Segment", "DriveCommand", "TrackerState", "ROTATE", "DRIVE", "DONE",
+    "plan_segment", "start", "step", "brake_speed", "wrap_angle",
+]
+
+#: Tracker phases: rotating in place, driving straight, finished (at rest).
+ROTATE, DRIVE, DONE = "rotate", "drive", "done"
+
+
+@dataclass(frozen=True)
+class DriveLimits:
+    """Velocity and acceleration limits of the base and the tracker's tolerances.
+
+    Attributes
+    ----------
+    v_max : float
+        Maximum forward speed [m/s] (Kobuki 0.7).
+    w_max : float
+        Maximum angular rate [rad/s] (Kobuki pi).
+    a_max : float
+        Linear acceleration limit of the base's limiter [m/s^2] (Kobuki 0.3).
+    alpha_max : float
+        Angular acceleration limit of the base's limiter [rad/s^2] (Kobuki 3.5).
+    heading_tolerance : float
+        Largest heading error with which the straight drive may start [rad].
+    kp_heading : float
+        Proportional cap on the rotation rate, w <= kp_heading * |heading error| [1/s].
+    brake_fraction : float
+        Fraction of a_max / alpha_max the plan assumes for braking, in (0, 1] [-].
+    min_segment : float
+        Segments shorter than this are not executed (the robot stays at rest) [m].
+    arrive_tolerance : float
+        Remaining length below which the straight drive stops commanding speed [m].
+    rest_speed : float
+        |v| below which the robot counts as at rest [m/s].
+    rest_rate : float
+        |w| below which the robot counts as at rest [rad/s].
+    """
+
+    v_max: float = 0.7
+    w_max: float = math.pi
+    a_max: float = 0.3
+    alpha_max: float = 3.5
+    heading_tolerance: float = 0.05
+    kp_heading: float = 4.0
+    brake_fraction: float = 0.8
+    min_segment: float = 1e-4
+    arrive_tolerance: float = 1e-4
+    rest_speed: float = 1e-3
+    rest_rate: float = 1e-2
+
+    def __post_init__(self) -> None:
+        """Refuse non-positive limits and a brake fraction outside (0, 1]."""
+        for name in ("v_max", "w_max", "a_max", "alpha_max", "heading_tolerance", "kp_heading",
+                     "rest_speed", "rest_rate"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0.0):
+                raise ValueError(f"DriveLimits.{name} must be finite and > 0, got {value!r}")
+        if not 0.0 < self.brake_fraction <= 1.0:
+            raise ValueError(f"DriveLimits.brake_fraction must be in (0, 1], got "
+                             f"{self.brake_fraction!r}")
+        if self.heading_tolerance >= math.pi / 2.0:
+            raise ValueError(f"DriveLimits.heading_tolerance must be < pi/2 rad, got "
+                             f"{self.heading_tolerance!r}")
+        for name in ("min_segment", "arrive_tolerance"):
+            if not getattr(self, name) >= 0.0:
+                raise ValueError(f"DriveLimits.{name} must be >= 0, got {getattr(self, name)!r}")
+
+
+@dataclass(frozen=True)
+class Segment:
+    """The planned segment x_i(k) -> x_i(k) + u_i of one period.
+
+    Attributes
+    ----------
+    start : NDArray[np.float64], shape (2,)
+        x_i(k), the position at plan time [m; odom frame].
+    heading : float
+        Direction of u_i [rad; odom frame].
+    length : float
+        ||u_i|| [m].
+    t_end : float
+        End of the period, the next boundary [s; sim time].
+    """
+
+    start: NDArray[np.float64]
+    heading: float
+    length: float
+    t_end: float
+
+
+@dataclass(frozen=True)
+class DriveCommand:
+    """One velocity command.
+
+    Attributes
+    ----------
+    v : float
+        Forward speed [m/s; body frame].
+    w : float
+        Angular rate [rad/s].
+    done : bool
+        True when the period's motion is finished and the robot is at rest.
+    phase : str
+        `ROTATE`, `DRIVE` or `DONE`.
+    """
+
+    v: float
+    w: float
+    done: bool
+    phase: str
+
+
+@dataclass(frozen=True)
+class TrackerState:
+    """The tracker's memory between odometry ticks: the segment and the phase."""
+
+    segment: Segment
+    phase: str
+
+
+def wrap_angle(angle: float) -> float:
+    """Return `angle` wrapped to [-pi, pi) [rad]."""
+    return (angle + math.pi) % (2.0 * math.pi) - math.pi
+
+
+def brake_speed(remaining: float, decel: float, lag: float) -> float:
+    """Largest speed from which the base stops within `remaining`.
+
+    Solves v * lag + v^2 / (2 decel) = remaining for v >= 0: the command may act `lag` seconds
+    late, then the base brakes at `decel`.
+
+    Parameters
+    ----------
+    remaining : float
+        Distance (or angle) left [m or rad].
+    decel : float
+        Assumed braking deceleration [m/s^2 or rad/s^2], > 0.
+    lag : float
+        Command latency [s], >= 0.
+
+    Returns
+    -------
+    float
+        The speed [m/s or rad/s]; 0 if `remaining` <= 0.
+    """
+    if remaining <= 0.0:
+        return 0.0
+    return decel * (math.sqrt(lag * lag + 2.0 * remaining / decel) - lag)
+
+
+def plan_segment(start_xy: NDArray[np.float64], yaw: float, u_body: NDArray[np.float64],
+                 t_end: float) -> Segment:
+    """Turn u_i into the segment to track in the odometry frame.
+
+    Parameters
+    ----------
+    start_xy : NDArray[np.float64], shape (2,)
+        Position at plan time [m; odom frame].
+    yaw : float
+        Heading at plan time [rad; odom frame].
+    u_body : NDArray[np.float64], shape (2,)
+        u_i [m; body frame at plan time].
+    t_end : float
+        End of the period [s; sim time].
+
+    Returns
+    -------
+    Segment
+    """
+    u = np.asarray(u_body, dtype=np.float64)
+    return Segment(start=np.array(start_xy, dtype=np.float64).reshape(2),
+                   heading=wrap_angle(yaw + math.atan2(float(u[1]), float(u[0]))),
+                   length=float(math.hypot(float(u[0]), float(u[1]))), t_end=float(t_end))
+
+
+def start(segment: Segment, limits: DriveLimits) -> TrackerState:
+    """Return the initial tracker state (`DONE` at once for a segment shorter than min)."""
+    return TrackerState(segment, ROTATE if segment.length >= limits.min_segment else DONE)
+
+
+def _rotate(state: TrackerState, yaw: float, v: float, w: float, t: float, lag: float,
+            limits: DriveLimits) -> tuple[TrackerState, DriveCommand] | None:
+    """Rotation phase; None when it hands over to the straight drive this tick."""
+    seg = state.segment
+    error = wrap_angle(seg.heading - yaw)
+    at_rest = abs(v) <= limits.rest_speed and abs(w) <= limits.rest_rate
+    if at_rest and abs(error) <= limits.heading_tolerance:
+        return None
+    t_left = seg.t_end - t
+    if abs(v) > limits.rest_speed or abs(error) <= 0.5 * limits.heading_tolerance:
+        # Not at rest (never rotate while rolling: that would bend the path), or close enough:
+        # settle first.
+        return state, DriveCommand(0.0, 0.0, False, ROTATE)
+    alpha = limits.brake_fraction * limits.alpha_max
+    rate = min(limits.w_max, limits.kp_heading * abs(error), brake_speed(abs(error), alpha, lag),
+               max(0.0, alpha * (t_left - lag)))
+    if rate <= 0.0 and at_rest:
+        return replace(state, phase=DONE), DriveCommand(0.0, 0.0, True, DONE)
+    return state, DriveCommand(0.0, math.copysign(rate, error), False, ROTATE)
+
+
+def _drive(state: TrackerState, xy: NDArray[np.float64], v: float, t: float, lag: float,
+           limits: DriveLimits) -> tuple[TrackerState, DriveCommand]:
+    """Straight-drive phase: zero angular rate, speed that stops by segment and period end."""
+    seg = state.segment
+    travelled = float(np.hypot(*(np.asarray(xy, dtype=np.float64) - seg.start)))
+    remaining = seg.length - travelled
+    accel = limits.brake_fraction * limits.a_max
+    speed = 0.0
+    if remaining > limits.arrive_tolerance:
+        speed = max(0.0, min(limits.v_max, brake_speed(remaining, accel, lag),
+                             accel * (seg.t_end - t - lag)))
+    if speed <= 0.0 and abs(v) <= limits.rest_speed:
+        return replace(state, phase=DONE), DriveCommand(0.0, 0.0, True, DONE)
+    return state, DriveCommand(speed, 0.0, False, DRIVE)
+
+
+def step(state: TrackerState, xy: NDArray[np.float64], yaw: float, v: float, w: float, t: float,
+         dt: float, limits: DriveLimits) -> tuple[TrackerState, DriveCommand]:
+    """Advance the tracker by one odometry tick.
+
+    Parameters
+    ----------
+    state : TrackerState
+        From `start` or the previous call.
+    xy : NDArray[np.float64], shape (2,)
+        Current position [m; odom frame].
+    yaw : float
+        Current heading [rad; odom frame].
+    v, w : float
+        Current forward speed [m/s] and angular rate [rad/s] (odometry twist).
+    t : float
+        Current time [s; sim time].
+    dt : float
+        Odometry tick interval [s]; the command is assumed to act up to 3 dt late.
+    limits : DriveLimits
+        Limits and tolerances.
+
+    Returns
+    -------
+    tuple of (TrackerState, DriveCommand)
+        The next state and the command to publish for [t, t + dt).
+    """
+    lag = 3.0 * max(dt, 0.0)
+    if state.phase == ROTATE:
+        out = _rotate(state, yaw, v, w, t, lag, limits)
+        if out is not None:
+            return out
+        state = replace(state, phase=DRIVE)
+    if state.phase == DRIVE:
+        return _drive(state, xy, v, t, lag, limits)
+    return state, DriveCommand(0.0, 0.0, True, DONE)

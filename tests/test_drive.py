@@ -1,0 +1,160 @@
+"""lf_nav.drive: rotate-then-drive keeps every period's displacement a prefix of u_i.
+
+The base is an independent tiny integrator (a unicycle behind Kobuki's acceleration limiter),
+not the simulator's module, optionally with one tick of command latency.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from lf_nav import drive
+
+LIMITS = drive.DriveLimits()
+
+
+class Unicycle:
+    """x, y, yaw, v, w; commands pass Kobuki's limiter, then semi-implicit Euler."""
+
+    def __init__(self, yaw: float, limits: drive.DriveLimits, delay_ticks: int) -> None:
+        self.x = self.y = 0.0
+        self.yaw, self.v, self.w = yaw, 0.0, 0.0
+        self.limits = limits
+        self.queue = [(0.0, 0.0)] * delay_ticks
+
+    def tick(self, v_cmd: float, w_cmd: float, dt: float) -> None:
+        self.queue.append((v_cmd, w_cmd))
+        v_cmd, w_cmd = self.queue.pop(0)
+        lim = self.limits
+        v_cmd = float(np.clip(v_cmd, -lim.v_max, lim.v_max))
+        w_cmd = float(np.clip(w_cmd, -lim.w_max, lim.w_max))
+        self.v += float(np.clip(v_cmd - self.v, -lim.a_max * dt, lim.a_max * dt))
+        self.w += float(np.clip(w_cmd - self.w, -lim.alpha_max * dt, lim.alpha_max * dt))
+        yaw_mid = self.yaw + 0.5 * self.w * dt
+        self.x += self.v * math.cos(yaw_mid) * dt
+        self.y += self.v * math.sin(yaw_mid) * dt
+        self.yaw = drive.wrap_angle(self.yaw + self.w * dt)
+
+
+def run_period(u: np.ndarray, yaw0: float, period: float, dt: float, delay_ticks: int = 0,
+               limits: drive.DriveLimits = LIMITS):
+    """Track u (body frame at start) for one period; return the trajectory and commands."""
+    base = Unicycle(yaw0, limits, delay_ticks)
+    n_ticks = int(round(period / dt))
+    state = drive.start(drive.plan_segment(np.zeros(2), yaw0, u, n_ticks * dt), limits)
+    traj, cmds = [(0.0, 0.0)], []
+    for k in range(n_ticks):
+        state, cmd = drive.step(state, np.array([base.x, base.y]), base.yaw, base.v, base.w,
+                                k * dt, dt, limits)
+        cmds.append(cmd)
+        base.tick(cmd.v, cmd.w, dt)
+        traj.append((base.x, base.y))
+    return np.array(traj), cmds, base, state
+
+
+def check_prefix(u: np.ndarray, yaw0: float, traj: np.ndarray, cmds, base: Unicycle,
+                 tol: float = LIMITS.heading_tolerance) -> None:
+    heading = yaw0 + math.atan2(u[1], u[0])
+    length = float(np.hypot(*u))
+    direction = np.array([math.cos(heading), math.sin(heading)])
+    normal = np.array([-direction[1], direction[0]])
+    along = traj @ direction
+    lateral = np.abs(traj @ normal)
+    dist = np.hypot(traj[:, 0], traj[:, 1])
+    assert np.all(along <= length + 1e-9), f"along-track {along.max():.6g} > ||u|| {length:.6g}"
+    assert np.all(dist <= length + 1e-9), f"travelled {dist.max():.6g} > ||u|| {length:.6g}"
+    assert np.all(along >= -1e-9), "moved backwards"
+    assert np.all(lateral <= dist * math.sin(tol) + 1e-3), \
+        f"lateral {lateral.max():.6g} outside the heading-tolerance cone"
+    assert abs(base.v) <= 1e-9 and abs(base.w) <= 1e-9, \
+        f"not at rest at period end: v={base.v:.3g}, w={base.w:.3g}"
+    # Pure rotation first, then pure forward motion: no command mixes both, and no rotation
+    # command follows the first forward one.
+    assert all(c.v == 0.0 or c.w == 0.0 for c in cmds), "mixed rotation and forward command"
+    first_forward = next((k for k, c in enumerate(cmds) if c.v > 0.0), len(cmds))
+    assert all(c.w == 0.0 for c in cmds[first_forward:]), "rotation after driving started"
+    assert all(c.v >= 0.0 for c in cmds), "reverse command"
+
+
+@pytest.mark.parametrize("delay_ticks", [0, 1])
+@pytest.mark.parametrize("dt", [0.005, 0.01, 0.02])
+def test_aligned_segment_is_driven_to_its_end(dt: float, delay_ticks: int) -> None:
+    u = np.array([0.04, 0.0])
+    traj, cmds, base, state = run_period(u, 0.3, 2.0, dt, delay_ticks)
+    check_prefix(u, 0.3, traj, cmds, base)
+    assert np.hypot(*traj[-1]) == pytest.approx(0.04, abs=1e-3)
+    assert state.phase == drive.DONE and cmds[-1].done
+    assert all(c.w == 0.0 for c in cmds), "rotated although already aligned"
+
+
+def test_rotates_in_place_toward_u_then_drives() -> None:
+    u = np.array([0.0, 0.03])  # 90 degrees to the left: positive yaw rate
+    traj, cmds, base, _ = run_period(u, 0.0, 3.0, 0.01)
+    check_prefix(u, 0.0, traj, cmds, base)
+    rotating = [c for c in cmds if c.w != 0.0]
+    assert rotating and all(c.w > 0.0 and c.v == 0.0 for c in rotating)
+    first_forward = next(k for k, c in enumerate(cmds) if c.v > 0.0)
+    assert np.allclose(traj[:first_forward + 1], 0.0, atol=1e-12), "moved while rotating"
+    assert abs(drive.wrap_angle(base.yaw - math.pi / 2)) <= LIMITS.heading_tolerance
+    assert np.hypot(*traj[-1]) == pytest.approx(0.03, abs=1e-3)
+
+
+def test_right_turn_has_negative_rate() -> None:
+    u = np.array([0.01, -0.02])
+    _, cmds, _, _ = run_period(u, 1.0, 3.0, 0.01)
+    assert any(c.w < 0.0 for c in cmds) and not any(c.w > 0.0 for c in cmds)
+
+
+def test_short_period_gives_a_prefix_at_rest() -> None:
+    """T = 0.1 s is far too short for a half turn: the robot rotates part way and stops."""
+    u = np.array([-0.01, 0.001])
+    traj, cmds, base, _ = run_period(u, 0.0, 0.1, 0.01)
+    check_prefix(u, 0.0, traj, cmds, base)
+    assert np.allclose(traj, 0.0) and abs(base.yaw) > 0.0
+
+
+def test_tiny_segment_is_not_executed() -> None:
+    _, cmds, base, state = run_period(np.array([1e-6, 0.0]), 0.0, 0.5, 0.01)
+    assert state.phase == drive.DONE and all(c.v == 0.0 and c.w == 0.0 for c in cmds)
+
+
+def test_brake_speed_solves_its_equation() -> None:
+    v = drive.brake_speed(0.02, 0.24, 0.02)
+    assert v * 0.02 + v * v / (2 * 0.24) == pytest.approx(0.02)
+    assert drive.brake_speed(0.0, 0.24, 0.02) == 0.0
+
+
+def test_limits_refuse_bad_values() -> None:
+    with pytest.raises(ValueError, match="a_max"):
+        drive.DriveLimits(a_max=0.0)
+    with pytest.raises(ValueError, match="brake_fraction"):
+        drive.DriveLimits(brake_fraction=1.5)
+
+
+def test_drive_does_not_import_ros() -> None:
+    import ast
+    import inspect
+    tree = ast.parse(inspect.getsource(drive))
+    names = {a.name.split(".")[0] for n in ast.walk(tree) if isinstance(n, ast.Import)
+             for a in n.names}
+    names |= {n.module.split(".")[0] for n in ast.walk(tree)
+              if isinstance(n, ast.ImportFrom) and n.module}
+    assert names <= {"__future__", "math", "dataclasses", "numpy"}, names
+
+
+@settings(max_examples=300, deadline=None)
+@given(length=st.floats(0.0, 0.05), angle=st.floats(-math.pi, math.pi),
+       yaw0=st.floats(-math.pi, math.pi), period=st.sampled_from([0.1, 0.25, 0.5, 1.0, 3.0]),
+       dt=st.sampled_from([0.005, 0.01, 0.02]), delay_ticks=st.sampled_from([0, 1]),
+       tol=st.sampled_from([0.01, 0.05, 0.2]))
+def test_every_period_is_a_prefix_and_ends_at_rest(length, angle, yaw0, period, dt,
+                                                   delay_ticks, tol) -> None:
+    limits = drive.DriveLimits(heading_tolerance=tol)
+    u = length * np.array([math.cos(angle), math.sin(angle)])
+    traj, cmds, base, _ = run_period(u, yaw0, period, dt, delay_ticks, limits)
+    check_prefix(u, yaw0, traj, cmds, base, tol)
