@@ -1,0 +1,261 @@
+"""Recorder node: every topic (or the listed ones) to a rosbag2 MCAP bag.
+
+``ros2 run lf_sim recorder --out DIR [--topics T ...]``
+
+Thin node: discovery and QoS matching here, serialized bytes straight to
+:class:`lf_sim.bag.writer.BagWriter` (no deserialization). Topics that appear later are picked
+up by a discovery timer. SIGINT and SIGTERM stop spinning, drain the queues and close the bag
+(MCAP summary + ``metadata.yaml``); after SIGKILL run ``python -m lf_sim.bag.recover DIR``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import signal
+import sys
+import threading
+import time
+from typing import Any, Sequence
+
+import rclpy
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import (DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProfile,
+                       ReliabilityPolicy)
+
+from lf_sim.bag.msgdefs import MessageDefinitions, UnknownTypeError
+from lf_sim.bag.writer import (DEFAULT_CHUNK_SIZE, QosProfileSpec, TopicSpec, BagWriter,
+                               now_ns)
+
+DEFAULT_DEPTH = 1000
+
+_RELIABILITY = {ReliabilityPolicy.RELIABLE: "reliable",
+                ReliabilityPolicy.BEST_EFFORT: "best_effort",
+                ReliabilityPolicy.SYSTEM_DEFAULT: "system_default",
+                ReliabilityPolicy.BEST_AVAILABLE: "best_available"}
+_DURABILITY = {DurabilityPolicy.TRANSIENT_LOCAL: "transient_local",
+               DurabilityPolicy.VOLATILE: "volatile",
+               DurabilityPolicy.SYSTEM_DEFAULT: "system_default",
+               DurabilityPolicy.BEST_AVAILABLE: "best_available"}
+_HISTORY = {HistoryPolicy.KEEP_LAST: "keep_last", HistoryPolicy.KEEP_ALL: "keep_all",
+            HistoryPolicy.SYSTEM_DEFAULT: "system_default"}
+_LIVELINESS = {LivelinessPolicy.AUTOMATIC: "automatic",
+               LivelinessPolicy.MANUAL_BY_TOPIC: "manual_by_topic",
+               LivelinessPolicy.SYSTEM_DEFAULT: "system_default",
+               LivelinessPolicy.BEST_AVAILABLE: "best_available"}
+
+
+def qos_spec(q: QoSProfile) -> QosProfileSpec:
+    """rclpy QoS profile (as offered by a publisher) -> rosbag2 metadata profile."""
+    return QosProfileSpec(
+        history=_HISTORY.get(q.history, "unknown"), depth=int(q.depth),
+        reliability=_RELIABILITY.get(q.reliability, "unknown"),
+        durability=_DURABILITY.get(q.durability, "unknown"),
+        deadline_ns=int(q.deadline.nanoseconds), lifespan_ns=int(q.lifespan.nanoseconds),
+        liveliness=_LIVELINESS.get(q.liveliness, "unknown"),
+        liveliness_lease_duration_ns=int(q.liveliness_lease_duration.nanoseconds),
+        avoid_ros_namespace_conventions=bool(q.avoid_ros_namespace_conventions))
+
+
+def subscription_qos(offered: Sequence[QoSProfile], depth: int = DEFAULT_DEPTH) -> QoSProfile:
+    """A QoS that matches every offered profile, reliable/transient-local when all offer it.
+
+    rosbag2's rule: reliable only if every publisher is reliable (a reliable reader does not
+    match a best-effort writer), transient-local only if every publisher is.
+    """
+    reliable = bool(offered) and all(q.reliability == ReliabilityPolicy.RELIABLE
+                                     for q in offered)
+    latched = bool(offered) and all(q.durability == DurabilityPolicy.TRANSIENT_LOCAL
+                                    for q in offered)
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST, depth=depth,
+        reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
+
+
+def message_class(msgtype: str) -> Any:
+    """``pkg/msg/Type`` -> the generated Python class."""
+    pkg, _, name = msgtype.split("/")
+    return getattr(importlib.import_module(f"{pkg}.msg"), name)
+
+
+def _hash_string(type_hash: Any) -> str:
+    """rclpy's TypeHash (or dict) -> ``RIHS01_<hex>``; "" when unset."""
+    version = getattr(type_hash, "version", None)
+    value = getattr(type_hash, "value", None)
+    if isinstance(type_hash, dict):
+        version, value = type_hash.get("version"), type_hash.get("value")
+    if not version or not value:
+        return ""
+    return f"RIHS{int(version):02d}_" + bytes(value).hex()
+
+
+class Recorder(Node):
+    """Subscribes (raw) to every discovered topic and writes what arrives to a bag.
+
+    Parameters
+    ----------
+    out : str
+        Bag directory to create.
+    topics : sequence of str, optional
+        Only these topics (absolute names); all when empty.
+    discovery_period : float
+        Graph polling period [s; wall time].
+    flush_period : float
+        Period [s] of MCAP flushes and ``metadata.yaml`` rewrites (bounds SIGKILL loss).
+    """
+
+    def __init__(self, out: str, topics: Sequence[str] = (), *, discovery_period: float = 0.5,
+                 flush_period: float = 1.0, depth: int = DEFAULT_DEPTH,
+                 chunk_size: int = DEFAULT_CHUNK_SIZE, compression: str = "zstd",
+                 context: Any = None) -> None:
+        super().__init__("recorder", context=context, start_parameter_services=False)
+        self.only = set(topics)
+        self.depth = depth
+        self.writer = BagWriter(out, chunk_size=chunk_size, compression=compression,
+                                custom_data={"recorded_by": "lf_sim recorder"})
+        self.defs = MessageDefinitions()
+        self._recording: dict[str, Any] = {}
+        self._skipped: set[str] = set()
+        self.received: dict[str, int] = {}
+        self._lock = threading.Lock()
+        self.create_timer(discovery_period, self.discover)
+        self.create_timer(flush_period, self.flush)
+        self.discover()
+
+    @property
+    def recorded_topics(self) -> list[str]:
+        """Topics subscribed so far."""
+        return sorted(self._recording)
+
+    def discover(self) -> None:
+        """Subscribe to topics that have publishers and are not recorded yet."""
+        own = self.get_fully_qualified_name()
+        for name, types in self.get_topic_names_and_types():
+            if name in self._recording or name in self._skipped:
+                continue
+            if self.only and name not in self.only:
+                continue
+            infos = [i for i in self.get_publishers_info_by_topic(name)
+                     if f"{i.node_namespace.rstrip('/')}/{i.node_name}" != own]
+            if not infos:
+                continue
+            self._subscribe(name, types[0], infos)
+
+    def _subscribe(self, name: str, msgtype: str, infos: Sequence[Any]) -> None:
+        try:
+            cls = message_class(msgtype)
+            msgdef, type_hash = self.defs.get(msgtype)
+        except (ImportError, AttributeError, ValueError, UnknownTypeError) as e:
+            self.get_logger().warning(f"not recording {name} [{msgtype}]: {e}")
+            self._skipped.add(name)
+            return
+        type_hash = _hash_string(infos[0].topic_type_hash) or type_hash
+        offered = [i.qos_profile for i in infos]
+        self.writer.add_topic(TopicSpec(name=name, type=msgtype, type_description_hash=type_hash,
+                                        offered_qos_profiles=[qos_spec(q) for q in offered]),
+                              msgdef)
+        self.received[name] = 0
+
+        def on_message(data: bytes, info: Any) -> None:
+            self._write(name, data, info)
+
+        self._recording[name] = self.create_subscription(
+            cls, name, on_message, subscription_qos(offered, self.depth), raw=True)
+        self.get_logger().info(f"recording {name} [{msgtype}]")
+
+    def _write(self, name: str, data: bytes, info: Any) -> None:
+        source = info.get("source_timestamp") if isinstance(info, dict) else None
+        with self._lock:
+            self.writer.write(name, data, now_ns(), source)
+            self.received[name] += 1
+
+    def flush(self) -> None:
+        """Flush the MCAP and rewrite ``metadata.yaml`` (counts so far)."""
+        with self._lock:
+            self.writer.flush()
+            self.writer.write_metadata()
+
+    def close(self) -> None:
+        """Close the bag (summary, footer, final ``metadata.yaml``)."""
+        with self._lock:
+            self.writer.close()
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The recorder's command line."""
+    p = argparse.ArgumentParser(
+        prog="ros2 run lf_sim recorder",
+        description="Record every topic (or --topics) to a rosbag2 directory: metadata.yaml "
+                    "(version 9) + an MCAP file with the message definitions embedded. Topics "
+                    "that appear later are picked up every --discovery-period seconds. "
+                    "Stop with Ctrl-C or SIGTERM: the bag is closed cleanly. After SIGKILL, "
+                    "run: python -m lf_sim.bag.recover DIR",
+        epilog="ROS arguments (--ros-args ...) are passed to rclpy.")
+    p.add_argument("--out", required=True, help="bag directory to create (must not exist)")
+    p.add_argument("--topics", nargs="+", default=[], metavar="T",
+                   help="record only these topics (absolute names); default: all")
+    p.add_argument("--discovery-period", type=float, default=0.5, metavar="S",
+                   help="seconds between graph polls for new topics (default 0.5)")
+    p.add_argument("--flush-period", type=float, default=1.0, metavar="S",
+                   help="seconds between MCAP flushes / metadata.yaml rewrites: the most a "
+                        "SIGKILL can lose (default 1.0)")
+    p.add_argument("--depth", type=int, default=DEFAULT_DEPTH,
+                   help=f"subscription queue depth (default {DEFAULT_DEPTH})")
+    p.add_argument("--chunk-size", type=int, default=DEFAULT_CHUNK_SIZE, metavar="BYTES",
+                   help=f"MCAP chunk size (default {DEFAULT_CHUNK_SIZE})")
+    p.add_argument("--compression", choices=("zstd", "lz4", "none"), default="zstd",
+                   help="MCAP chunk compression (default zstd)")
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of ``ros2 run lf_sim recorder``."""
+    from rclpy.signals import SignalHandlerOptions
+    from rclpy.utilities import remove_ros_args
+    argv = list(sys.argv if argv is None else argv)
+    args = build_parser().parse_args(remove_ros_args(argv)[1:])
+    stop = threading.Event()
+    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+    node = None
+    try:
+        node = Recorder(args.out, args.topics, discovery_period=args.discovery_period,
+                        flush_period=args.flush_period, depth=args.depth,
+                        chunk_size=args.chunk_size, compression=args.compression)
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(sig, lambda *_: stop.set())
+        spin_until_stopped(node, stop)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.close()
+            print(f"recorder: wrote {node.writer.message_count} messages on "
+                  f"{len(node.recorded_topics)} topics to {args.out}", flush=True)
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+def spin_until_stopped(node: Recorder, stop: threading.Event, drain_s: float = 2.0) -> None:
+    """Spin a dedicated executor until ``stop``; then drain what is queued (up to drain_s)."""
+    executor = SingleThreadedExecutor(context=node.context)
+    executor.add_node(node)
+    try:
+        while not stop.is_set():
+            executor.spin_once(timeout_sec=0.1)
+        # Drain: spin until nothing new arrived for 0.2 s (queued messages are not lost).
+        deadline = time.monotonic() + drain_s
+        last, idle_since = node.writer.message_count, time.monotonic()
+        while time.monotonic() < deadline and time.monotonic() - idle_since < 0.2:
+            executor.spin_once(timeout_sec=0.02)
+            if node.writer.message_count != last:
+                last, idle_since = node.writer.message_count, time.monotonic()
+    finally:
+        executor.remove_node(node)
+        executor.shutdown()
+
+
+if __name__ == "__main__":
+    sys.exit(main())
