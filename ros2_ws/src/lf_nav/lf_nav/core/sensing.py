@@ -149,6 +149,8 @@ def neighbor_graph(positions: NDArray[np.float64], E_s: NDArray[np.bool_],
 def _ray_hits(origin: NDArray[np.float64], obstacles: Obstacles, d_s: float,
               n_rays: int) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
     """Return the hit distance t of every ray (inf = no hit) and the circle index hit (or -1)."""
+    if n_rays <= 0:
+        return np.zeros(0), np.zeros(0, dtype=np.int64)
     ang = np.arange(n_rays) * (2.0 * np.pi / n_rays)
     d = np.stack([np.cos(ang), np.sin(ang)], axis=1)                       # (R,2)
     t = np.full(n_rays, np.inf)
@@ -250,7 +252,7 @@ def observe_indexed(positions: NDArray[np.float64], yaws: NDArray[np.float64], i
     robots = (x[idx] - x[i]) @ rot_t                                       # x_ji, body frame
     t, which = _ray_hits(x[i], obstacles, params.d_s, int(n_rays))
     hit = np.isfinite(t)
-    ang = np.arange(int(n_rays))[hit] * (2.0 * np.pi / n_rays) - yaw
+    ang = np.flatnonzero(hit) * (2.0 * np.pi / max(int(n_rays), 1)) - yaw
     pts = t[hit, None] * np.stack([np.cos(ang), np.sin(ang)], axis=1)
     if circles and obstacles.circles.shape[0]:
         ids = np.unique(which[hit & (which >= 0)])
