@@ -1,0 +1,141 @@
+"""Shared helpers of the lf_sim nodes: parameter declaration with descriptors, the Jazzy main().
+
+Every parameter is declared with a `ParameterDescriptor` (description, and a
+`FloatingPointRange` / `IntegerRange` where numeric). A value outside its range, or a required
+parameter left unset, makes the node constructor raise `NodeConfigError` naming the parameter;
+`run_node` logs it and exits with status 2 instead of spinning.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from typing import Any, Callable, Sequence
+
+import rclpy
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rclpy.exceptions import (InvalidParameterTypeException, InvalidParameterValueException,
+                              ParameterUninitializedException)
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import QoSProfile, ReliabilityPolicy, DurabilityPolicy, HistoryPolicy
+
+#: Data topics: reliable, keep last 10 (the architecture's QoS).
+DATA_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
+                      history=HistoryPolicy.KEEP_LAST)
+#: /clock: rclpy's own clock subscription profile (TimeSource): best effort, depth 1.
+CLOCK_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
+#: Status topic: the last status is kept for late subscribers.
+STATUS_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                        durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+class NodeConfigError(ValueError):
+    """A parameter is missing or invalid; the message names it. The node refuses to start."""
+
+
+def declare(node: Node, name: str, default: Any, description: str, *,
+            lo: float | None = None, hi: float | None = None, unit: str = '',
+            read_only: bool = True) -> Any:
+    """Declare one parameter with a descriptor and return its value.
+
+    Parameters
+    ----------
+    node : Node
+        The node.
+    name : str
+        Parameter name.
+    default : Any
+        Default value; a `Parameter.Type` declares a required parameter of that type (no
+        default; the node refuses to start without it).
+    description : str
+        One line; the unit is appended in brackets when given.
+    lo, hi : float, optional
+        Inclusive range of a numeric parameter (inf allowed).
+    """
+    text = f'{description} [{unit}]' if unit else description
+    desc = ParameterDescriptor(description=text, read_only=read_only)
+    is_type = isinstance(default, Parameter.Type)
+    numeric_default = None if is_type else default
+    if lo is not None or hi is not None:
+        lo_v = -math.inf if lo is None else lo
+        hi_v = math.inf if hi is None else hi
+        if isinstance(numeric_default, bool):
+            raise TypeError(f'{name}: a bool parameter has no range')
+        if isinstance(numeric_default, int) or default == Parameter.Type.INTEGER:
+            big = 2 ** 62
+            desc.integer_range = [IntegerRange(
+                from_value=int(max(lo_v, -big)), to_value=int(min(hi_v, big)), step=1)]
+        else:
+            desc.floating_point_range = [FloatingPointRange(
+                from_value=float(lo_v), to_value=float(hi_v), step=0.0)]
+    try:
+        node.declare_parameter(name, default, desc)
+        value = node.get_parameter(name).value
+    except ParameterUninitializedException:
+        raise NodeConfigError(f'parameter {name!r} is required ({text})') from None
+    except InvalidParameterValueException as e:
+        raise NodeConfigError(f'parameter {name!r} is out of range: {e}') from None
+    except InvalidParameterTypeException as e:
+        raise NodeConfigError(f'parameter {name!r} has the wrong type: {e}') from None
+    if value is None:
+        raise NodeConfigError(f'parameter {name!r} is required ({text})')
+    return value
+
+
+def declare_core_params(node: Node, base: Any) -> Any:
+    """Declare every row of ``lf_nav.core.params.PARAMETER_TABLE`` and return the `Params`.
+
+    Defaults come from ``base`` (the world's parameters), so a params file can override any of
+    them. The result is checked with ``lf_nav.core.params.check``; errors raise
+    `NodeConfigError` with every broken rule, Theorem 3 warnings are logged.
+    """
+    from lf_nav.core.params import PARAMETER_TABLE, ParameterError, check, params_from_mapping
+    values = {}
+    for spec in PARAMETER_TABLE:
+        values[spec.name] = declare(node, spec.name, float(getattr(base, spec.name)),
+                                    spec.description, lo=spec.min, hi=spec.max, unit=spec.unit)
+    try:
+        params = params_from_mapping(values, base=base)
+        for warning in check(params):
+            node.get_logger().warning(str(warning))
+    except ParameterError as e:
+        raise NodeConfigError(str(e)) from None
+    return params
+
+
+def load_world_param(node: Node) -> Any:
+    """Declare the required ``world_file`` parameter and return the loaded `World`."""
+    from lf_sim.model.world import WorldError, load_world
+    path = declare(node, 'world_file', Parameter.Type.STRING,
+                   'world file (YAML, docs/WORLD_FILE.md) shared with the batch simulator')
+    if not path:
+        raise NodeConfigError("parameter 'world_file' is required (got an empty string)")
+    try:
+        return load_world(path)
+    except WorldError as e:
+        raise NodeConfigError(f"parameter 'world_file': {e}") from None
+
+
+def run_node(factory: Callable[..., Node], args: Sequence[str] | None = None) -> int:
+    """Jazzy main(): init, build, spin until Ctrl-C or shutdown, destroy, shut down.
+
+    A `NodeConfigError` from the constructor is logged as an error and gives exit status 2.
+    """
+    rclpy.init(args=args)
+    try:
+        node = factory()
+    except NodeConfigError as e:
+        name = getattr(factory, 'NODE_NAME', getattr(factory, '__name__', 'node'))
+        print(f'[ERROR] [{name}]: refusing to start: {e}', file=sys.stderr, flush=True)
+        rclpy.try_shutdown()
+        return 2
+    try:
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return int(getattr(node, 'exit_code', 0))

@@ -1,0 +1,430 @@
+"""``lf_sim simulator``: N Kobuki-like unicycles, the owner of sim time (/clock).
+
+Reads the world file (``lf_sim.model.world.load_world``), integrates each robot's
+``/<robot>/cmd_vel`` with ``lf_sim.kinematics.step`` at ``physics_rate`` Hz and publishes
+``/clock``, ``/<robot>/odom`` (frame ``<robot>/odom``, origin = initial pose) and
+``/<robot>/ground_truth`` (frame ``world``). Lockstep and free-running modes follow the lockstep
+protocol of docs/ARCHITECTURE.md.
+
+Every tick it detects physical contacts (robot-robot centre distance < ``contact_distance``;
+robot-obstacle: centre inside an obstacle or closer than ``robot_radius`` to its boundary) and
+the paper's constraint violations (2) d_c and (3) d_o; each new one is logged (contacts as
+ERROR) and counted. Every control period T it evaluates the world's finish and the stuck rule
+(``lf_sim.model.stuck``) on ground truth, and the connectivity of G_n (11). It publishes a JSON
+status on ``/sim/status`` and, at the end (success, stuck, duration), writes it to
+``status_file`` and shuts down.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from typing import Any
+
+import numpy as np
+from geometry_msgs.msg import Twist
+from nav_msgs.msg import Odometry
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
+from std_msgs.msg import Header, String
+
+from lf_nav.core.graph import is_connected
+from lf_nav.core.leader import arc_length_of
+from lf_nav.core.sensing import neighbor_graph, point_obstacle_distance, sensing_graph
+from lf_sim import conversions as conv
+from lf_sim.kinematics import (KOBUKI_DIAMETER, KobukiLimits, UnicycleState, obstacle_contacts,
+                               pairwise_distances, points_inside_obstacles, step, world_to_odom)
+from lf_sim.model.stuck import StuckDetector, StuckRule
+from lf_sim.nodes._common import (CLOCK_QOS, DATA_QOS, STATUS_QOS, NodeConfigError, declare,
+                                  declare_core_params, load_world_param, run_node)
+
+_NS = 1_000_000_000
+
+
+class Simulator(Node):
+    """The kinematic simulator node (see the module docstring)."""
+
+    NODE_NAME = 'simulator'
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__(self.NODE_NAME, **kwargs)
+        if self.get_parameter('use_sim_time').value:
+            raise NodeConfigError("parameter 'use_sim_time' must be false for the simulator: "
+                                  'it owns /clock')
+        self.world = load_world_param(self)
+        self.params = declare_core_params(self, self.world.params)
+        self._declare_own()
+        w = self.world
+        self.names = w.names
+        self.n = len(self.names)
+        self.origin = np.column_stack([w.positions, w.yaws])
+        self.state = UnicycleState.at_rest(self.origin)
+        self.obstacles = w.obstacles
+        self.has_obstacles = not self.obstacles.empty
+        self.cmd = np.zeros((self.n, 2))
+        self.cmd_ns = np.full(self.n, -1, dtype=np.int64)   # sim time of the last cmd_vel
+        self.tick_done = np.zeros(self.n, dtype=bool)
+        self.k = 0                       # physics tick index; sim time t_k = k dt
+        self.started = False
+        self.finished = False
+        self.exit_code = 0
+        self.counts = {'robot_contacts': 0, 'obstacle_contacts': 0,
+                       'd_c_violations': 0, 'd_o_violations': 0, 'gn_disconnected_steps': 0}
+        self.in_contact: set = set()
+        self.in_violation: set = set()
+        self.minima = {'min_robot_distance': math.inf, 'min_obstacle_distance': math.inf}
+        self.stuck = StuckDetector(self.stuck_rule)
+        self.arcs = np.array([arc_length_of(p, w.path) for p in w.positions])
+        self.best_arcs = self.arcs.copy()
+        self.traj = open(self.trajectory_file, 'w') if self.trajectory_file else None
+        if self.traj:
+            cols = ','.join(f'{r}_x,{r}_y,{r}_yaw' for r in self.names)
+            self.traj.write(f't,{cols}\n')
+
+        self.clock_pub = self.create_publisher(Clock, '/clock', CLOCK_QOS)
+        self.status_pub = self.create_publisher(String, '/sim/status', STATUS_QOS)
+        self.odom_pubs = [self.create_publisher(Odometry, f'/{r}/odom', DATA_QOS)
+                          for r in self.names]
+        self.gt_pubs = [self.create_publisher(Odometry, f'/{r}/ground_truth', DATA_QOS)
+                        for r in self.names]
+        # cmd_vel subscriptions are created before tick_done ones: the executor serves ready
+        # subscriptions in creation order, and the tick advances from a guard condition served
+        # after them, so a cmd_vel published before its tick_done is always applied.
+        for i, r in enumerate(self.names):
+            self.create_subscription(Twist, f'/{r}/cmd_vel',
+                                     lambda m, i=i: self._on_cmd_vel(i, m), DATA_QOS)
+        if self.lockstep:
+            for i, r in enumerate(self.names):
+                self.create_subscription(Header, f'/{r}/tick_done',
+                                         lambda m, i=i: self._on_tick_done(i, m), DATA_QOS)
+        self.advance_guard = self.create_guard_condition(self._lockstep_advance)
+        self.wall_start = time.monotonic()
+        self.wait_since = time.monotonic()
+        self.last_republish = time.monotonic()
+        self.gate_since = time.monotonic()
+        self.gate_ready_at: float | None = None
+        self.tick_timer = None
+        self.watch_timer = self.create_timer(0.05, self._watch)
+        self.get_logger().info(
+            f'world {w.name!r}: {self.n} robots, physics {self.physics_rate:g} Hz, '
+            + ('lockstep' if self.lockstep else f'real_time_factor {self.rtf:g}')
+            + f', T = {self.params.T:g} s, max {self.max_ticks * self.dt_ns / _NS:g} s sim')
+
+    # ---------------------------------------------------------------- parameters
+    def _declare_own(self) -> None:
+        d = declare
+        self.physics_rate = d(self, 'physics_rate', 50.0, 'physics rate', lo=1.0, hi=10000.0,
+                              unit='Hz')
+        self.rtf = d(self, 'real_time_factor', 1.0,
+                     'sim seconds per wall second in free-running mode', lo=1e-3, hi=1e4)
+        self.lockstep = d(self, 'lockstep', False,
+                          'advance only when every controller has published tick_done')
+        self.limits = KobukiLimits(
+            v_max=d(self, 'v_max', 0.7, 'linear speed limit', lo=1e-6, hi=100.0, unit='m/s'),
+            w_max=d(self, 'w_max', math.pi, 'angular speed limit', lo=1e-6, hi=100.0,
+                    unit='rad/s'),
+            a_max=d(self, 'a_max', 0.3, 'linear acceleration limit (velocity smoother)',
+                    lo=1e-6, hi=math.inf, unit='m/s^2'),
+            alpha_max=d(self, 'alpha_max', 3.5, 'angular acceleration limit', lo=1e-6,
+                        hi=math.inf, unit='rad/s^2'))
+        self.cmd_timeout_ns = int(round(_NS * d(
+            self, 'cmd_vel_timeout', 0.6, 'a robot without cmd_vel for this long stops '
+            '(sim time)', lo=0.0, hi=1e6, unit='s')))
+        self.contact_distance = d(self, 'contact_distance', KOBUKI_DIAMETER,
+                                  'robot-robot contact: centre distance below this', lo=0.0,
+                                  hi=100.0, unit='m')
+        self.robot_radius = d(self, 'robot_radius', KOBUKI_DIAMETER / 2.0,
+                              'robot-obstacle contact: centre closer than this to an obstacle',
+                              lo=0.0, hi=100.0, unit='m')
+        max_duration = d(self, 'max_duration', 0.0,
+                         'end after this much sim time; 0 = world max_steps * T', lo=0.0,
+                         hi=1e9, unit='s')
+        window = d(self, 'stuck_window', 0, 'stuck rule window K in control periods; '
+                   '0 = ceil(20 m / u_max)', lo=0, hi=10 ** 9)
+        eps = d(self, 'stuck_eps', 0.0, 'stuck rule progress threshold; 0 = 5 u_max', lo=0.0,
+                hi=1e3, unit='m')
+        self.warn_after = d(self, 'tick_done_warn', 5.0, 'warn when lockstep waits this long '
+                            'for tick_done (wall time)', lo=0.01, hi=1e6, unit='s')
+        self.republish_after = d(self, 'republish_period', 2.0,
+                                 'lockstep: re-send the current tick when nothing happened '
+                                 'for this long (wall time; 0 = never)', lo=0.0, hi=1e6,
+                                 unit='s')
+        self.wait_for_graph = d(self, 'wait_for_graph', True,
+                                'before t = 0, wait until every robot has its mocap, sensor '
+                                'and controller endpoints on the ROS graph')
+        self.startup_timeout = d(self, 'startup_timeout', 120.0, 'give up waiting for the '
+                                 'graph after this long (wall time; 0 = never)', lo=0.0,
+                                 hi=1e6, unit='s')
+        self.startup_delay = d(self, 'startup_delay', 0.5, 'wait this long after the graph '
+                               'is complete, for endpoints to match (wall time)', lo=0.0,
+                               hi=1e3, unit='s')
+        self.exit_on_end = d(self, 'exit_on_end', True, 'shut down when the run is over')
+        self.status_file = d(self, 'status_file', '', 'write the final status JSON here')
+        self.trajectory_file = d(self, 'trajectory_file', '',
+                                 'append ground truth every control period T to this CSV')
+        self.dt_ns = int(round(_NS / self.physics_rate))
+        self.T_ns = int(round(_NS * self.params.T))
+        if self.T_ns % self.dt_ns:
+            raise NodeConfigError(
+                f"parameter 'physics_rate' = {self.physics_rate:g} Hz: the control period "
+                f'T = {self.params.T:g} s must be a whole number of physics ticks')
+        self.ticks_per_T = self.T_ns // self.dt_ns
+        if max_duration > 0.0:
+            self.max_ticks = int(math.ceil(max_duration * _NS / self.dt_ns - 1e-9))
+            self.duration_given = True
+        else:
+            self.max_ticks = self.world.max_steps * self.ticks_per_T
+            self.duration_given = False
+        base = StuckRule.for_params(self.params)
+        self.stuck_rule = StuckRule(window=int(window) or base.window,
+                                    eps=float(eps) or base.eps)
+
+    # ---------------------------------------------------------------- callbacks
+    def _on_cmd_vel(self, i: int, msg: Twist) -> None:
+        self.cmd[i] = conv.twist_to_command(msg)
+        self.cmd_ns[i] = self.t_ns
+
+    def _on_tick_done(self, i: int, msg: Header) -> None:
+        if not self.started or self.finished:
+            return
+        if conv.ns_from_time(msg.stamp) != self.t_ns or self.tick_done[i]:
+            return
+        self.tick_done[i] = True
+        if self.tick_done.all():
+            self.advance_guard.trigger()
+
+    def _lockstep_advance(self) -> None:
+        if self.finished or not self.tick_done.all():
+            return
+        self._advance()
+
+    def _free_tick(self) -> None:
+        if not self.finished:
+            self._advance()
+
+    def _watch(self) -> None:
+        now = time.monotonic()
+        if self.finished:
+            return
+        if not self.started:
+            self._startup_gate(now)
+            return
+        if not self.lockstep:
+            return
+        waited = now - self.wait_since
+        if waited > self.warn_after and now - self.last_warn > self.warn_after:
+            missing = [r for r, ok in zip(self.names, self.tick_done) if not ok]
+            self.get_logger().warning(
+                f'lockstep: waiting {waited:.1f} s (wall) for tick_done stamped '
+                f'{self.t_ns / _NS:.3f} s from {", ".join(missing)}')
+            self.last_warn = now
+        if self.republish_after > 0 and now - self.last_republish > self.republish_after \
+                and waited > self.republish_after:
+            self._publish_state()
+            self.last_republish = now
+
+    def _graph_missing(self) -> list[str]:
+        missing = []
+        for r in self.names:
+            need = [(f'/{r}/ground_truth', 'sub'), (f'/mocap/{r}/pose', 'sub'),
+                    (f'/{r}/observation', 'sub'), (f'/{r}/observation', 'pub'),
+                    (f'/{r}/cmd_vel', 'pub')]
+            if self.lockstep:
+                need.append((f'/{r}/tick_done', 'pub'))
+            for topic, kind in need:
+                count = (self.count_subscribers(topic) if kind == 'sub'
+                         else self.count_publishers(topic))
+                if count < 1:
+                    missing.append(f'{topic} ({"subscriber" if kind == "sub" else "publisher"})')
+        return missing
+
+    def _startup_gate(self, now: float) -> None:
+        if self.wait_for_graph:
+            missing = self._graph_missing()
+            if missing:
+                self.gate_ready_at = None
+                waited = now - self.gate_since
+                if self.startup_timeout > 0 and waited > self.startup_timeout:
+                    self.get_logger().error('startup: gave up waiting for ' + ', '.join(missing))
+                    self._finish('startup_failed')
+                elif int(waited / 5.0) != int((waited - 0.05) / 5.0):
+                    self.get_logger().info(f'startup: waiting for {len(missing)} endpoint(s), '
+                                           f'e.g. {missing[0]}')
+                return
+        if self.gate_ready_at is None:
+            self.gate_ready_at = now
+        if now - self.gate_ready_at < (self.startup_delay if self.wait_for_graph else 0.0):
+            return
+        self.started = True
+        self.wall_start = now
+        self.last_warn = now
+        self.get_logger().info('starting at t = 0')
+        self._evaluate_period()
+        self._publish_state()
+        if not self.lockstep:
+            period = self.dt_ns / _NS / self.rtf
+            self.tick_timer = self.create_timer(period, self._free_tick)
+
+    # ---------------------------------------------------------------- the tick
+    @property
+    def t_ns(self) -> int:
+        """Sim time of the current tick [ns]."""
+        return self.k * self.dt_ns
+
+    def _advance(self) -> None:
+        """Integrate [t_k, t_k + dt) with the current commands, then publish t_{k+1}."""
+        stale = (self.cmd_ns < 0) | (self.t_ns - self.cmd_ns > self.cmd_timeout_ns)
+        cmd = np.where(stale[:, None], 0.0, self.cmd)
+        self.state = step(self.state, cmd[:, 0], cmd[:, 1], self.dt_ns / _NS, self.limits)
+        self.k += 1
+        self.tick_done[:] = False
+        self._check_contacts()
+        if self.k % self.ticks_per_T == 0:
+            self._evaluate_period()
+        if self.finished:
+            return
+        if self.k >= self.max_ticks:
+            self._finish('duration' if self.duration_given else 'stuck',
+                         reason='max_duration' if self.duration_given else 'max_steps')
+            return
+        self._publish_state()
+
+    def _publish_state(self) -> None:
+        ns = self.t_ns
+        self.clock_pub.publish(conv.clock_msg(ns))
+        s = self.state
+        ox, oy, oyaw = world_to_odom(s, self.origin)
+        for i, r in enumerate(self.names):
+            self.odom_pubs[i].publish(conv.odometry_msg(
+                ns, f'{r}/odom', f'{r}/base_link', ox[i], oy[i], oyaw[i], s.v[i], s.w[i]))
+            self.gt_pubs[i].publish(conv.odometry_msg(
+                ns, 'world', f'{r}/base_link', s.x[i], s.y[i], s.yaw[i], s.v[i], s.w[i]))
+        now = time.monotonic()
+        self.wait_since = now
+        self.last_republish = now
+
+    def _check_contacts(self) -> None:
+        x = self.state.positions
+        t = self.t_ns / _NS
+        log = self.get_logger()
+        events = set()
+        if self.n > 1:
+            d = pairwise_distances(x)
+            self.minima['min_robot_distance'] = min(self.minima['min_robot_distance'],
+                                                    float(d.min()))
+            for kind, limit in (('robot_contacts', self.contact_distance),
+                                ('d_c_violations', self.params.d_c)):
+                ii, jj = np.nonzero(np.triu(d < limit, k=1))
+                for i, j in zip(ii, jj):
+                    events.add((kind, int(i), int(j), float(d[i, j])))
+        if self.has_obstacles:
+            od = point_obstacle_distance(x, self.obstacles)
+            inside = points_inside_obstacles(x, self.world.circles, self.world.polygons)
+            signed = np.where(inside, -od, od)
+            self.minima['min_obstacle_distance'] = min(self.minima['min_obstacle_distance'],
+                                                       float(signed.min()))
+            for i in obstacle_contacts(od, inside, self.robot_radius):
+                events.add(('obstacle_contacts', int(i), -1, float(signed[i])))
+            for i in np.flatnonzero((od < self.params.d_o) | inside):
+                events.add(('d_o_violations', int(i), -1, float(signed[i])))
+        current = {(kind, i, j) for kind, i, j, _ in events}
+        for kind, i, j, dist in sorted(events):
+            if (kind, i, j) in self.in_contact:
+                continue
+            self.counts[kind] += 1
+            who = self.names[i] + (f' and {self.names[j]}' if j >= 0 else '')
+            what = {'robot_contacts': f'CONTACT between robots {who}: centre distance '
+                                      f'{dist:.3f} m < {self.contact_distance:g} m',
+                    'obstacle_contacts': f'CONTACT of {who} with an obstacle: '
+                                         f'distance {dist:.3f} m < radius {self.robot_radius:g} m',
+                    'd_c_violations': f'violation of (2): {who} {dist:.3f} m apart < d_c = '
+                                      f'{self.params.d_c:g} m',
+                    'd_o_violations': f'violation of (3): {who} {dist:.3f} m from an obstacle '
+                                      f'< d_o = {self.params.d_o:g} m'}[kind]
+            if kind.endswith('contacts'):
+                log.error(f't = {t:.2f} s: {what}')
+            else:
+                log.warning(f't = {t:.2f} s: {what}')
+        self.in_contact = current
+
+    def _evaluate_period(self) -> None:
+        """At t = k T: trajectory row, G_n connectivity, finish and stuck rules."""
+        s = self.state
+        x = s.positions
+        step_k = self.k // self.ticks_per_T
+        if self.traj:
+            row = ','.join(f'{a:.6f},{b:.6f},{c:.6f}' for a, b, c in zip(s.x, s.y, s.yaw))
+            self.traj.write(f'{self.t_ns / _NS:.6f},{row}\n')
+            self.traj.flush()
+        if self.n > 1:
+            e_n = neighbor_graph(x, sensing_graph(x, self.obstacles, self.params), self.params)
+            if not is_connected(e_n):
+                self.counts['gn_disconnected_steps'] += 1
+                if self.counts['gn_disconnected_steps'] == 1:
+                    self.get_logger().warning(f't = {self.t_ns / _NS:.2f} s: G_n (11) is '
+                                              'disconnected')
+        self.arcs = np.array([arc_length_of(p, self.world.path) for p in x])
+        self.best_arcs = np.maximum(self.best_arcs, self.arcs)
+        if np.all(self.arcs >= self.world.finish_arc_length):
+            self._finish('success')
+        elif self.stuck.update(step_k, self.arcs):
+            self._finish('stuck', reason='no_progress')
+        else:
+            self.status_pub.publish(String(data=json.dumps(self.status('running'))))
+
+    # ---------------------------------------------------------------- the end
+    def status(self, outcome: str, reason: str = '') -> dict:
+        """Return the status dictionary published on /sim/status."""
+        wall = time.monotonic() - self.wall_start if self.started else 0.0
+        sim = self.t_ns / _NS
+
+        def num(v: float) -> float | None:
+            return None if not math.isfinite(v) else round(float(v), 6)
+
+        return {
+            'outcome': outcome, 'reason': reason, 'sim_time': sim, 'ticks': self.k,
+            'steps': self.k // self.ticks_per_T, 'wall_time': round(wall, 3),
+            'rtf': round(sim / wall, 3) if wall > 0 else None, 'lockstep': self.lockstep,
+            'robots': self.names, 'leader': self.names[self.world.leader],
+            **self.counts, 'violations': self.counts['d_c_violations']
+            + self.counts['d_o_violations'],
+            'contacts': self.counts['robot_contacts'] + self.counts['obstacle_contacts'],
+            **{k: num(v) for k, v in self.minima.items()},
+            'arc_lengths': [round(float(a), 4) for a in self.arcs],
+            'leader_arc_length': round(float(self.arcs[self.world.leader]), 4),
+            'finish_arc_length': self.world.finish_arc_length,
+        }
+
+    def _finish(self, outcome: str, reason: str = '') -> None:
+        self.finished = True
+        status = self.status(outcome, reason)
+        self.final_status = status
+        self.status_pub.publish(String(data=json.dumps(status)))
+        if self.status_file:
+            with open(self.status_file, 'w') as f:
+                json.dump(status, f, indent=1)
+        if self.traj:
+            self.traj.close()
+            self.traj = None
+        self.get_logger().info(
+            f"outcome={outcome}{' (' + reason + ')' if reason else ''} sim_time="
+            f"{status['sim_time']:.2f}s steps={status['steps']} rtf={status['rtf']} "
+            f"contacts={status['contacts']} violations={status['violations']} "
+            f"min_distance={status['min_robot_distance']}")
+        if outcome == 'startup_failed':
+            self.exit_code = 1
+        if self.tick_timer is not None:
+            self.tick_timer.cancel()
+        if self.exit_on_end:
+            # Give the last status a moment on the wire, then leave spin().
+            self.create_timer(0.3, lambda: self.context.try_shutdown())
+
+
+def main(args=None) -> int:
+    """Run the simulator node."""
+    return run_node(Simulator, args)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

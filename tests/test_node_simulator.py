@@ -1,0 +1,267 @@
+"""In-process tests of the simulator node with fake controllers (lockstep: deterministic)."""
+
+import json
+import math
+import time
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose
+
+rclpy = pytest.importorskip('rclpy')
+
+from geometry_msgs.msg import Twist  # noqa: E402
+from nav_msgs.msg import Odometry  # noqa: E402
+from rcl_interfaces.msg import Log  # noqa: E402
+from rclpy.parameter import Parameter  # noqa: E402
+from rosgraph_msgs.msg import Clock  # noqa: E402
+from std_msgs.msg import Header, String  # noqa: E402
+
+from lf_sim import conversions as conv  # noqa: E402
+from lf_sim.kinematics import KobukiLimits, UnicycleState, step  # noqa: E402
+from lf_sim.model.world import dump_world  # noqa: E402
+from lf_sim.nodes._common import CLOCK_QOS, DATA_QOS, NodeConfigError  # noqa: E402
+from lf_sim.nodes.simulator import Simulator  # noqa: E402
+from ros_helpers import spin_until  # noqa: E402
+
+DT = 0.02
+
+
+def make_world(tmp_path, robots, path=((0.0, 0.0), (10.0, 0.0)), finish=9.0, obstacles=None):
+    world = {'name': 'test', 'params': 'simulation',
+             'robots': [{'name': n, 'x': x, 'y': y, 'yaw': yaw} for n, x, y, yaw in robots],
+             'leader': robots[-1][0], 'path': [list(p) for p in path],
+             'finish': {'arc_length': finish}, 'max_steps': 100000}
+    if obstacles:
+        world['obstacles'] = obstacles
+    p = tmp_path / 'world.yaml'
+    dump_world(world, p)
+    return str(p)
+
+
+class FakeControllers:
+    """Per robot: on odom stamped t_k, publish cmd_vel (if any) then tick_done stamped t_k."""
+
+    def __init__(self, node, names, command):
+        self.node, self.command = node, command
+        self.odom = {n: [] for n in names}
+        self.hold = set()          # robots that do not answer
+        self.cmd_pubs = {n: node.create_publisher(Twist, f'/{n}/cmd_vel', DATA_QOS)
+                         for n in names}
+        self.done_pubs = {n: node.create_publisher(Header, f'/{n}/tick_done', DATA_QOS)
+                          for n in names}
+        for n in names:
+            node.create_subscription(Odometry, f'/{n}/odom',
+                                     lambda m, n=n: self.on_odom(n, m), DATA_QOS)
+
+    def on_odom(self, name, msg):
+        self.odom[name].append(msg)
+        if name in self.hold:
+            return
+        t = conv.ns_from_time(msg.header.stamp) / 1e9
+        cmd = self.command(name, t)
+        if cmd is not None:
+            tw = Twist()
+            tw.linear.x, tw.angular.z = cmd
+            self.cmd_pubs[name].publish(tw)
+        self.done_pubs[name].publish(Header(stamp=msg.header.stamp))
+
+    def last_t(self, name):
+        return conv.ns_from_time(self.odom[name][-1].header.stamp) / 1e9 if self.odom[name] \
+            else -1.0
+
+
+def start(ros_context, executor, world_file, **params):
+    overrides = [Parameter('world_file', value=world_file), Parameter('lockstep', value=True),
+                 Parameter('wait_for_graph', value=False), Parameter('exit_on_end', value=False)]
+    overrides += [Parameter(k, value=v) for k, v in params.items()]
+    sim = Simulator(context=ros_context, parameter_overrides=overrides)
+    fake = rclpy.create_node('fake_controllers', context=ros_context)
+    executor.add_node(sim)
+    executor.add_node(fake)
+    return sim, fake
+
+
+def wait_matched(executor, fake, names, timeout=10.0):
+    assert spin_until(executor, lambda: all(
+        fake.count_subscribers(f'/{n}/tick_done') >= 1 and
+        fake.count_publishers(f'/{n}/odom') >= 1 for n in names), timeout)
+
+
+def test_cmd_vel_integrates_under_accel_limits(ros_context, executor, tmp_path):
+    world = make_world(tmp_path, [('robot_1', 0.0, 0.0, 0.0)])
+    fake = rclpy.create_node('fake_controllers', context=ros_context)
+    ctl = FakeControllers(fake, ['robot_1'], lambda n, t: (0.5, 0.2))
+    executor.add_node(fake)
+    sim = Simulator(context=ros_context, parameter_overrides=[
+        Parameter('world_file', value=world), Parameter('lockstep', value=True),
+        Parameter('wait_for_graph', value=False), Parameter('exit_on_end', value=False)])
+    executor.add_node(sim)
+    assert spin_until(executor, lambda: ctl.last_t('robot_1') >= 2.0, 30.0)
+    # The same commands through the pure kinematics, tick by tick.
+    s = UnicycleState.at_rest([[0.0, 0.0, 0.0]])
+    for _ in range(100):
+        s = step(s, [0.5], [0.2], DT, KobukiLimits())
+    msg = next(m for m in ctl.odom['robot_1']
+               if conv.ns_from_time(m.header.stamp) == 2_000_000_000)
+    _, x, y, yaw = conv.pose_from_odometry(msg)
+    assert_allclose([x, y, yaw], [s.x[0], s.y[0], s.yaw[0]], atol=1e-9)
+    assert_allclose(msg.twist.twist.linear.x, 0.5, atol=1e-9)   # 0.3 m/s^2: reached at 1.67 s
+    assert msg.header.frame_id == 'robot_1/odom' and msg.child_frame_id == 'robot_1/base_link'
+    first = ctl.odom['robot_1'][0]
+    assert conv.ns_from_time(first.header.stamp) == 0
+    assert first.pose.pose.position.x == 0.0, 'odom starts at its origin'
+    # After 1 s: v = 0.3, x ~ a t^2 / 2 = 0.15 (discrete sum of the rate-limited speeds).
+    m1 = next(m for m in ctl.odom['robot_1'] if conv.ns_from_time(m.header.stamp) == 10 ** 9)
+    assert_allclose(m1.twist.twist.linear.x, 0.3, atol=1e-9)
+
+
+def test_odom_is_relative_to_initial_pose_and_ground_truth_is_world(ros_context, executor,
+                                                                    tmp_path):
+    world = make_world(tmp_path, [('robot_1', 1.0, 2.0, math.pi / 2)],
+                       path=((1.0, 2.0), (1.0, 12.0)))
+    sim, fake = start(ros_context, executor, world)
+    ctl = FakeControllers(fake, ['robot_1'], lambda n, t: (0.3, 0.0))
+    gt = []
+    fake.create_subscription(Odometry, '/robot_1/ground_truth', gt.append, DATA_QOS)
+    assert spin_until(executor, lambda: ctl.last_t('robot_1') >= 1.0 and len(gt) > 50, 30.0)
+    o, g = ctl.odom['robot_1'][50], gt[50]
+    assert o.header.stamp == g.header.stamp
+    assert g.header.frame_id == 'world'
+    _, ox, oy, oyaw = conv.pose_from_odometry(o)
+    _, gx, gy, gyaw = conv.pose_from_odometry(g)
+    assert ox > 0.0 and abs(oy) < 1e-9 and abs(oyaw) < 1e-9
+    assert_allclose([gx, gy - 2.0, gyaw], [1.0, ox, math.pi / 2], atol=1e-9)
+
+
+def test_cmd_vel_timeout_stops_the_robot(ros_context, executor, tmp_path):
+    world = make_world(tmp_path, [('robot_1', 0.0, 0.0, 0.0)])
+    sim, fake = start(ros_context, executor, world)
+    ctl = FakeControllers(fake, ['robot_1'], lambda n, t: (0.3, 0.0) if t < 1.0 else None)
+    assert spin_until(executor, lambda: ctl.last_t('robot_1') >= 3.5, 30.0)
+    by_t = {conv.ns_from_time(m.header.stamp): m for m in ctl.odom['robot_1']}
+    v = {t: by_t[int(t * 1e9)].twist.twist.linear.x for t in (1.0, 1.5, 1.6, 2.0, 3.0)}
+    assert v[1.5] == pytest.approx(0.3), 'the last command holds until the timeout'
+    assert v[2.0] < 0.3, 'decelerating after the 0.6 s timeout'
+    assert v[3.0] == 0.0, 'stopped'
+    x3 = by_t[3_000_000_000].pose.pose.position.x
+    x35 = by_t[3_500_000_000].pose.pose.position.x
+    assert x35 == x3
+
+
+def test_lockstep_waits_for_every_tick_done(ros_context, executor, tmp_path):
+    world = make_world(tmp_path, [('robot_1', -0.5, 0.0, 0.0), ('robot_2', 0.0, 0.0, 0.0)])
+    sim, fake = start(ros_context, executor, world, republish_period=0.0)
+    ctl = FakeControllers(fake, ['robot_1', 'robot_2'], lambda n, t: None)
+    ctl.hold.add('robot_2')
+    clocks = []
+    fake.create_subscription(Clock, '/clock', clocks.append, CLOCK_QOS)
+    assert spin_until(executor, lambda: len(ctl.odom['robot_2']) >= 1, 10.0)
+    deadline = time.monotonic() + 0.5
+    spin_until(executor, lambda: time.monotonic() > deadline, 1.0)
+    assert sim.k == 0 and ctl.last_t('robot_1') == 0.0, 'no tick without robot_2'
+    ctl.hold.clear()
+    ctl.done_pubs['robot_2'].publish(Header(stamp=ctl.odom['robot_2'][0].header.stamp))
+    assert spin_until(executor, lambda: ctl.last_t('robot_2') >= 0.2, 10.0)
+    assert sim.k >= 10
+    # A stale tick_done (wrong stamp) does not advance.
+    ctl.hold.update(['robot_1', 'robot_2'])
+    deadline = time.monotonic() + 0.3
+    spin_until(executor, lambda: time.monotonic() > deadline, 1.0)
+    k = sim.k
+    for n in ('robot_1', 'robot_2'):
+        ctl.done_pubs[n].publish(Header())
+    deadline = time.monotonic() + 0.3
+    spin_until(executor, lambda: time.monotonic() > deadline, 1.0)
+    assert sim.k == k
+
+
+def test_contacts_and_violations_are_reported(ros_context, executor, tmp_path):
+    world = make_world(tmp_path, [('robot_1', 0.0, 0.0, 0.0), ('robot_2', 0.6, 0.0, math.pi)],
+                       path=((0.6, 0.0), (10.0, 0.0)))
+    sim, fake = start(ros_context, executor, world)
+    FakeControllers(fake, ['robot_1', 'robot_2'], lambda n, t: (0.2, 0.0))
+    logs, status = [], []
+    fake.create_subscription(Log, '/rosout', logs.append, 100)
+    fake.create_subscription(String, '/sim/status', lambda m: status.append(json.loads(m.data)),
+                             10)
+    assert spin_until(executor, lambda: sim.counts['robot_contacts'] >= 1 and any(
+        'CONTACT' in m.msg and m.level == Log.ERROR for m in logs), 30.0)
+    # d_c = 0.3 m < the 0.35 m contact distance: the violation of (2) comes later.
+    assert spin_until(executor, lambda: sim.counts['d_c_violations'] >= 1, 30.0)
+    assert spin_until(executor, lambda: status and status[-1]['robot_contacts'] >= 1, 10.0)
+    assert status[-1]['min_robot_distance'] < 0.35
+
+
+def test_obstacle_contact(ros_context, executor, tmp_path):
+    wall = [[0.5, -1.0], [0.7, -1.0], [0.7, 1.0], [0.5, 1.0]]
+    world = make_world(tmp_path, [('robot_1', 0.0, 0.0, 0.0)], path=((0.0, 0.0), (0.0, 5.0)),
+                       finish=4.0, obstacles={'polygons': [wall]})
+    sim, fake = start(ros_context, executor, world)
+    FakeControllers(fake, ['robot_1'], lambda n, t: (0.3, 0.0))
+    assert spin_until(executor, lambda: sim.counts['obstacle_contacts'] >= 1, 30.0)
+    assert sim.state.x[0] < 0.5 - 0.175 + 0.02, 'contact when the disc touches the wall'
+    assert spin_until(executor, lambda: sim.counts['d_o_violations'] >= 1, 30.0)
+
+
+def test_finish_gives_success(ros_context, executor, tmp_path):
+    status_file = tmp_path / 'status.json'
+    world = make_world(tmp_path, [('robot_1', 0.0, 0.0, 0.0)], path=((0.0, 0.0), (2.0, 0.0)),
+                       finish=0.3)
+    sim, fake = start(ros_context, executor, world, status_file=str(status_file),
+                      trajectory_file=str(tmp_path / 'traj.csv'))
+    FakeControllers(fake, ['robot_1'], lambda n, t: (0.5, 0.0))
+    assert spin_until(executor, lambda: sim.finished, 30.0)
+    st = json.loads(status_file.read_text())
+    assert st['outcome'] == 'success' and st['contacts'] == 0
+    assert st['arc_lengths'][0] >= 0.3
+    rows = (tmp_path / 'traj.csv').read_text().splitlines()
+    assert rows[0].startswith('t,robot_1_x') and len(rows) >= 3
+
+
+def test_max_duration_ends_the_run(ros_context, executor, tmp_path):
+    world = make_world(tmp_path, [('robot_1', 0.0, 0.0, 0.0)])
+    sim, fake = start(ros_context, executor, world, max_duration=0.5)
+    FakeControllers(fake, ['robot_1'], lambda n, t: None)
+    assert spin_until(executor, lambda: sim.finished, 30.0)
+    assert sim.final_status['outcome'] == 'duration'
+    assert sim.final_status['sim_time'] == pytest.approx(0.5)
+
+
+@pytest.mark.parametrize('name, value, match', [
+    ('physics_rate', -5.0, 'physics_rate'),
+    ('physics_rate', 30.0, 'physics_rate'),       # T = 0.1 s is not a whole number of ticks
+    ('cmd_vel_timeout', -1.0, 'cmd_vel_timeout'),
+    ('d_c', 5.0, 'd_c'),                           # breaks d_c < d_n
+])
+def test_invalid_parameters_refuse_to_start(ros_context, tmp_path, name, value, match):
+    world = make_world(tmp_path, [('robot_1', 0.0, 0.0, 0.0)])
+    with pytest.raises(NodeConfigError, match=match):
+        Simulator(context=ros_context, parameter_overrides=[
+            Parameter('world_file', value=world), Parameter(name, value=value)])
+
+
+def test_world_file_is_required(ros_context):
+    with pytest.raises(NodeConfigError, match='world_file'):
+        Simulator(context=ros_context)
+
+
+def test_deterministic_in_lockstep(ros_context, executor, tmp_path):
+    def run_once():
+        world = make_world(tmp_path, [('robot_1', 0.0, 0.0, 0.0)])
+        overrides = [Parameter('world_file', value=world), Parameter('lockstep', value=True),
+                     Parameter('wait_for_graph', value=False),
+                     Parameter('exit_on_end', value=False)]
+        sim = Simulator(context=ros_context, parameter_overrides=overrides)
+        fake = rclpy.create_node('fake_controllers', context=ros_context)
+        ctl = FakeControllers(fake, ['robot_1'], lambda n, t: (0.4, math.sin(3 * t)))
+        executor.add_node(sim)
+        executor.add_node(fake)
+        assert spin_until(executor, lambda: ctl.last_t('robot_1') >= 1.0, 30.0)
+        executor.remove_node(sim)
+        executor.remove_node(fake)
+        out = np.array([conv.pose_from_odometry(m)[1:] for m in ctl.odom['robot_1'][:51]])
+        sim.destroy_node()
+        fake.destroy_node()
+        return out
+    assert_allclose(run_once(), run_once(), atol=0)
