@@ -10,7 +10,8 @@ Per step k (positions x(k), preserved graph G_sigma(k)):
 * ``min_obstacle_distance``: min over robots of the distance to the obstacle boundaries
   (condition (3); ``lf_nav.core.sensing.point_obstacle_distance``);
 * ``min_los_clearance``: min over preserved links (i, j) of the clearance of the segment
-  L(x_i, x_j) to the obstacles (condition (8); ``segment_obstacle_distance``);
+  L(x_i, x_j) to the obstacles (condition (8); :func:`links_clearance`, the vectorized
+  ``segment_obstacle_distance``);
 * violation counts: pairs closer than d_c; robots closer than d_o to an obstacle; preserved links
   longer than d_n (E_sigma must stay in E_n, (32)); preserved links with clearance < d_l (35).
 
@@ -28,8 +29,9 @@ from typing import Any, Sequence
 import numpy as np
 from numpy.typing import NDArray
 
+from lf_nav.core.geometry import segments_circles_distance, segments_segments_distance
 from lf_nav.core.graph import fiedler_value, sigma_graph
-from lf_nav.core.sensing import Obstacles, point_obstacle_distance, segment_obstacle_distance
+from lf_nav.core.sensing import Obstacles, point_obstacle_distance
 
 TOL = 1e-9
 METRIC_KEYS = ("outcome", "steps", "min_fiedler", "min_robot_distance", "min_obstacle_distance",
@@ -48,6 +50,22 @@ def preserved_links(sigma: NDArray[np.bool_]) -> NDArray[np.int64]:
     s = s & s.T
     i, j = np.nonzero(np.triu(s, k=1))
     return np.column_stack([i, j]).astype(np.int64)
+
+
+def links_clearance(p: NDArray[np.float64], q: NDArray[np.float64],
+                    obstacles: Obstacles) -> NDArray[np.float64]:
+    """Clearance [m] of each segment L(p_k, q_k), (K, 2) each, to the obstacles: (K,).
+
+    The vectorized form of ``lf_nav.core.sensing.segment_obstacle_distance`` (the same core
+    geometry functions, all links in one call).
+    """
+    d = np.full(len(p), np.inf)
+    if len(obstacles.circles):
+        d = np.minimum(d, segments_circles_distance(p, q, obstacles.circles).min(axis=1))
+    if len(obstacles.segments):
+        s = obstacles.segments
+        d = np.minimum(d, segments_segments_distance(p, q, s[:, 0], s[:, 1]).min(axis=1))
+    return d
 
 
 def step_metrics(x: NDArray[np.float64], sigma: NDArray[np.bool_], obstacles: Obstacles,
@@ -90,8 +108,7 @@ def step_metrics(x: NDArray[np.float64], sigma: NDArray[np.bool_], obstacles: Ob
         out["min_obstacle_distance"] = float(od.min())
         viol["d_o"] = int(np.count_nonzero(od < params.d_o - TOL))
         if len(links):
-            clear = np.array([segment_obstacle_distance(x[i], x[j], obstacles)
-                              for i, j in links])
+            clear = links_clearance(x[links[:, 0]], x[links[:, 1]], obstacles)
             out["min_los_clearance"] = float(clear.min())
             viol["los"] = int(np.count_nonzero(clear < params.d_l - TOL))
     out["violations"] = viol

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import math
 import os
+from functools import cached_property
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any, Mapping, Sequence
@@ -142,12 +143,12 @@ class World:
         """Initial yaws (N,) [rad; world frame]."""
         return np.array([r.yaw for r in self.robots], dtype=np.float64)
 
-    @property
+    @cached_property
     def obstacles(self) -> Obstacles:
         """The core's obstacle set: circles and the exact polygon edges as segments."""
         return make_obstacles(self.circles, self.polygons)
 
-    @property
+    @cached_property
     def boundary_points(self) -> NDArray[np.float64]:
         """Polygon boundaries sampled every ``spacing`` metres (P, 2) [m; world frame]."""
         pts = [sample_polygon_boundary(p, self.spacing) for p in self.polygons]

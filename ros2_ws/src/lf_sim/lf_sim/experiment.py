@@ -1,0 +1,455 @@
+"""``experiment``: batch runs, the paper's Sec. V parameter studies, and their plots.
+
+    experiment run   --world FILE [--seed S] [--no-deactivation] --out DIR
+    experiment sweep --study fig7|fig8|fig9|all --out DIR [--seeds 30] [--jobs 2] [--widths ...]
+    experiment plot  --sweep DIR --out DIR
+    experiment plot  --run DIR --out DIR
+    experiment world --study fig7 --width W [--case C] [--seed S] --out FILE
+
+Installed as the console script ``experiment`` of lf_sim (``ros2 run lf_sim experiment ...``);
+also ``python -m lf_sim.experiment`` and ``scripts/experiment.sh``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import math
+import os
+import signal
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Iterable, Sequence
+
+import numpy as np
+
+FIG_WIDTHS = (0.21, 0.23, 0.25, 0.30, 0.35, 0.40, 0.45, 0.50, 0.55, 0.60)
+"""Passage widths 2 eta [m] of the studies (Fig. 7: 2 eta from 0.21 to 0.6)."""
+
+CSV_FIELDS = (
+    "run_id", "study", "case", "width", "eta", "seed", "deactivation", "M", "phis", "ell_0",
+    "outcome", "steps", "min_fiedler", "min_robot_distance", "min_obstacle_distance",
+    "min_los_clearance", "v_d_c", "v_d_o", "v_d_n", "v_los", "wall_s",
+)
+
+
+@dataclass(frozen=True)
+class Case:
+    """One curve of a figure: an environment family and the deactivation mode."""
+
+    study: str
+    name: str
+    label: str
+    phis: tuple[float, ...] = ()
+    ells: tuple[float, ...] = ()
+    ell_0: float = 1.0
+    deactivation: bool = True
+
+
+STUDIES: dict[str, tuple[Case, ...]] = {
+    # Fig. 7: straight path (M = 0), ell_0 = ell_s = 1 m, with and without deactivation
+    "fig7": (
+        Case("fig7", "deact", "with link deactivation"),
+        Case("fig7", "no_deact", "without link deactivation", deactivation=False),
+    ),
+    # Fig. 8: one corner, phi_1 = pi/6 and pi/2, ell_0 = 1 and 10 m, ell_1 = 1.5 m
+    "fig8": tuple(
+        Case("fig8", f"phi{deg}_l0-{l0:g}", f"phi1 = {deg} deg, l0 = {l0:g} m",
+             (math.radians(deg),), (1.5,), float(l0))
+        for deg in (30, 90) for l0 in (1, 10)
+    ),
+    # Fig. 9: M = 1 (phi_1 = pi/2) and M = 2 (phi = (pi/2, -pi/2)), ell_1 = ell_2 = 1.5 m
+    "fig9": (
+        Case("fig9", "M1", "M = 1", (math.pi / 2,), (1.5,)),
+        Case("fig9", "M2", "M = 2", (math.pi / 2, -math.pi / 2), (1.5, 1.5)),
+    ),
+}
+
+
+def run_id(case: Case, width: float, seed: int) -> str:
+    """Stable identifier of one sweep run (the resume key)."""
+    return f"{case.study}/{case.name}/w{width:.3f}/s{seed}"
+
+
+def case_by_name(study: str, name: str) -> Case:
+    """Look a case up; ValueError naming the choices."""
+    for c in STUDIES[study]:
+        if c.name == name:
+            return c
+    raise ValueError(f"unknown case {name!r} of {study} (choices: "
+                     f"{', '.join(c.name for c in STUDIES[study])})")
+
+
+def case_world(case: Case, width: float, seed: int, count: int = 10,
+               max_steps: int | None = None) -> dict[str, Any]:
+    """The world mapping of one run (Fig. 6 environment, simulation preset)."""
+    from lf_sim.model.envgen import Fig6Spec, fig6_world
+    spec = Fig6Spec(eta=width / 2.0, phis=case.phis, ells=case.ells, ell_0=case.ell_0)
+    return fig6_world(spec, count=count, seed=seed, max_steps=max_steps)
+
+
+def _sweep_task(task: tuple[Case, float, int, int | None, int | None, int]
+                ) -> dict[str, Any]:
+    """Worker: build the world, simulate without recording, return the CSV row."""
+    from lf_sim.model.batch import simulate
+    from lf_sim.model.stuck import StuckRule
+    from lf_sim.model.world import world_from_mapping
+    case, width, seed, max_steps, window, count = task
+    t0 = time.perf_counter()
+    world = world_from_mapping(case_world(case, width, seed, count=count, max_steps=max_steps),
+                               source=run_id(case, width, seed))
+    rule = StuckRule.for_params(world.params)
+    if window is not None:
+        rule = StuckRule(window=window, eps=rule.eps)
+    m = simulate(world, deactivation=case.deactivation, record=False, stuck_rule=rule).metrics
+    v = m["violations"]
+    return {
+        "run_id": run_id(case, width, seed), "study": case.study, "case": case.name,
+        "width": f"{width:.3f}", "eta": f"{width / 2:.4f}", "seed": seed,
+        "deactivation": int(case.deactivation), "M": len(case.phis),
+        "phis": " ".join(f"{p:.6f}" for p in case.phis), "ell_0": case.ell_0,
+        "outcome": m["outcome"], "steps": m["steps"],
+        **{k: "" if m[k] is None else repr(float(m[k]))
+           for k in ("min_fiedler", "min_robot_distance", "min_obstacle_distance",
+                     "min_los_clearance")},
+        "v_d_c": v["d_c"], "v_d_o": v["d_o"], "v_d_n": v["d_n"], "v_los": v["los"],
+        "wall_s": f"{time.perf_counter() - t0:.2f}",
+    }
+
+
+def read_rows(csv_path: Path) -> list[dict[str, str]]:
+    """Rows of a sweep CSV; a torn last line (killed mid-write) is dropped from the file."""
+    if not csv_path.exists():
+        return []
+    text = csv_path.read_text()
+    if text and not text.endswith("\n"):
+        text = text[: text.rfind("\n") + 1]
+        csv_path.write_text(text)
+    rows = list(csv.DictReader(text.splitlines()))
+    return [r for r in rows if r.get("wall_s") not in (None, "")]
+
+
+def sweep(study: str, out: Path, *, seeds: int = 30, jobs: int = 2,
+          widths: Sequence[float] = FIG_WIDTHS, cases: Sequence[str] | None = None,
+          max_steps: int | None = None, window: int | None = None, count: int = 10,
+          progress: bool = True) -> Path:
+    """Run one study into ``out/<study>.csv``, skipping runs already there (resume).
+
+    Each finished run is appended as one CSV line and flushed; on Ctrl-C the workers are
+    stopped and the file holds exactly the finished runs.
+    """
+    import multiprocessing as mp
+
+    from tqdm import tqdm
+
+    out.mkdir(parents=True, exist_ok=True)
+    csv_path = out / f"{study}.csv"
+    done = {r["run_id"] for r in read_rows(csv_path)}
+    selected = [c for c in STUDIES[study] if cases is None or c.name in cases]
+    tasks = [(c, float(w), s, max_steps, window, count) for c in selected for w in widths
+             for s in range(seeds) if run_id(c, float(w), s) not in done]
+    new_file = not csv_path.exists() or csv_path.stat().st_size == 0
+    total = len(selected) * len(widths) * seeds
+    with open(csv_path, "a", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=CSV_FIELDS)
+        if new_file:
+            writer.writeheader()
+            f.flush()
+        bar = tqdm(total=total, initial=total - len(tasks), desc=study, unit="run",
+                   disable=not progress, dynamic_ncols=True)
+        if not tasks:
+            bar.close()
+            return csv_path
+        ctx = mp.get_context("fork" if sys.platform.startswith("linux") else "spawn")
+        pool = ctx.Pool(max(1, jobs), initializer=signal.signal,
+                        initargs=(signal.SIGINT, signal.SIG_IGN))
+        try:
+            for row in pool.imap_unordered(_sweep_task, tasks, chunksize=1):
+                writer.writerow(row)
+                f.flush()
+                bar.update(1)
+                bar.set_postfix_str(f"last {row['case']} w={row['width']} {row['outcome']}")
+            pool.close()
+        except KeyboardInterrupt:
+            pool.terminate()
+            bar.close()
+            print(f"\ninterrupted: {csv_path} holds every finished run; run the same command "
+                  "again to resume", file=sys.stderr)
+            raise
+        finally:
+            pool.join()
+            bar.close()
+    return csv_path
+
+
+# ---------------------------------------------------------------------------- run
+
+
+def run(world_path: str, out: Path, *, seed: int | None = None, deactivation: bool = True,
+        max_steps: int | None = None, progress: bool = True) -> dict[str, Any]:
+    """Simulate one world; write ``trajectory.npz`` and ``metrics.json`` into ``out``."""
+    from tqdm import tqdm
+
+    from lf_sim.model.batch import simulate
+    from lf_sim.model.world import load_world
+
+    world = load_world(world_path)
+    if seed is not None:
+        world = world.with_seed(seed)
+    for w in world.warnings:
+        print(f"warning: {w}", file=sys.stderr)
+    budget = world.max_steps if max_steps is None else max_steps
+    bar = tqdm(total=budget, desc=world.name, unit="step", disable=not progress,
+               dynamic_ncols=True, mininterval=0.5)
+    res = simulate(world, deactivation=deactivation, record=True, max_steps=max_steps,
+                   on_step=lambda k, x: bar.update(1))
+    bar.close()
+    out.mkdir(parents=True, exist_ok=True)
+    save_run(out, world, res, deactivation)
+    return res.metrics
+
+
+def save_run(out: Path, world: Any, res: Any, deactivation: bool) -> None:
+    """Write a run: ``trajectory.npz`` (positions, names, sigma, leader + the world's geometry
+    for plotting) and ``metrics.json``."""
+    import dataclasses
+
+    obstacles = world.obstacles
+    np.savez_compressed(
+        out / "trajectory.npz", positions=res.positions.astype(np.float64),
+        names=np.array(res.names), sigma=res.sigma.astype(bool), leader=np.int64(res.leader),
+        yaws=world.yaws, path=world.path, circles=obstacles.circles,
+        segments=obstacles.segments, boundary_points=world.boundary_points,
+        finish=np.float64(world.finish_arc_length), n_rays=np.int64(world.n_rays),
+        deactivation=np.bool_(deactivation), world=np.array(str(world.source)),
+        params_json=np.array(json.dumps(dataclasses.asdict(world.params))))
+    (out / "metrics.json").write_text(json.dumps(res.metrics, indent=2) + "\n")
+
+
+# ---------------------------------------------------------------------------- plot
+
+
+def plot_sweep_dir(sweep_dir: Path, out: Path) -> list[Path]:
+    """Figs. 7-9 from every ``<study>.csv`` in ``sweep_dir``, plus ``summary.md``."""
+    from lf_sim import plots
+
+    out.mkdir(parents=True, exist_ok=True)
+    written = []
+    summary = []
+    for study in STUDIES:
+        csv_path = sweep_dir / f"{study}.csv"
+        rows = read_rows(csv_path)
+        if not rows:
+            continue
+        labels = {c.name: c.label for c in STUDIES[study]}
+        png = out / f"{study}.png"
+        plots.plot_success_rates(rows, png, title=_TITLES[study], labels=labels)
+        written.append(png)
+        summary.append(summarize(study, rows, labels))
+    if not written:
+        raise FileNotFoundError(f"no sweep CSV (fig7.csv, fig8.csv, fig9.csv) in {sweep_dir}")
+    md = out / "summary.md"
+    md.write_text("\n\n".join(summary) + "\n")
+    written.append(md)
+    return written
+
+
+_TITLES = {
+    "fig7": "Fig. 7: rate of cases without deadlock, M = 0",
+    "fig8": "Fig. 8: M = 1, phi1 = pi/6 and pi/2",
+    "fig9": "Fig. 9: M = 1 and 2, phi = (pi/2, -pi/2)",
+}
+
+
+def summarize(study: str, rows: Sequence[dict[str, str]], labels: dict[str, str]) -> str:
+    """Markdown table: success rate per case and width, min Fiedler, violations."""
+    widths = sorted({r["width"] for r in rows}, key=float)
+    cases = [c for c in labels if any(r["case"] == c for r in rows)]
+    head = "| case | " + " | ".join(f"2η={w}" for w in widths) + " |"
+    lines = [f"### {study}", "", "success rate [%] (successes / runs)", "", head,
+             "|" + "---|" * (len(widths) + 1)]
+    for c in cases:
+        cells = []
+        for w in widths:
+            rs = [r for r in rows if r["case"] == c and r["width"] == w]
+            ok = sum(r["outcome"] == "success" for r in rs)
+            cells.append(f"{100 * ok / len(rs):.0f} ({ok}/{len(rs)})" if rs else "-")
+        lines.append(f"| {labels[c]} | " + " | ".join(cells) + " |")
+    fied = [float(r["min_fiedler"]) for r in rows if r["min_fiedler"]]
+    viol = {k: sum(int(r[k]) for r in rows) for k in ("v_d_c", "v_d_o", "v_d_n", "v_los")}
+    mins = {k: min((float(r[k]) for r in rows if r[k]), default=float("nan"))
+            for k in ("min_robot_distance", "min_obstacle_distance", "min_los_clearance")}
+    steps = [int(r["steps"]) for r in rows]
+    wall = sum(float(r["wall_s"]) for r in rows)
+    lines += ["", f"runs: {len(rows)}; min Fiedler value of G_sigma over all runs: "
+              f"{min(fied):.4g}; min robot distance {mins['min_robot_distance']:.4g} m; "
+              f"min obstacle distance {mins['min_obstacle_distance']:.4g} m; "
+              f"min LOS clearance {mins['min_los_clearance']:.4g} m",
+              f"violations (step-samples): d_c {viol['v_d_c']}, d_o {viol['v_d_o']}, "
+              f"d_n {viol['v_d_n']}, los {viol['v_los']}",
+              f"steps per run: mean {np.mean(steps):.0f}, max {max(steps)}; "
+              f"CPU time {wall:.0f} s ({wall / len(rows):.1f} s per run)"]
+    return "\n".join(lines)
+
+
+def plot_run_dir(run_dir: Path, out: Path, *, snapshots: int = 6) -> list[Path]:
+    """Fig. 10-style snapshots and Figs. 12-14-style time series of one ``run`` output."""
+    from lf_nav.core.params import params_from_mapping
+    from lf_nav.core.sensing import Obstacles, neighbor_graph, sensing_graph
+    from lf_sim import plots
+    from lf_sim.model.metrics import time_series
+
+    d = np.load(run_dir / "trajectory.npz")
+    params = params_from_mapping(json.loads(str(d["params_json"])))
+    obstacles = Obstacles(circles=d["circles"], segments=d["segments"])
+    x, sigma = d["positions"], d["sigma"]
+    steps = np.unique(np.linspace(0, len(x) - 1, snapshots).round().astype(int))
+    e_n = np.array([neighbor_graph(x[k], sensing_graph(x[k], obstacles, params), params)
+                    for k in steps])
+    out.mkdir(parents=True, exist_ok=True)
+    snap = out / "snapshots.png"
+    plots.plot_snapshots(x, sigma, int(d["leader"]), steps, snap, path=d["path"],
+                         circles=d["circles"], boundary_points=d["boundary_points"], e_n=e_n,
+                         d_s=None)
+    series = time_series(x, sigma, obstacles, params)
+    ts = out / "time_series.png"
+    plots.plot_time_series(series, ts, d_c=params.d_c, d_o=params.d_o, d_l=params.d_l,
+                           dt=None)
+    return [snap, ts]
+
+
+# ---------------------------------------------------------------------------- CLI
+
+
+def _widths(text: str) -> list[float]:
+    try:
+        vals = [float(v) for v in text.replace(",", " ").split()]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"widths must be numbers, got {text!r}") from None
+    if not vals or any(v <= 0 for v in vals):
+        raise argparse.ArgumentTypeError("widths must be positive numbers [m]")
+    return vals
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser (sub-commands run, sweep, plot, world)."""
+    p = argparse.ArgumentParser(
+        prog="experiment",
+        description="Batch simulation of model (1) with the lf control law: single runs, the "
+                    "paper's Sec. V parameter studies (Figs. 7-9) and their plots.",
+        epilog="Examples:\n"
+               "  experiment run --world worlds/sec6_l_corridor.yaml --out runs/sec6\n"
+               "  experiment plot --run runs/sec6 --out runs/sec6/plots\n"
+               "  experiment sweep --study fig7 --seeds 30 --jobs 2 --out sweeps/full\n"
+               "  experiment plot --sweep sweeps/full --out sweeps/full/plots",
+        formatter_class=argparse.RawDescriptionHelpFormatter)
+    sub = p.add_subparsers(dest="command", required=True, metavar="{run,sweep,plot,world}")
+
+    r = sub.add_parser("run", help="simulate one world file; write trajectory.npz and "
+                                   "metrics.json",
+                       description="Simulate one world until success, stuck or max_steps.")
+    r.add_argument("--world", required=True, metavar="FILE", help="world YAML (see "
+                   "docs/WORLD_FILE.md)")
+    r.add_argument("--seed", type=int, metavar="S", help="override robots.generate.seed")
+    r.add_argument("--no-deactivation", action="store_true",
+                   help="keep every E_n link (no link deactivation (24); Fig. 7 dashed line)")
+    r.add_argument("--max-steps", type=int, metavar="N", help="override the world's max_steps")
+    r.add_argument("--out", required=True, metavar="DIR", help="output directory")
+    r.add_argument("--quiet", action="store_true", help="no progress bar")
+
+    s = sub.add_parser("sweep", help="run a parameter study of Sec. V into DIR/<study>.csv",
+                       description="Run the Fig. 7, 8 or 9 study (all: the three) on a "
+                                   "process pool. One CSV row per run, appended as it "
+                                   "finishes; re-running the same command resumes.")
+    s.add_argument("--study", required=True, choices=(*STUDIES, "all"))
+    s.add_argument("--out", required=True, metavar="DIR", help="directory of the CSV files")
+    s.add_argument("--seeds", type=int, default=30, metavar="K",
+                   help="random initial groups per width: seeds 0..K-1 (default 30)")
+    s.add_argument("--jobs", type=int, default=2, metavar="J",
+                   help="worker processes (default 2)")
+    s.add_argument("--widths", type=_widths, default=list(FIG_WIDTHS), metavar="'W ...'",
+                   help="passage widths 2 eta [m] (default: "
+                        + " ".join(f"{w:g}" for w in FIG_WIDTHS) + ")")
+    s.add_argument("--cases", nargs="+", metavar="CASE",
+                   help="only these curves (fig7: deact no_deact; fig8: phi30_l0-1 phi30_l0-10 "
+                        "phi90_l0-1 phi90_l0-10; fig9: M1 M2)")
+    s.add_argument("--max-steps", type=int, metavar="N",
+                   help="step budget per run (default: envgen.default_max_steps)")
+    s.add_argument("--stuck-window", type=int, metavar="K",
+                   help="stuck rule window [steps] (default 2000)")
+    s.add_argument("--count", type=int, default=10, metavar="N",
+                   help="robots per run (default 10, Sec. V)")
+    s.add_argument("--quiet", action="store_true", help="no progress bar")
+
+    q = sub.add_parser("plot", help="draw Figs. 7-9 from a sweep, or Figs. 10, 12-14 from a run",
+                       description="PNG figures. --sweep DIR: success rate vs 2 eta per "
+                                   "study and summary.md. --run DIR: snapshots and time series.")
+    g = q.add_mutually_exclusive_group(required=True)
+    g.add_argument("--sweep", metavar="DIR", help="directory written by 'sweep'")
+    g.add_argument("--run", metavar="DIR", help="directory written by 'run'")
+    q.add_argument("--out", required=True, metavar="DIR", help="where to write the PNGs")
+
+    w = sub.add_parser("world", help="write the world file of one study run (Fig. 6)",
+                       description="Write the Fig. 6 environment of one study case as a world "
+                                   "file, e.g. to run it alone with 'run'.")
+    w.add_argument("--study", required=True, choices=tuple(STUDIES))
+    w.add_argument("--case", help="curve name (default: the first of the study)")
+    w.add_argument("--width", required=True, type=float, metavar="W", help="2 eta [m]")
+    w.add_argument("--seed", type=int, default=0)
+    w.add_argument("--count", type=int, default=10, help="robots (default 10, Sec. V)")
+    w.add_argument("--out", required=True, metavar="FILE")
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point; returns the process exit code."""
+    args = build_parser().parse_args(argv)
+    from lf_sim.model.world import WorldError
+    try:
+        if args.command == "run":
+            m = run(args.world, Path(args.out), seed=args.seed,
+                    deactivation=not args.no_deactivation, max_steps=args.max_steps,
+                    progress=not args.quiet)
+            print(json.dumps(m))
+            print(f"wrote {Path(args.out) / 'trajectory.npz'} and "
+                  f"{Path(args.out) / 'metrics.json'}", file=sys.stderr)
+        elif args.command == "sweep":
+            studies: Iterable[str] = STUDIES if args.study == "all" else (args.study,)
+            for st in studies:
+                cases = args.cases
+                if cases:
+                    for c in cases:
+                        if args.study != "all":
+                            case_by_name(st, c)
+                path = sweep(st, Path(args.out), seeds=args.seeds, jobs=args.jobs,
+                             widths=args.widths, cases=cases, max_steps=args.max_steps,
+                             window=args.stuck_window, count=args.count,
+                             progress=not args.quiet)
+                print(f"wrote {path}", file=sys.stderr)
+        elif args.command == "plot":
+            files = (plot_sweep_dir(Path(args.sweep), Path(args.out)) if args.sweep
+                     else plot_run_dir(Path(args.run), Path(args.out)))
+            for f in files:
+                print(f"wrote {f}", file=sys.stderr)
+        elif args.command == "world":
+            from lf_sim.model.world import dump_world
+            case = case_by_name(args.study, args.case) if args.case else STUDIES[args.study][0]
+            dump_world(case_world(case, args.width, args.seed, count=args.count),
+                       Path(args.out))
+            print(f"wrote {args.out}", file=sys.stderr)
+    except WorldError as e:
+        print(f"experiment: {e}", file=sys.stderr)
+        return 2
+    except (ValueError, FileNotFoundError) as e:
+        print(f"experiment: error: {e}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        return 130
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,198 @@
+"""Headless batch simulator of the paper's discrete-time model (1).
+
+x_i(k+1) = x_i(k) + u_i(k) for all robots at once (synchronous). At every step k, for every
+robot i, from the positions x(k):
+
+1. robot i's local view (S_i by (7)-(8), O_i by the ray cast (9)-(10), all in i's body frame,
+   Remark 1), exactly as ``lf_nav.core.sensing.observe_indexed`` builds it, but sensed once per
+   step for the whole group: E_s comes from one ``sensing_graph`` call (each pair's line of sight
+   is checked once, not twice), and ``ray_cast`` is skipped for a robot farther than d_s from
+   every obstacle (it would hit nothing). ``observations`` is tested against
+   ``observe_indexed``; the Appendix D circles mode uses ``observe_indexed`` itself;
+2. ``lf_nav.core.controller.compute_input`` gives u_i in the body frame (the leader also gets
+   its target path in its body frame, ``lf_nav.core.leader.path_to_body``);
+3. u_i is rotated to the world frame, u_i = R(yaw_i) ^i u_i (Remark 1). Yaws keep their initial
+   values: model (1) is holonomic, and the body frames still exercise Remark 1.
+
+G_sigma(k) is built from the robots' own decisions: edge (i, j) is preserved iff j is in
+N_i^sigma and i is in N_j^sigma (``ControlResult.sigma``). The run ends with ``success`` when every
+robot's arc-length projection onto the path reaches the world's finish, ``stuck`` by the stuck
+rule (``lf_sim.model.stuck``) or when ``max_steps`` is reached.
+
+Nothing here re-implements the control law: it only calls the core.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Callable
+
+import numpy as np
+from numpy.typing import NDArray
+
+from lf_nav.core.controller import compute_input
+from lf_nav.core.geometry import rotation
+from lf_nav.core.leader import arc_length_of, path_to_body
+from lf_nav.core.observation import LocalObservation
+from lf_nav.core.sensing import observe_indexed, point_obstacle_distance, ray_cast, sensing_graph
+from lf_sim.model.metrics import MetricsAccumulator
+from lf_sim.model.stuck import STUCK, SUCCESS, StuckDetector, StuckRule, is_success
+from lf_sim.model.world import World
+
+
+@dataclass
+class RunResult:
+    """Outcome of one batch run.
+
+    Attributes
+    ----------
+    names : list of str
+        Robot names (N,).
+    leader : int
+        Leader index.
+    metrics : dict
+        ``lf_sim.model.metrics`` keys.
+    positions : (steps + 1, N, 2) float64 or None
+        x(k) [m; world frame] (None unless recorded).
+    sigma : (steps + 1, N, N) bool or None
+        G_sigma(k) (None unless recorded).
+    series : dict of (steps + 1,) float64 or None
+        Per-step metrics (``keep_series``).
+    """
+
+    names: list[str]
+    leader: int
+    metrics: dict[str, Any]
+    positions: NDArray[np.float64] | None = None
+    sigma: NDArray[np.bool_] | None = None
+    series: dict[str, NDArray[np.float64]] | None = None
+
+    @property
+    def outcome(self) -> str:
+        """``success`` or ``stuck``."""
+        return self.metrics["outcome"]
+
+    @property
+    def steps(self) -> int:
+        """Number of steps taken."""
+        return self.metrics["steps"]
+
+
+def observations(world: World, x: NDArray[np.float64], yaws: NDArray[np.float64]
+                 ) -> list[tuple[LocalObservation, NDArray[np.int64]]]:
+    """Every robot's ``observe_indexed(x, yaws, i, ...)``, sensed once for the whole group.
+
+    Returns, for each robot i, its local observation [m; body frame of robot i] and the world
+    indices of the rows of ``robots`` (ascending, as the core orders them).
+    """
+    params, obstacles = world.params, world.obstacles
+    n = len(x)
+    if world.circles_mode:
+        return [observe_indexed(x, yaws, i, obstacles, params, world.n_rays, circles=True)
+                for i in range(n)]
+    e_s = sensing_graph(x, obstacles, params)
+    near = (point_obstacle_distance(x, obstacles) <= params.d_s if not obstacles.empty
+            else np.zeros(n, dtype=bool))
+    out = []
+    for i in range(n):
+        rot = rotation(float(yaws[i]))  # body -> world; row vectors @ rot: world -> body
+        idx = np.flatnonzero(e_s[i])
+        pts = ((ray_cast(x[i], obstacles, params.d_s, world.n_rays) - x[i]) @ rot if near[i]
+               else np.zeros((0, 2)))
+        out.append((LocalObservation(robots=(x[idx] - x[i]) @ rot, obstacle_points=pts), idx))
+    return out
+
+
+def step(world: World, x: NDArray[np.float64], yaws: NDArray[np.float64], *,
+         deactivation: bool = True) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
+    """One synchronous step of every robot's controller.
+
+    Parameters
+    ----------
+    world : World
+        Parameters, obstacles, path, sensing mode.
+    x : (N, 2) float64
+        Positions x(k) [m; world frame].
+    yaws : (N,) float64
+        Body-frame orientations [rad; world frame].
+
+    Returns
+    -------
+    u : (N, 2) float64
+        u_i(k) [m; world frame].
+    sigma : (N, N) bool
+        G_sigma(k): both ends keep the edge.
+    """
+    n = len(x)
+    params = world.params
+    u = np.zeros((n, 2))
+    keep = np.zeros((n, n), dtype=bool)
+    for i, (obs, idx) in enumerate(observations(world, x, yaws)):
+        path_body = (path_to_body(world.path, x[i], float(yaws[i])) if i == world.leader
+                     else None)
+        res = compute_input(obs, params, path_body=path_body, deactivation=deactivation,
+                            use_circles=world.circles_mode)
+        u[i] = rotation(float(yaws[i])) @ np.asarray(res.u, dtype=np.float64)
+        keep[i, idx[np.asarray(res.sigma, dtype=bool)]] = True
+    return u, keep & keep.T
+
+
+def arc_lengths(x: NDArray[np.float64], path: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Arc-length projection [m] of each robot onto the path (``lf_nav.core.leader``)."""
+    return np.array([arc_length_of(p, path) for p in x])
+
+
+def simulate(world: World, *, deactivation: bool = True, record: bool = True,
+             keep_series: bool = False, stuck_rule: StuckRule | None = None,
+             max_steps: int | None = None,
+             on_step: Callable[[int, NDArray[np.float64]], None] | None = None) -> RunResult:
+    """Run model (1) from the world's initial state until success, stuck or ``max_steps``.
+
+    Parameters
+    ----------
+    world : World
+        The validated world.
+    deactivation : bool
+        Link deactivation (24) on; False keeps every E_n edge (Fig. 7 comparison).
+    record : bool
+        Keep positions and G_sigma of every step (memory: (steps + 1) N (2 + N) values).
+    keep_series : bool
+        Keep the per-step metrics (Figs. 12-14 time series).
+    stuck_rule : StuckRule, optional
+        Default ``StuckRule.for_params(world.params)``.
+    max_steps : int, optional
+        Overrides ``world.max_steps``.
+    on_step : callable, optional
+        Called as ``on_step(k, x)`` after each step's bookkeeping (e.g. a progress bar).
+    """
+    rule = stuck_rule or StuckRule.for_params(world.params)
+    budget = world.max_steps if max_steps is None else int(max_steps)
+    detector = StuckDetector(rule)
+    acc = MetricsAccumulator(world.obstacles, world.params, keep_series=keep_series)
+    x = world.positions.copy()
+    yaws = world.yaws
+    xs, sigmas = [], []
+    outcome = STUCK
+    k = 0
+    while True:
+        u, sigma = step(world, x, yaws, deactivation=deactivation)
+        acc.update(x, sigma)
+        if record:
+            xs.append(x.copy())
+            sigmas.append(sigma)
+        s = arc_lengths(x, world.path)
+        if on_step is not None:
+            on_step(k, x)
+        if is_success(s, world.finish_arc_length):
+            outcome = SUCCESS
+            break
+        if detector.update(k, s) or k >= budget:
+            break
+        x = x + u
+        k += 1
+    series = ({key: np.array(v, dtype=np.float64) for key, v in acc.series.items()}
+              if keep_series else None)
+    return RunResult(
+        names=world.names, leader=world.leader, metrics=acc.result(outcome, k),
+        positions=np.array(xs) if record else None,
+        sigma=np.array(sigmas, dtype=bool) if record else None, series=series)
