@@ -1,0 +1,273 @@
+"""Messages <-> arrays for lf_nav: the only module of the package where the two meet.
+
+- lf_msgs/LocalObservation <-> `lf_nav.core.LocalObservation` (body frame of robot i);
+- `lf_nav.core.ControlResult` -> lf_msgs/ControlState;
+- `ControlResult` -> visualization_msgs/MarkerArray (sensing range d_s, preserved and
+  deactivated links, the u_i arrow);
+- nav_msgs/Odometry and geometry_msgs/PoseStamped -> planar pose arrays;
+- (v, w) -> geometry_msgs/Twist.
+
+Array fields of messages arrive as ``array.array('d')``; they are read with `numpy.asarray`.
+"""
+
+from __future__ import annotations
+
+import array
+import math
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+from builtin_interfaces.msg import Time
+from geometry_msgs.msg import Point, PoseStamped, Quaternion, Twist, Vector3
+from lf_msgs.msg import ControlState as ControlStateMsg
+from lf_msgs.msg import LocalObservation as LocalObservationMsg
+from nav_msgs.msg import Odometry
+from numpy.typing import NDArray
+from std_msgs.msg import ColorRGBA, Header
+from visualization_msgs.msg import Marker, MarkerArray
+
+from lf_nav.core.controller import ControlResult
+from lf_nav.core.observation import LocalObservation
+
+__all__ = [
+    "ObservationError", "Pose2D", "ns_from_time", "time_from_ns", "observation_from_msg",
+    "observation_to_msg", "control_state_msg", "markers_msg", "pose_from_odometry",
+    "pose_from_pose_stamped", "yaw_from_quaternion", "twist_msg",
+]
+
+#: Marker colours (RGBA): preserved link, deactivated link, sensing range, u_i.
+COLOR_PRESERVED = (0.1, 0.8, 0.1, 1.0)
+COLOR_DEACTIVATED = (0.9, 0.2, 0.2, 0.6)
+COLOR_RANGE = (0.3, 0.5, 1.0, 0.5)
+COLOR_INPUT = (1.0, 0.8, 0.0, 1.0)
+_CIRCLE_POINTS = 72
+
+
+class ObservationError(ValueError):
+    """A LocalObservation message that must not be used; ``reason`` says why."""
+
+    def __init__(self, reason: str) -> None:
+        super().__init__(reason)
+        self.reason = reason
+
+
+@dataclass(frozen=True)
+class Pose2D:
+    """A planar pose and (optionally) its body-frame velocity.
+
+    Attributes
+    ----------
+    stamp_ns : int
+        Header stamp [ns; sim time].
+    xy : NDArray[np.float64], shape (2,)
+        Position [m; the message's frame].
+    yaw : float
+        Heading [rad; the message's frame].
+    v, w : float
+        Forward speed [m/s] and yaw rate [rad/s] (body frame); 0 for a PoseStamped.
+    """
+
+    stamp_ns: int
+    xy: NDArray[np.float64]
+    yaw: float
+    v: float = 0.0
+    w: float = 0.0
+
+    def is_finite(self) -> bool:
+        """Return True when every component is finite."""
+        return bool(np.isfinite(self.xy).all() and math.isfinite(self.yaw)
+                    and math.isfinite(self.v) and math.isfinite(self.w))
+
+
+def ns_from_time(stamp: Time) -> int:
+    """Return a builtin_interfaces/Time as integer nanoseconds."""
+    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+
+
+def time_from_ns(ns: int) -> Time:
+    """Return integer nanoseconds as builtin_interfaces/Time."""
+    sec, nanosec = divmod(int(ns), 1_000_000_000)
+    return Time(sec=sec, nanosec=nanosec)
+
+
+def _column(values: Sequence[float]) -> NDArray[np.float64]:
+    return np.asarray(values, dtype=np.float64).reshape(-1)
+
+
+def _stack(name: str, *columns: Sequence[float]) -> NDArray[np.float64]:
+    cols = [_column(c) for c in columns]
+    if len({c.size for c in cols}) != 1:
+        raise ObservationError(f"malformed: {name} arrays have different lengths "
+                               f"{[c.size for c in cols]}")
+    out = np.column_stack(cols) if cols[0].size else np.zeros((0, len(cols)))
+    if not np.isfinite(out).all():
+        raise ObservationError(f"non-finite (NaN/inf) value in {name}")
+    return out
+
+
+def observation_from_msg(msg: LocalObservationMsg,
+                         expected_frame: str | None = None) -> LocalObservation:
+    """Return the core observation of a LocalObservation message.
+
+    Parameters
+    ----------
+    msg : lf_msgs.msg.LocalObservation
+        The message [m; body frame of robot i].
+    expected_frame : str, optional
+        Required ``header.frame_id`` (``"<robot>/base_link"``); None skips the check.
+
+    Returns
+    -------
+    LocalObservation
+        robots (n, 2), obstacle_points (p, 2), obstacle_circles (c, 3) [m; body frame].
+
+    Raises
+    ------
+    ObservationError
+        Wrong frame, arrays of different lengths, NaN/inf, a robot at the origin or a circle
+        radius <= 0; ``reason`` names the problem.
+    """
+    if expected_frame is not None and msg.header.frame_id != expected_frame:
+        raise ObservationError(f"malformed: frame_id {msg.header.frame_id!r}, expected "
+                               f"{expected_frame!r}")
+    robots = _stack("robot_x/robot_y", msg.robot_x, msg.robot_y)
+    points = _stack("obstacle_x/obstacle_y", msg.obstacle_x, msg.obstacle_y)
+    circles = _stack("circle_x/circle_y/circle_r", msg.circle_x, msg.circle_y, msg.circle_r)
+    if robots.size and np.any(np.all(robots == 0.0, axis=1)):
+        raise ObservationError("malformed: a robot at the origin (x_ji = 0)")
+    if circles.size and np.any(circles[:, 2] <= 0.0):
+        raise ObservationError("malformed: circle radius <= 0")
+    return LocalObservation(robots=robots, obstacle_points=points, obstacle_circles=circles)
+
+
+def _doubles(values: NDArray[np.float64]) -> array.array:
+    return array.array("d", np.asarray(values, dtype=np.float64).reshape(-1).tolist())
+
+
+def observation_to_msg(obs: LocalObservation, stamp_ns: int,
+                       frame_id: str) -> LocalObservationMsg:
+    """Return a LocalObservation message for `obs` [m; body frame `frame_id`]."""
+    msg = LocalObservationMsg()
+    msg.header = Header(stamp=time_from_ns(stamp_ns), frame_id=frame_id)
+    robots = np.asarray(obs.robots, dtype=np.float64).reshape(-1, 2)
+    points = np.asarray(obs.obstacle_points, dtype=np.float64).reshape(-1, 2)
+    circles = np.asarray(obs.obstacle_circles, dtype=np.float64).reshape(-1, 3)
+    msg.robot_x, msg.robot_y = _doubles(robots[:, 0]), _doubles(robots[:, 1])
+    msg.obstacle_x, msg.obstacle_y = _doubles(points[:, 0]), _doubles(points[:, 1])
+    msg.circle_x, msg.circle_y = _doubles(circles[:, 0]), _doubles(circles[:, 1])
+    msg.circle_r = _doubles(circles[:, 2])
+    return msg
+
+
+def _vector3(xy: NDArray[np.float64]) -> Vector3:
+    return Vector3(x=float(xy[0]), y=float(xy[1]), z=0.0)
+
+
+def control_state_msg(result: ControlResult, obs: LocalObservation,
+                      header: Header) -> ControlStateMsg:
+    """Return the ControlState of one plan.
+
+    Parameters
+    ----------
+    result : ControlResult
+        From `compute_input` [m; body frame at plan time].
+    obs : LocalObservation
+        The observation `result` was computed from (its rows index ``result.neighbors``).
+    header : std_msgs.msg.Header
+        Stamp of the observation, frame ``"<robot>/base_link"``.
+
+    Returns
+    -------
+    lf_msgs.msg.ControlState
+        u, v, the bounds of (49) (+inf where a bound does not apply), the neighbours N_i and
+        whether each link is preserved (sigma_ij = 1).
+    """
+    msg = ControlStateMsg()
+    msg.header = header
+    msg.u, msg.v = _vector3(result.u), _vector3(result.v)
+    for key in ("u_bar", "u_bar_con1", "u_bar_con2", "u_bar_col", "u_bar_obs", "u_bar_los"):
+        setattr(msg, key, float(result.bounds.get(key, math.inf)))
+    robots = np.asarray(obs.robots, dtype=np.float64).reshape(-1, 2)
+    mask = np.asarray(result.neighbors, dtype=bool)
+    msg.neighbor_x, msg.neighbor_y = _doubles(robots[mask, 0]), _doubles(robots[mask, 1])
+    msg.preserved = [bool(s) for s in np.asarray(result.sigma, dtype=bool)[mask]]
+    return msg
+
+
+def _color(rgba: tuple[float, float, float, float]) -> ColorRGBA:
+    return ColorRGBA(r=rgba[0], g=rgba[1], b=rgba[2], a=rgba[3])
+
+
+def _marker(header: Header, ns: str, marker_id: int, kind: int, width: float,
+            rgba: tuple[float, float, float, float], points: NDArray[np.float64]) -> Marker:
+    m = Marker()
+    m.header = header
+    m.ns, m.id, m.type, m.action = ns, marker_id, kind, Marker.ADD
+    m.pose.orientation.w = 1.0
+    m.scale.x = width
+    if kind == Marker.ARROW:
+        m.scale.y, m.scale.z = 2.0 * width, 2.0 * width
+    m.color = _color(rgba)
+    m.points = [Point(x=float(p[0]), y=float(p[1]), z=0.0) for p in points]
+    return m
+
+
+def markers_msg(result: ControlResult, obs: LocalObservation, d_s: float,
+                header: Header, ns: str = "lf") -> MarkerArray:
+    """Return RViz/Foxglove markers of one plan, in robot i's body frame ``header.frame_id``.
+
+    Markers (namespace `ns`): id 0 the sensing range circle of radius `d_s` [m]; id 1 the
+    preserved links (sigma_ij = 1, green LINE_LIST); id 2 the deactivated links (j in N_i with
+    sigma_ij = 0, red LINE_LIST); id 3 the u_i arrow [m; body frame]. An empty LINE_LIST is
+    published with action DELETE so that stale links disappear.
+    """
+    angles = np.linspace(0.0, 2.0 * math.pi, _CIRCLE_POINTS + 1)
+    circle = d_s * np.column_stack([np.cos(angles), np.sin(angles)])
+    robots = np.asarray(obs.robots, dtype=np.float64).reshape(-1, 2)
+    neighbors = np.asarray(result.neighbors, dtype=bool)
+    sigma = np.asarray(result.sigma, dtype=bool)
+    out = MarkerArray()
+    out.markers.append(_marker(header, ns, 0, Marker.LINE_STRIP, 0.01, COLOR_RANGE, circle))
+    for marker_id, mask, rgba in ((1, neighbors & sigma, COLOR_PRESERVED),
+                                  (2, neighbors & ~sigma, COLOR_DEACTIVATED)):
+        ends = robots[mask]
+        pts = np.zeros((2 * ends.shape[0], 2))
+        pts[1::2] = ends
+        m = _marker(header, ns, marker_id, Marker.LINE_LIST, 0.015, rgba, pts)
+        if not ends.shape[0]:
+            m.action = Marker.DELETE
+        out.markers.append(m)
+    u = np.asarray(result.u, dtype=np.float64).reshape(2)
+    out.markers.append(_marker(header, ns, 3, Marker.ARROW, 0.01, COLOR_INPUT,
+                               np.vstack([np.zeros(2), u])))
+    return out
+
+
+def yaw_from_quaternion(q: Quaternion) -> float:
+    """Return the yaw [rad] of a quaternion (rotation about z; roll and pitch ignored)."""
+    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+
+
+def pose_from_odometry(msg: Odometry) -> Pose2D:
+    """Return the planar pose [m, rad; ``header.frame_id``] and body twist of an Odometry."""
+    p = msg.pose.pose
+    return Pose2D(stamp_ns=ns_from_time(msg.header.stamp),
+                  xy=np.array([p.position.x, p.position.y], dtype=np.float64),
+                  yaw=yaw_from_quaternion(p.orientation),
+                  v=float(msg.twist.twist.linear.x), w=float(msg.twist.twist.angular.z))
+
+
+def pose_from_pose_stamped(msg: PoseStamped) -> Pose2D:
+    """Return the planar pose [m, rad; ``header.frame_id``] of a PoseStamped (zero twist)."""
+    p = msg.pose
+    return Pose2D(stamp_ns=ns_from_time(msg.header.stamp),
+                  xy=np.array([p.position.x, p.position.y], dtype=np.float64),
+                  yaw=yaw_from_quaternion(p.orientation))
+
+
+def twist_msg(v: float = 0.0, w: float = 0.0) -> Twist:
+    """Return a Twist with forward speed `v` [m/s] and yaw rate `w` [rad/s]."""
+    msg = Twist()
+    msg.linear.x, msg.angular.z = float(v), float(w)
+    return msg

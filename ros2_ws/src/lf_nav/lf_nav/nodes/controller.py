@@ -1,0 +1,349 @@
+"""The per-robot controller: local observation -> u_i (the paper's Sec. IV) -> rotate-then-drive.
+
+One process per robot, node ``controller`` in namespace ``/<robot>``. Every control period T it
+plans u_i = `lf_nav.core.compute_input` from its newest observation (the leader also from its
+mocap pose and its target path) and executes it Kobuki-style with `lf_nav.drive` (Sec. VI):
+rotate in place toward u_i, then drive straight, at rest at every period boundary. Time is the
+stamp of the robot's own odometry (sim time), so lockstep runs are deterministic.
+
+Topics (relative; the node lives in ``/<robot>``)
+-------------------------------------------------
+subscribes ``observation`` (lf_msgs/LocalObservation, frame ``<robot>/base_link``), ``odom``
+(nav_msgs/Odometry); leader only: ``mocap_pose`` (geometry_msgs/PoseStamped, world frame),
+which resolves to ``/mocap/<robot>/pose`` unless remapped.
+publishes ``cmd_vel`` (geometry_msgs/Twist, at every odom tick), ``control_state``
+(lf_msgs/ControlState, every plan), ``markers`` (visualization_msgs/MarkerArray, every plan),
+``tick_done`` (std_msgs/Header, lockstep only, stamp t_k after cmd_vel for [t_k, t_k + dt)).
+
+See docs/CONTROLLER.md for the parameters and the argument why executed prefixes of u_i keep
+the guarantees of Theorems 1-3.
+"""
+
+from __future__ import annotations
+
+import collections
+import math
+import sys
+import time
+from typing import Deque
+
+import numpy as np
+import rclpy
+from geometry_msgs.msg import PoseStamped, Twist
+from lf_msgs.msg import ControlState
+from lf_msgs.msg import LocalObservation as LocalObservationMsg
+from nav_msgs.msg import Odometry
+from rclpy.clock import Clock, ClockType
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from std_msgs.msg import Header
+from visualization_msgs.msg import MarkerArray
+
+from lf_nav import conversions as conv
+from lf_nav import drive
+from lf_nav.core.controller import compute_input
+from lf_nav.core.leader import path_to_body
+from lf_nav.core.params import ParameterError
+from lf_nav.ros_params import declare, declare_path, descriptor, load_params
+
+__all__ = ["Controller", "main"]
+
+#: Data topics: reliable, keep last 10 (as the lf_sim nodes).
+QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
+                 history=HistoryPolicy.KEEP_LAST)
+#: Two stamps closer than this are the same instant; a stamp this close to k T is boundary k.
+STAMP_TOL_NS = 1000
+#: Odometry interval assumed until two odometry messages have been seen [s].
+DEFAULT_DT = 0.05
+#: Seconds between two warnings of the same kind.
+WARN_PERIOD = 2.0
+ROLES = ("leader", "follower")
+
+
+class Controller(Node):
+    """Decentralized leader/follower controller of one robot (see the module docstring)."""
+
+    def __init__(self, **kwargs) -> None:
+        super().__init__("controller", **kwargs)
+        self._robot = self.get_namespace().strip("/")
+        self._frame = f"{self._robot}/base_link" if self._robot else "base_link"
+        self._warned: dict[str, float] = {}
+        self._declare_parameters()
+        self._T_ns = int(round(self._params.T * 1e9))
+        self._obs: Deque[LocalObservationMsg] = collections.deque(maxlen=50)
+        self._mocap: Deque[conv.Pose2D] = collections.deque(maxlen=50)
+        self._tracker: drive.TrackerState | None = None
+        self._last_index: int | None = None     # period index of the last plan
+        self._last_odom_ns: int | None = None
+        self._dt = min(DEFAULT_DT, self._params.T)
+        self._pending: conv.Pose2D | None = None    # lockstep: odom at a boundary, waiting
+        self._pending_since = 0.0
+        self.plans = 0
+
+        self._cmd_pub = self.create_publisher(Twist, "cmd_vel", QOS)
+        self._state_pub = self.create_publisher(ControlState, "control_state", QOS)
+        self._marker_pub = self.create_publisher(MarkerArray, "markers", QOS)
+        self._done_pub = self.create_publisher(Header, "tick_done", QOS) if self._lockstep \
+            else None
+        self.create_subscription(LocalObservationMsg, "observation", self._on_observation, QOS)
+        self.create_subscription(Odometry, "odom", self._on_odom, QOS)
+        self.mocap_topic = ""
+        if self._leader:
+            self.mocap_topic = self._mocap_topic()
+            self.create_subscription(PoseStamped, self.mocap_topic, self._on_mocap, QOS)
+        if self._observation_timeout < self._params.T:
+            self.get_logger().warning(
+                f"observation_timeout {self._observation_timeout:g} s < T "
+                f"{self._params.T:g} s: the robot stops mid-period unless observations come "
+                f"faster than 1/T")
+        if self._lockstep:
+            self.create_timer(0.25, self._check_wait, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self.get_logger().info(
+            f"{self._role} controller for {self._robot or '/'}: T={self._params.T:g} s, "
+            f"lockstep={self._lockstep}, deactivation={self._deactivation}, "
+            f"use_circles={self._use_circles}"
+            + (f", mocap {self.mocap_topic}, path of {len(self._path)} points"
+               if self._leader else ""))
+
+    # ---------------------------------------------------------------- parameters
+    def _declare_parameters(self) -> None:
+        """Declare and check everything; raise ParameterError naming the culprit."""
+        self._params = load_params(self)
+        self._role = declare(self, "role", "follower", descriptor("'leader' or 'follower'"))
+        if self._role not in ROLES:
+            raise ParameterError(f"parameter 'role' must be one of {ROLES}, got {self._role!r}")
+        self._leader = self._role == "leader"
+        flat = declare_path(self)
+        self._path = np.zeros((0, 2))
+        if self._leader:
+            if len(flat) < 2 or len(flat) % 2 or not np.isfinite(flat).all():
+                raise ParameterError(
+                    "parameter 'path' must be a finite [x0, y0, x1, y1, ...] array with at "
+                    f"least one point for role 'leader', got {flat!r}")
+            self._path = np.asarray(flat, dtype=np.float64).reshape(-1, 2)
+        self._deactivation = declare(self, "deactivation", True, descriptor(
+            "link deactivation (24); false keeps every E_n link (Fig. 7 comparison)"))
+        self._use_circles = declare(self, "use_circles", False, descriptor(
+            "u_bar_obs from the observation's circles, Appendix D (104)-(108)"))
+        self._lockstep = declare(self, "lockstep", False, descriptor(
+            "lockstep protocol: wait for the observation stamped t_k at boundaries, publish "
+            "tick_done"))
+        self._observation_timeout = declare(self, "observation_timeout", 1.0, descriptor(
+            "an observation (or the leader's mocap pose) older than this stops the robot",
+            "s; sim time", 1e-3, math.inf))
+        self._wait_timeout = declare(self, "lockstep_wait_timeout", 10.0, descriptor(
+            "lockstep: give up waiting for the boundary observation after this, stop and "
+            "publish tick_done", "s; wall time", 0.1, math.inf))
+        limits = {}
+        for name, default, text, unit, lo, hi in (
+                ("heading_tolerance", 0.05, "largest heading error when the straight drive "
+                 "starts", "rad", 1e-4, 1.5),
+                ("kp_heading", 4.0, "cap on the rotation rate, w <= kp_heading |heading "
+                 "error|", "1/s", 1e-3, math.inf),
+                ("brake_fraction", 0.8, "fraction of a_max / alpha_max the braking plan uses "
+                 "(margin for the base's limiter)", "-", 0.05, 1.0),
+                ("v_max", 0.7, "forward speed limit (Kobuki)", "m/s", 1e-3, math.inf),
+                ("w_max", math.pi, "yaw rate limit (Kobuki)", "rad/s", 1e-3, math.inf),
+                ("a_max", 0.3, "linear acceleration limit (Kobuki smoother)", "m/s^2", 1e-3,
+                 math.inf),
+                ("alpha_max", 3.5, "angular acceleration limit (Kobuki smoother)", "rad/s^2",
+                 1e-3, math.inf)):
+            limits[name] = declare(self, name, default, descriptor(text, unit, lo, hi))
+        try:
+            self._limits = drive.DriveLimits(**limits)
+        except ValueError as exc:
+            raise ParameterError(str(exc)) from None
+
+    def _mocap_topic(self) -> str:
+        """``mocap_pose`` if remapped, else the architecture's ``/mocap/<robot>/pose``."""
+        remapped = self.resolve_topic_name("mocap_pose")
+        if remapped != self.resolve_topic_name("mocap_pose", only_expand=True):
+            return "mocap_pose"
+        if not self._robot:
+            raise ParameterError("the leader needs a namespace /<robot> (for /mocap/<robot>/"
+                                 "pose) or a remap of mocap_pose")
+        return f"/mocap/{self._robot}/pose"
+
+    # ---------------------------------------------------------------- callbacks
+    def _on_observation(self, msg: LocalObservationMsg) -> None:
+        self._obs.append(msg)
+        self._try_pending()
+
+    def _on_mocap(self, msg: PoseStamped) -> None:
+        self._mocap.append(conv.pose_from_pose_stamped(msg))
+        self._try_pending()
+
+    def _on_odom(self, msg: Odometry) -> None:
+        pose = conv.pose_from_odometry(msg)
+        if self._last_odom_ns is not None and pose.stamp_ns > self._last_odom_ns:
+            self._dt = min(max((pose.stamp_ns - self._last_odom_ns) * 1e-9, 1e-3),
+                           self._params.T)
+        self._last_odom_ns = pose.stamp_ns
+        if self._pending is not None:   # a newer tick while waiting: the old one is released
+            self._release(self._pending, "lockstep: a newer odom arrived while waiting for "
+                                         "the boundary observation")
+        if not pose.is_finite():
+            self._stop("odom contains NaN/inf")
+            self._act(pose)
+            return self._tick_done(pose.stamp_ns)
+        index = self._period_index(pose.stamp_ns)
+        if self._lockstep and self._on_boundary(pose.stamp_ns) and index != self._last_index:
+            self._pending, self._pending_since = pose, time.monotonic()
+            return self._try_pending()
+        if not self._lockstep and (self._last_index is None or index > self._last_index):
+            self._plan(pose, self._newest_observation(), self._newest_mocap(), index)
+        self._check_fresh(pose.stamp_ns)
+        self._act(pose)
+        self._tick_done(pose.stamp_ns)
+
+    def _try_pending(self) -> None:
+        """Lockstep: plan at the waiting boundary once its observation (and mocap) arrived."""
+        pose = self._pending
+        if pose is None:
+            return
+        obs = next((m for m in reversed(self._obs)
+                    if abs(conv.ns_from_time(m.header.stamp) - pose.stamp_ns) <= STAMP_TOL_NS),
+                   None)
+        mocap = next((m for m in reversed(self._mocap)
+                      if abs(m.stamp_ns - pose.stamp_ns) <= STAMP_TOL_NS), None)
+        if obs is None or (self._leader and mocap is None):
+            return
+        self._pending = None
+        self._plan(pose, obs, mocap, self._period_index(pose.stamp_ns))
+        self._act(pose)
+        self._tick_done(pose.stamp_ns)
+
+    def _check_wait(self) -> None:
+        """Lockstep safety net (wall clock): never block the simulator forever."""
+        if self._pending is not None and \
+                time.monotonic() - self._pending_since > self._wait_timeout:
+            self._release(self._pending, f"lockstep: no observation"
+                          f"{' / mocap pose' if self._leader else ''} stamped "
+                          f"{self._pending.stamp_ns * 1e-9:.3f} s within "
+                          f"{self._wait_timeout:g} s (wall)")
+
+    def _release(self, pose: conv.Pose2D, reason: str) -> None:
+        self._pending = None
+        self._last_index = self._period_index(pose.stamp_ns)
+        self._stop(reason)
+        self._act(pose)
+        self._tick_done(pose.stamp_ns)
+
+    # ---------------------------------------------------------------- planning and acting
+    def _period_index(self, stamp_ns: int) -> int:
+        return (stamp_ns + STAMP_TOL_NS) // self._T_ns
+
+    def _on_boundary(self, stamp_ns: int) -> bool:
+        return (stamp_ns + STAMP_TOL_NS) % self._T_ns <= 2 * STAMP_TOL_NS
+
+    def _newest_observation(self) -> LocalObservationMsg | None:
+        return self._obs[-1] if self._obs else None
+
+    def _newest_mocap(self) -> conv.Pose2D | None:
+        return self._mocap[-1] if self._mocap else None
+
+    def _age(self, now_ns: int, stamp_ns: int) -> float:
+        return (now_ns - stamp_ns) * 1e-9
+
+    def _stale_reason(self, now_ns: int, obs: LocalObservationMsg | None,
+                      mocap: conv.Pose2D | None) -> str | None:
+        timeout = self._observation_timeout
+        if obs is None:
+            return "no observation received yet"
+        age = self._age(now_ns, conv.ns_from_time(obs.header.stamp))
+        if age > timeout:
+            return f"observation stale: {age:.3f} s old > observation_timeout {timeout:g} s"
+        if self._leader:
+            if mocap is None:
+                return "no mocap pose received yet"
+            age = self._age(now_ns, mocap.stamp_ns)
+            if age > timeout:
+                return f"mocap pose stale: {age:.3f} s old > observation_timeout {timeout:g} s"
+            if not mocap.is_finite():
+                return "mocap pose contains NaN/inf"
+        return None
+
+    def _check_fresh(self, now_ns: int) -> None:
+        """Abort the period's motion when the inputs went stale while executing it."""
+        if self._tracker is not None and self._tracker.phase != drive.DONE:
+            reason = self._stale_reason(now_ns, self._newest_observation(), self._newest_mocap())
+            if reason is not None:
+                self._stop(reason)
+
+    def _plan(self, pose: conv.Pose2D, obs_msg: LocalObservationMsg | None,
+              mocap: conv.Pose2D | None, index: int) -> None:
+        """Compute u_i from the observation and start tracking it; stop on any bad input."""
+        limits = self._limits
+        if abs(pose.v) > limits.rest_speed or abs(pose.w) > limits.rest_rate:
+            self._stop(f"not at rest at the period boundary (v={pose.v:.3g} m/s, "
+                       f"w={pose.w:.3g} rad/s); waiting")
+            return
+        reason = self._stale_reason(pose.stamp_ns, obs_msg, mocap)
+        if reason is not None:
+            return self._stop(reason)
+        try:
+            obs = conv.observation_from_msg(obs_msg, self._frame)
+            path_body = (path_to_body(self._path, mocap.xy, mocap.yaw)
+                         if self._leader else None)
+            result = compute_input(obs, self._params, path_body=path_body,
+                                   deactivation=self._deactivation,
+                                   use_circles=self._use_circles)
+        except conv.ObservationError as exc:
+            return self._stop(f"observation rejected: {exc.reason}")
+        except (ValueError, FloatingPointError) as exc:
+            return self._stop(f"compute_input refused the observation: {exc}")
+        self._last_index = index
+        t_end = (index + 1) * self._T_ns * 1e-9
+        self._tracker = drive.start(drive.plan_segment(pose.xy, pose.yaw, result.u, t_end),
+                                    limits)
+        self.plans += 1
+        header = Header(stamp=obs_msg.header.stamp, frame_id=self._frame)
+        self._state_pub.publish(conv.control_state_msg(result, obs, header))
+        self._marker_pub.publish(conv.markers_msg(result, obs, self._params.d_s, header,
+                                                  ns=self._robot or "lf"))
+
+    def _act(self, pose: conv.Pose2D) -> None:
+        """Publish cmd_vel for [t, t + dt): the tracker's command, or zero without a plan."""
+        if self._tracker is None:
+            self._cmd_pub.publish(conv.twist_msg())
+            return
+        self._tracker, cmd = drive.step(self._tracker, pose.xy, pose.yaw, pose.v, pose.w,
+                                        pose.stamp_ns * 1e-9, self._dt, self._limits)
+        self._cmd_pub.publish(conv.twist_msg(cmd.v, cmd.w))
+
+    def _stop(self, reason: str) -> None:
+        """Drop the plan (`_act` then commands zero twist); warn, throttled per kind."""
+        self._tracker = None
+        kind = reason.split(":")[0]
+        now = time.monotonic()
+        if now - self._warned.get(kind, -math.inf) >= WARN_PERIOD:
+            self._warned[kind] = now
+            self.get_logger().warning(f"stopping: {reason}")
+
+    def _tick_done(self, stamp_ns: int) -> None:
+        if self._done_pub is not None:
+            self._done_pub.publish(Header(stamp=conv.time_from_ns(stamp_ns),
+                                          frame_id=self._frame))
+
+
+def main(args: list[str] | None = None) -> None:
+    """Run one controller; exit with status 2 when the parameters are refused."""
+    rclpy.init(args=args)
+    try:
+        node = Controller()
+    except ParameterError as exc:
+        rclpy.logging.get_logger("controller").fatal(f"refusing to start: {exc}")
+        rclpy.try_shutdown()
+        sys.exit(2)
+    try:
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,312 @@
+"""lf_nav controller node, in-process with fake peers (odometry, sensor, mocap) over DDS.
+
+The test plays the base: it publishes odom, waits for the controller's cmd_vel for that tick,
+integrates it with Kobuki's acceleration limiter and publishes the next odom.
+"""
+
+from __future__ import annotations
+
+import math
+import subprocess
+
+import numpy as np
+import pytest
+
+rclpy = pytest.importorskip("rclpy")
+
+from geometry_msgs.msg import PoseStamped, Twist  # noqa: E402
+from lf_msgs.msg import ControlState  # noqa: E402
+from lf_msgs.msg import LocalObservation as LocalObservationMsg  # noqa: E402
+from nav_msgs.msg import Odometry  # noqa: E402
+from rclpy.parameter import Parameter  # noqa: E402
+from std_msgs.msg import Header  # noqa: E402
+from visualization_msgs.msg import MarkerArray  # noqa: E402
+
+from lf_nav import conversions as conv  # noqa: E402
+from lf_nav.core import PRESETS, LocalObservation, compute_input, params_from_mapping  # noqa
+from lf_nav.core.leader import path_to_body  # noqa: E402
+from lf_nav.core.params import ParameterError  # noqa: E402
+from lf_nav.nodes.controller import QOS, Controller  # noqa: E402
+from ros_helpers import spin_until  # noqa: E402
+
+NS = "robot_0"
+FRAME = f"{NS}/base_link"
+DT = 0.02
+NEIGHBOUR = np.array([[0.3, 0.85]])   # left-ahead, beyond d_r: the follower moves toward it
+
+
+class Base:
+    """Unicycle behind Kobuki's limiter (a_max 0.3, alpha_max 3.5), semi-implicit Euler."""
+
+    def __init__(self, yaw: float = 0.0) -> None:
+        self.xy, self.yaw, self.v, self.w = np.zeros(2), yaw, 0.0, 0.0
+
+    def tick(self, cmd: Twist) -> None:
+        self.v += float(np.clip(cmd.linear.x - self.v, -0.3 * DT, 0.3 * DT))
+        self.w += float(np.clip(cmd.angular.z - self.w, -3.5 * DT, 3.5 * DT))
+        mid = self.yaw + 0.5 * self.w * DT
+        self.xy = self.xy + self.v * DT * np.array([math.cos(mid), math.sin(mid)])
+        self.yaw += self.w * DT
+
+
+class Peer:
+    """Fake simulator/sensor/mocap around one controller; records what the controller says."""
+
+    def __init__(self, context, executor, overrides: dict) -> None:
+        params = [Parameter(k, value=v) for k, v in overrides.items()]
+        self.controller = Controller(context=context, namespace=NS, parameter_overrides=params)
+        self.node = rclpy.node.Node("peer", namespace=NS, context=context)
+        self.executor = executor
+        executor.add_node(self.controller)
+        executor.add_node(self.node)
+        self.events: list[tuple[str, object]] = []
+        for kind, typ, topic in (("cmd", Twist, "cmd_vel"), ("state", ControlState,
+                                 "control_state"), ("markers", MarkerArray, "markers"),
+                                 ("done", Header, "tick_done")):
+            self.node.create_subscription(typ, topic, self._recorder(kind), QOS)
+        self.odom_pub = self.node.create_publisher(Odometry, "odom", QOS)
+        self.obs_pub = self.node.create_publisher(LocalObservationMsg, "observation", QOS)
+        self.mocap_pub = self.node.create_publisher(PoseStamped, f"/mocap/{NS}/pose", QOS)
+        assert spin_until(executor, self._connected, 10.0), "controller did not connect"
+
+    def _recorder(self, kind: str):
+        return lambda msg: self.events.append((kind, msg))
+
+    def _connected(self) -> bool:
+        pubs = (self.odom_pub, self.obs_pub)
+        return all(p.get_subscription_count() >= 1 for p in pubs) and \
+            self.node.count_publishers("cmd_vel") >= 1 and \
+            self.controller.count_subscribers("control_state") >= 1
+
+    def of(self, kind: str) -> list:
+        return [m for k, m in self.events if k == kind]
+
+    def publish_obs(self, t: float, robots=NEIGHBOUR, frame: str = FRAME,
+                    msg: LocalObservationMsg | None = None) -> None:
+        if msg is None:
+            msg = conv.observation_to_msg(LocalObservation(robots=np.asarray(robots, float)),
+                                          int(round(t * 1e9)), frame)
+        self.obs_pub.publish(msg)
+
+    def publish_mocap(self, t: float, xy, yaw: float) -> None:
+        msg = PoseStamped()
+        msg.header.stamp, msg.header.frame_id = conv.time_from_ns(int(round(t * 1e9))), "world"
+        msg.pose.position.x, msg.pose.position.y = float(xy[0]), float(xy[1])
+        msg.pose.orientation.z, msg.pose.orientation.w = math.sin(yaw / 2), math.cos(yaw / 2)
+        self.mocap_pub.publish(msg)
+
+    def odom(self, t: float, base: Base, wait_for: str = "cmd") -> Twist | None:
+        """Publish odom at t; return the cmd_vel answering it (None if none within 5 s)."""
+        msg = Odometry()
+        msg.header.stamp = conv.time_from_ns(int(round(t * 1e9)))
+        msg.header.frame_id, msg.child_frame_id = f"{NS}/odom", FRAME
+        msg.pose.pose.position.x, msg.pose.pose.position.y = float(base.xy[0]), float(base.xy[1])
+        msg.pose.pose.orientation.z = math.sin(base.yaw / 2)
+        msg.pose.pose.orientation.w = math.cos(base.yaw / 2)
+        msg.twist.twist.linear.x, msg.twist.twist.angular.z = base.v, base.w
+        n = len(self.of(wait_for))
+        self.odom_pub.publish(msg)
+        if not spin_until(self.executor, lambda: len(self.of(wait_for)) > n, 5.0):
+            return None
+        return self.of("cmd")[-1]
+
+    def spin_for(self, seconds: float) -> None:
+        spin_until(self.executor, lambda: False, seconds)
+
+
+@pytest.fixture
+def make_peer(ros_context, executor):
+    peers = []
+
+    def make(**overrides) -> Peer:
+        peer = Peer(ros_context, executor, overrides)
+        peers.append(peer)
+        return peer
+
+    yield make
+    for p in peers:
+        p.controller.destroy_node()
+        p.node.destroy_node()
+
+
+def run_period(peer: Peer, base: Base, period: float, obs_each_tick: bool = True):
+    """Drive the base through one period from t = 0; return the commands."""
+    cmds = []
+    for k in range(int(round(period / DT))):
+        if obs_each_tick:
+            peer.publish_obs(k * DT)
+        cmd = peer.odom(k * DT, base)
+        assert cmd is not None, f"no cmd_vel for the odom at t={k * DT:.2f}"
+        cmds.append((cmd.linear.x, cmd.angular.z))
+        base.tick(cmd)
+    return cmds
+
+
+def test_follower_rotates_then_drives_u(make_peer) -> None:
+    """Pure rotation toward u_i (left: w > 0), then pure forward motion of length ||u_i||."""
+    period = 2.0
+    peer = make_peer(T=period)
+    params = params_from_mapping({"T": period})
+    expected = compute_input(LocalObservation(robots=NEIGHBOUR), params)
+    length = float(np.hypot(*expected.u))
+    assert length > 1e-3, "the crafted observation should make the follower move"
+    peer.publish_obs(0.0)
+    assert spin_until(peer.executor, lambda: len(peer.controller._obs) > 0, 5.0)
+    base = Base()
+    cmds = run_period(peer, base, period)
+
+    moving = [c for c in cmds if c != (0.0, 0.0)]
+    assert moving and moving[0][0] == 0.0 and moving[0][1] > 0.0, \
+        f"first command must be a pure left rotation, got {moving[:1]}"
+    first_fwd = next(k for k, c in enumerate(moving) if c[0] > 0.0)
+    assert all(c[0] == 0.0 and c[1] > 0.0 for c in moving[:first_fwd]), "not pure rotation"
+    assert all(c[1] == 0.0 and c[0] > 0.0 for c in moving[first_fwd:]), "not pure forward"
+    assert cmds[-1] == (0.0, 0.0) and abs(base.v) < 1e-9 and abs(base.w) < 1e-9
+
+    travelled = float(np.hypot(*base.xy))
+    assert travelled <= length + 1e-9, f"drove {travelled:.6f} m > ||u|| {length:.6f} m"
+    assert travelled == pytest.approx(length, abs=5e-4)
+    heading = math.atan2(expected.u[1], expected.u[0])
+    assert abs(math.atan2(base.xy[1], base.xy[0]) - heading) <= 0.05 + 1e-6
+    assert abs(base.yaw - heading) <= 0.05
+
+    states = peer.of("state")
+    assert len(states) == 1, "exactly one plan in one period"
+    np.testing.assert_allclose([states[0].u.x, states[0].u.y], expected.u, atol=1e-12)
+    assert states[0].header.frame_id == FRAME
+    assert list(states[0].preserved) == [bool(s) for s in expected.sigma[expected.neighbors]]
+    markers = peer.of("markers")[0].markers
+    assert [m.id for m in markers] == [0, 1, 2, 3]
+    assert all(m.header.frame_id == FRAME for m in markers)
+    assert markers[3].points[1].x == pytest.approx(expected.u[0])
+
+
+def test_stale_observation_gives_zero_twist(make_peer) -> None:
+    peer = make_peer(observation_timeout=0.5)
+    peer.publish_obs(0.0)
+    assert spin_until(peer.executor, lambda: len(peer.controller._obs) > 0, 5.0)
+    cmd = peer.odom(3.0, Base())
+    assert cmd is not None and (cmd.linear.x, cmd.angular.z) == (0.0, 0.0)
+    assert peer.controller._tracker is None and not peer.of("state")
+
+
+def test_no_observation_at_all_gives_zero_twist(make_peer) -> None:
+    cmd = make_peer().odom(0.0, Base())
+    assert cmd is not None and (cmd.linear.x, cmd.angular.z) == (0.0, 0.0)
+
+
+def _bad_observations():
+    nan = conv.observation_to_msg(LocalObservation(robots=np.array([[math.nan, 0.5]])), 0,
+                                  FRAME)
+    mismatched = conv.observation_to_msg(LocalObservation(robots=NEIGHBOUR), 0, FRAME)
+    mismatched.robot_y = [0.5, 0.6]
+    inf_obstacle = conv.observation_to_msg(
+        LocalObservation(robots=NEIGHBOUR, obstacle_points=np.array([[math.inf, 0.0]])), 0,
+        FRAME)
+    wrong_frame = conv.observation_to_msg(LocalObservation(robots=NEIGHBOUR), 0,
+                                          "robot_7/base_link")
+    return {"nan": nan, "mismatched": mismatched, "inf_obstacle": inf_obstacle,
+            "wrong_frame": wrong_frame}
+
+
+@pytest.mark.parametrize("case", sorted(_bad_observations()))
+def test_bad_observation_gives_zero_twist_and_no_control_state(make_peer, case) -> None:
+    peer = make_peer(T=2.0)
+    peer.publish_obs(0.0, msg=_bad_observations()[case])
+    assert spin_until(peer.executor, lambda: len(peer.controller._obs) > 0, 5.0)
+    base = Base()
+    for k in range(5):
+        cmd = peer.odom(k * DT, base)
+        assert cmd is not None and (cmd.linear.x, cmd.angular.z) == (0.0, 0.0), case
+    assert not peer.of("state") and not peer.of("markers"), case
+    assert peer.controller.plans == 0
+
+
+def test_lockstep_tick_done_only_after_the_boundary_observation(make_peer) -> None:
+    peer = make_peer(T=1.0, lockstep=True)
+    base = Base()
+    assert peer.odom(0.0, base, wait_for="done") is None or not peer.of("done")
+    peer.spin_for(0.3)   # bounded wait for something that must not happen
+    assert not peer.of("done"), "tick_done before the boundary observation arrived"
+    assert not peer.of("cmd"), "cmd_vel before the boundary observation arrived"
+    peer.publish_obs(0.5)   # wrong stamp: still waiting
+    peer.spin_for(0.2)
+    assert not peer.of("done")
+    peer.publish_obs(0.0)
+    assert spin_until(peer.executor, lambda: peer.of("done"), 5.0), "no tick_done"
+    kinds = [k for k, _ in peer.events if k in ("cmd", "done")]
+    assert kinds == ["cmd", "done"], f"cmd_vel must precede tick_done, got {kinds}"
+    assert conv.ns_from_time(peer.of("done")[0].stamp) == 0
+    assert len(peer.of("state")) == 1
+    first = peer.of("cmd")[0]
+    assert first.linear.x == 0.0 and first.angular.z > 0.0
+    # Between boundaries tick_done follows every odom without a new observation.
+    for k in range(1, 4):
+        base.tick(peer.of("cmd")[-1])
+        assert peer.odom(k * DT, base, wait_for="done") is not None
+        assert conv.ns_from_time(peer.of("done")[-1].stamp) == int(round(k * DT * 1e9))
+    assert len(peer.of("state")) == 1
+
+
+def test_leader_plans_from_mocap_and_path(make_peer) -> None:
+    path = [0.0, 0.0, 0.0, 5.0]   # straight up the world y axis
+    peer = make_peer(T=1.0, lockstep=True, role="leader", path=path)
+    assert peer.controller.mocap_topic == f"/mocap/{NS}/pose"
+    assert spin_until(peer.executor, lambda: peer.mocap_pub.get_subscription_count(), 5.0)
+    base = Base()
+    peer.publish_obs(0.0)
+    assert peer.odom(0.0, base, wait_for="done") is None, "planned without the mocap pose"
+    peer.publish_mocap(0.0, (0.0, 0.0), 0.0)
+    assert spin_until(peer.executor, lambda: peer.of("done"), 5.0)
+    params = params_from_mapping({"T": 1.0})
+    world = np.asarray(path, float).reshape(-1, 2)
+    expected = compute_input(LocalObservation(robots=NEIGHBOUR), params,
+                             path_body=path_to_body(world, np.zeros(2), 0.0))
+    state = peer.of("state")[0]
+    np.testing.assert_allclose([state.u.x, state.u.y], expected.u, atol=1e-12)
+    assert peer.of("cmd")[0].angular.z > 0.0, "the path is to the left: rotate left"
+
+
+def test_leader_with_stale_mocap_stops(make_peer) -> None:
+    peer = make_peer(T=1.0, role="leader", path=[0.0, 0.0, 5.0, 0.0], observation_timeout=0.5)
+    assert spin_until(peer.executor, lambda: peer.mocap_pub.get_subscription_count(), 5.0)
+    peer.publish_mocap(0.0, (0.0, 0.0), 0.0)
+    peer.publish_obs(2.0)
+    assert spin_until(peer.executor, lambda: len(peer.controller._mocap) > 0
+                      and len(peer.controller._obs) > 0, 5.0)
+    cmd = peer.odom(2.0, Base())
+    assert (cmd.linear.x, cmd.angular.z) == (0.0, 0.0) and not peer.of("state")
+
+
+@pytest.mark.parametrize("overrides, name", [
+    ({"d_s": -1.0}, "d_s"),
+    ({"heading_tolerance": 3.0}, "heading_tolerance"),
+    ({"a_max": 0.0}, "a_max"),
+    ({"d_c": 0.95}, "d_c"),
+    ({"T": 0.0}, "T"),
+    ({"role": "boss"}, "role"),
+    ({"role": "leader"}, "path"),
+    ({"role": "leader", "path": [0.0, 1.0, 2.0]}, "path"),
+])
+def test_refuses_to_start_on_bad_parameters(ros_context, overrides, name) -> None:
+    params = [Parameter(k, value=v) for k, v in overrides.items()]
+    with pytest.raises(ParameterError, match=name):
+        Controller(context=ros_context, namespace=NS, parameter_overrides=params)
+
+
+def test_parameters_have_descriptors_with_ranges(make_peer) -> None:
+    node = make_peer().controller
+    for spec_name in [s.name for s in __import__("lf_nav.core.params", fromlist=["x"])
+                      .PARAMETER_TABLE] + ["v_max", "heading_tolerance", "observation_timeout"]:
+        desc = node.describe_parameter(spec_name)
+        assert desc.description and desc.floating_point_range, spec_name
+    assert node.get_parameter("d_s").value == PRESETS["simulation"].d_s
+
+
+def test_ros2_run_refuses_out_of_range_parameter(ros_domain) -> None:
+    out = subprocess.run(["ros2", "run", "lf_nav", "controller", "--ros-args", "-r",
+                          f"__ns:=/{NS}", "-p", "d_s:=-1.0"], capture_output=True, text=True,
+                         timeout=60, env={**__import__("os").environ,
+                                          "ROS_DOMAIN_ID": str(ros_domain)})
+    assert out.returncode == 2, out
+    assert "d_s" in out.stderr + out.stdout and "refusing to start" in out.stderr + out.stdout
