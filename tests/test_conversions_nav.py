@@ -1,0 +1,124 @@
+"""lf_nav.conversions: messages <-> arrays (no executor needed)."""
+
+from __future__ import annotations
+
+import array
+import math
+
+import numpy as np
+import pytest
+
+pytest.importorskip("rclpy")
+
+from geometry_msgs.msg import PoseStamped  # noqa: E402
+from lf_msgs.msg import LocalObservation as LocalObservationMsg  # noqa: E402
+from nav_msgs.msg import Odometry  # noqa: E402
+from std_msgs.msg import Header  # noqa: E402
+from visualization_msgs.msg import Marker  # noqa: E402
+
+from lf_nav import conversions as conv  # noqa: E402
+from lf_nav.core import LocalObservation, compute_input, params_from_mapping  # noqa: E402
+
+FRAME = "robot_3/base_link"
+
+
+def _obs() -> LocalObservation:
+    return LocalObservation(robots=np.array([[0.5, 0.1], [-0.4, 0.6], [1.5, 0.0]]),
+                            obstacle_points=np.array([[0.3, -0.4]]),
+                            obstacle_circles=np.array([[0.2, -0.6, 0.1]]))
+
+
+def test_observation_round_trip() -> None:
+    obs = _obs()
+    msg = conv.observation_to_msg(obs, 1_500_000_000, FRAME)
+    assert isinstance(msg.robot_x, array.array)
+    assert msg.header.stamp.sec == 1 and msg.header.stamp.nanosec == 500_000_000
+    back = conv.observation_from_msg(msg, FRAME)
+    np.testing.assert_array_equal(back.robots, obs.robots)
+    np.testing.assert_array_equal(back.obstacle_points, obs.obstacle_points)
+    np.testing.assert_array_equal(back.obstacle_circles, obs.obstacle_circles)
+    assert back.robots.dtype == np.float64 and back.robots.shape == (3, 2)
+
+
+def test_empty_observation_has_the_core_shapes() -> None:
+    back = conv.observation_from_msg(LocalObservationMsg(), None)
+    assert back.robots.shape == (0, 2) and back.obstacle_points.shape == (0, 2)
+    assert back.obstacle_circles.shape == (0, 3)
+
+
+@pytest.mark.parametrize("field, values, reason", [
+    ("robot_y", [0.1], "different lengths"),
+    ("obstacle_x", [0.1, 0.2], "different lengths"),
+    ("circle_r", [], "different lengths"),
+    ("robot_x", [math.nan, 0.0, 1.0], "NaN"),
+    ("obstacle_y", [math.inf], "NaN/inf"),
+    ("circle_r", [-0.1], "radius"),
+])
+def test_malformed_observation_is_rejected_with_a_reason(field, values, reason) -> None:
+    msg = conv.observation_to_msg(_obs(), 0, FRAME)
+    setattr(msg, field, values)
+    with pytest.raises(conv.ObservationError, match=reason):
+        conv.observation_from_msg(msg, FRAME)
+
+
+def test_wrong_frame_and_robot_at_origin_are_rejected() -> None:
+    msg = conv.observation_to_msg(_obs(), 0, FRAME)
+    with pytest.raises(conv.ObservationError, match="frame_id"):
+        conv.observation_from_msg(msg, "robot_4/base_link")
+    msg.robot_x[0], msg.robot_y[0] = 0.0, 0.0
+    with pytest.raises(conv.ObservationError, match="origin"):
+        conv.observation_from_msg(msg, FRAME)
+
+
+def test_control_state_and_markers() -> None:
+    obs = _obs()
+    result = compute_input(obs, params_from_mapping({}))
+    header = Header(frame_id=FRAME)
+    header.stamp.sec = 7
+    msg = conv.control_state_msg(result, obs, header)
+    assert (msg.u.x, msg.u.y) == (result.u[0], result.u[1])
+    assert (msg.v.x, msg.v.y) == (result.v[0], result.v[1])
+    assert msg.u_bar == result.bounds["u_bar"] and msg.u_bar_col == result.bounds["u_bar_col"]
+    n = int(result.neighbors.sum())
+    assert n == 2, "the robot at 1.5 m is beyond d_n = 1"
+    assert len(msg.neighbor_x) == len(msg.neighbor_y) == len(msg.preserved) == n
+    np.testing.assert_array_equal(np.column_stack([msg.neighbor_x, msg.neighbor_y]),
+                                  obs.robots[result.neighbors])
+    assert msg.header.stamp.sec == 7 and msg.header.frame_id == FRAME
+
+    markers = conv.markers_msg(result, obs, 2.0, header, ns="robot_3").markers
+    assert [m.type for m in markers] == [Marker.LINE_STRIP, Marker.LINE_LIST, Marker.LINE_LIST,
+                                         Marker.ARROW]
+    radii = [math.hypot(p.x, p.y) for p in markers[0].points]
+    np.testing.assert_allclose(radii, 2.0)
+    preserved = int((result.neighbors & result.sigma).sum())
+    assert len(markers[1].points) == 2 * preserved
+    assert len(markers[2].points) == 2 * (n - preserved)
+    assert markers[1].color != markers[2].color
+    assert (markers[3].points[1].x, markers[3].points[1].y) == (result.u[0], result.u[1])
+
+
+def test_pose_conversions() -> None:
+    odom = Odometry()
+    odom.header.stamp.sec, odom.header.stamp.nanosec = 2, 10
+    odom.pose.pose.position.x, odom.pose.pose.position.y = 1.0, -2.0
+    yaw = 2.5
+    odom.pose.pose.orientation.z, odom.pose.pose.orientation.w = math.sin(yaw / 2), \
+        math.cos(yaw / 2)
+    odom.twist.twist.linear.x, odom.twist.twist.angular.z = 0.2, -0.3
+    pose = conv.pose_from_odometry(odom)
+    assert pose.stamp_ns == 2_000_000_010
+    np.testing.assert_array_equal(pose.xy, [1.0, -2.0])
+    assert pose.yaw == pytest.approx(yaw) and (pose.v, pose.w) == (0.2, -0.3)
+    assert pose.is_finite()
+    ps = PoseStamped()
+    ps.pose.orientation.z, ps.pose.orientation.w = math.sin(-1.0), math.cos(-1.0)
+    ps.pose.position.x = math.nan
+    p2 = conv.pose_from_pose_stamped(ps)
+    assert p2.yaw == pytest.approx(-2.0) and not p2.is_finite()
+
+
+def test_twist_and_time() -> None:
+    t = conv.twist_msg(0.1, -0.2)
+    assert (t.linear.x, t.angular.z, t.linear.y, t.angular.x) == (0.1, -0.2, 0.0, 0.0)
+    assert conv.ns_from_time(conv.time_from_ns(12_345_678_901)) == 12_345_678_901
