@@ -310,3 +310,36 @@ def test_ros2_run_refuses_out_of_range_parameter(ros_domain) -> None:
                                           "ROS_DOMAIN_ID": str(ros_domain)})
     assert out.returncode == 2, out
     assert "d_s" in out.stderr + out.stdout and "refusing to start" in out.stderr + out.stdout
+
+
+def test_lockstep_closed_loop_over_many_periods(make_peer) -> None:
+    """Experiment preset (T = 0.5 s): a fake sensor sees a static neighbour 90 degrees to the
+    left; the follower turns over several periods, is at rest at every boundary, never moves
+    more than the planned ||u_i|| in a period, and closes in on d_r."""
+    peer = make_peer(preset="experiment", lockstep=True)
+    params = PRESETS["experiment"]
+    period_ticks = int(round(params.T / DT))
+    neighbour = np.array([0.0, 0.78])
+    base = Base()
+    start_xy, planned = base.xy.copy(), None
+    for k in range(12 * period_ticks):
+        t = k * DT
+        if k % period_ticks == 0:
+            assert abs(base.v) < 1e-9 and abs(base.w) < 1e-9, f"moving at boundary t={t:.2f}"
+            if planned is not None:
+                moved = float(np.hypot(*(base.xy - start_xy)))
+                assert moved <= planned + 1e-9, f"period moved {moved:.5f} > {planned:.5f}"
+            c, s = math.cos(base.yaw), math.sin(base.yaw)
+            rel = np.array([[c, s], [-s, c]]) @ (neighbour - base.xy)
+            peer.publish_obs(t, robots=rel[None, :])
+            start_xy = base.xy.copy()
+        assert peer.odom(t, base, wait_for="done") is not None, f"no tick_done at t={t:.2f}"
+        if k % period_ticks == 0:
+            state = peer.of("state")[-1]
+            planned = math.hypot(state.u.x, state.u.y)
+        base.tick(peer.of("cmd")[-1])
+    assert len(peer.of("state")) == 12
+    gap = float(np.hypot(*(neighbour - base.xy)))
+    print(f"closed loop: final distance {gap:.4f} m, yaw {base.yaw:.3f} rad")
+    assert gap < 0.78 - 0.02, f"did not approach the neighbour: distance {gap:.3f}"
+    assert gap > params.d_c
