@@ -133,7 +133,7 @@ class BagReader:
         """Raw messages in log-time order, optionally only ``topics`` and from ``start_ns``."""
         wanted = list(topics) if topics is not None else None
         for schema, channel, msg in self._reader.iter_messages(
-                topics=wanted, start_time=start_ns, log_time_order=True):
+                topics=wanted, starting_at=start_ns, log_time_order=True):
             yield RawMessage(int(msg.log_time), int(msg.publish_time), channel.topic,
                              schema.name if schema else "", bytes(msg.data))
 

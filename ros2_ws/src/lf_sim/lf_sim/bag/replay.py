@@ -1,0 +1,117 @@
+"""Replay schedule: bag in, ``(time, topic, message bytes)`` out. No ROS here.
+
+Message k of the bag, logged at ``t_k`` [ns], is due ``(t_k - t_0) / 1e9 / rate - start``
+seconds [wall] after replay starts, where ``t_0`` is the bag's first log time and ``start``
+[s of bag time] skips the head of the bag. ``/clock``:
+
+* the bag holds ``/clock`` (every bag of the stack: the simulator publishes it): it is replayed
+  like any topic, and no other clock is made (never two clocks);
+* the bag has none: a ``rosgraph_msgs/Clock`` carrying the bag time ``t_k`` is scheduled at
+  ``clock_hz`` (what ``ros2 bag play --clock`` does), and before each burst of messages.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import heapq
+import struct
+from typing import Iterable, Iterator, Sequence
+
+from lf_sim.bag.reader import BagReader, RawMessage
+
+CLOCK_TOPIC = "/clock"
+CLOCK_TYPE = "rosgraph_msgs/msg/Clock"
+
+
+@dataclasses.dataclass(frozen=True)
+class Scheduled:
+    """One publication of a replay: due ``offset_s`` [s; wall, since replay start]."""
+
+    offset_s: float
+    bag_time_ns: int
+    topic: str
+    type: str
+    data: bytes
+
+
+def clock_cdr(t_ns: int) -> bytes:
+    """CDR (little endian) of ``rosgraph_msgs/Clock{clock: builtin_interfaces/Time(t_ns)}``."""
+    sec, nsec = divmod(int(t_ns), 1_000_000_000)
+    return b"\x00\x01\x00\x00" + struct.pack("<iI", sec, nsec)
+
+
+def _offset(t_ns: int, t0_ns: int, rate: float, start_s: float) -> float:
+    return ((t_ns - t0_ns) / 1e9 - start_s) / rate
+
+
+def message_schedule(messages: Iterable[RawMessage], t0_ns: int, *, rate: float = 1.0,
+                     start_s: float = 0.0) -> Iterator[Scheduled]:
+    """Due times of recorded messages (log-time order in, same order out)."""
+    for m in messages:
+        off = _offset(m.log_time_ns, t0_ns, rate, start_s)
+        if off >= 0.0:
+            yield Scheduled(off, m.log_time_ns, m.topic, m.type, m.data)
+
+
+def clock_schedule(t0_ns: int, t1_ns: int, *, rate: float = 1.0, start_s: float = 0.0,
+                   clock_hz: float = 100.0) -> Iterator[Scheduled]:
+    """A synthesized ``/clock`` every ``1/clock_hz`` s of bag time over [t0 + start, t1]."""
+    if clock_hz <= 0:
+        return
+    step_ns = int(round(1e9 / clock_hz))
+    t = t0_ns + int(round(start_s * 1e9))
+    while t <= t1_ns:
+        yield Scheduled(_offset(t, t0_ns, rate, start_s), t, CLOCK_TOPIC, CLOCK_TYPE,
+                        clock_cdr(t))
+        t += step_ns
+
+
+def validate_options(rate: float, start_s: float) -> list[str]:
+    """Every broken rule of the replay options (empty when fine)."""
+    errors = []
+    if not rate > 0:
+        errors.append(f"--rate must be > 0, got {rate}")
+    if start_s < 0:
+        errors.append(f"--start must be >= 0 s, got {start_s}")
+    return errors
+
+
+def plan(reader: BagReader, *, topics: Sequence[str] | None = None, rate: float = 1.0,
+         start_s: float = 0.0, clock_hz: float = 100.0) -> Iterator[Scheduled]:
+    """The whole replay of one pass over ``reader``'s bag, in due-time order.
+
+    Parameters
+    ----------
+    topics : sequence of str, optional
+        Replay only these (``/clock`` from the bag is always kept when present).
+    rate : float
+        Playback speed factor (2 = twice as fast).
+    start_s : float
+        Seconds of bag time to skip.
+    clock_hz : float
+        Rate [Hz of bag time] of the synthesized ``/clock`` when the bag has none; 0 = none.
+    """
+    errors = validate_options(rate, start_s)
+    if errors:
+        raise ValueError("; ".join(errors))
+    wanted = None
+    if topics:
+        wanted = list(dict.fromkeys(list(topics) + ([CLOCK_TOPIC] if CLOCK_TOPIC in
+                                                    reader.topics else [])))
+    t0 = reader.start_ns
+    start_ns = t0 + int(start_s * 1e9)
+    msgs = message_schedule(reader.messages(wanted, start_ns=start_ns), t0, rate=rate,
+                            start_s=start_s)
+    if CLOCK_TOPIC in reader.topics:
+        return msgs
+    clock = clock_schedule(t0, reader.end_ns, rate=rate, start_s=start_s, clock_hz=clock_hz)
+    # clock first on equal due times, so consumers see the time before the data stamped at it
+    return heapq.merge(clock, msgs, key=lambda s: (s.offset_s, s.topic != CLOCK_TOPIC))
+
+
+def replay_topics(reader: BagReader, topics: Sequence[str] | None = None) -> dict[str, str]:
+    """Topic -> type of everything a replay publishes (including a synthesized ``/clock``)."""
+    out = {n: t.type for n, t in reader.topics.items() if not topics or n in topics
+           or n == CLOCK_TOPIC}
+    out.setdefault(CLOCK_TOPIC, CLOCK_TYPE)
+    return out
