@@ -1,0 +1,116 @@
+"""``lf_sim mocap``: a motion-capture-style pose source.
+
+Subscribes ``/<robot>/ground_truth`` for the world's robots and publishes
+``geometry_msgs/PoseStamped`` on ``/mocap/<robot>/pose`` (frame ``world``, the shape of
+vrpn_mocap's ``/vrpn_mocap/<body>/pose``) for every ground-truth stamp that is a multiple of the
+period 1 / ``rate`` (sim time). The pose keeps the measurement stamp.
+
+Optional imperfections: Gaussian noise (``noise_std_xy`` [m] per axis, ``noise_std_yaw`` [rad]),
+``latency`` (delivery delayed by this much sim time, the stamp unchanged) and ``dropout``
+(probability that a pose is not published). Each robot draws from its own generator seeded
+with (``seed``, robot index), so the draws do not depend on callback order. In lockstep latency
+and dropout are refused (the sensor would wait for a pose that never comes).
+"""
+
+from __future__ import annotations
+
+import heapq
+from typing import Any
+
+import numpy as np
+from geometry_msgs.msg import PoseStamped
+from nav_msgs.msg import Odometry
+from rclpy.node import Node
+
+from lf_sim import conversions as conv
+from lf_sim.nodes._common import DATA_QOS, NodeConfigError, declare, load_world_param, run_node
+
+_NS = 1_000_000_000
+
+
+class Mocap(Node):
+    """The pose source node (see the module docstring)."""
+
+    NODE_NAME = 'mocap'
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__(self.NODE_NAME, **kwargs)
+        world = load_world_param(self)
+        self.names = world.names
+        rate = declare(self, 'rate', 20.0, 'publication rate: stamps that are multiples of '
+                       '1 / rate', lo=1e-3, hi=10000.0, unit='Hz')
+        self.period_ns = int(round(_NS / rate))
+        self.std_xy = declare(self, 'noise_std_xy', 0.0, 'std of the Gaussian position noise '
+                              'per axis', lo=0.0, hi=10.0, unit='m')
+        self.std_yaw = declare(self, 'noise_std_yaw', 0.0, 'std of the Gaussian yaw noise',
+                               lo=0.0, hi=10.0, unit='rad')
+        seed = declare(self, 'seed', 0, 'seed of the noise and dropout draws', lo=0,
+                       hi=2 ** 31 - 1)
+        self.latency_ns = int(round(_NS * declare(
+            self, 'latency', 0.0, 'delivery delay (sim time)', lo=0.0, hi=10.0, unit='s')))
+        self.dropout = declare(self, 'dropout', 0.0, 'probability that a pose is dropped',
+                               lo=0.0, hi=1.0)
+        lockstep = declare(self, 'lockstep', False, 'the simulator runs in lockstep: latency '
+                           'and dropout are refused')
+        if lockstep and self.latency_ns > 0:
+            raise NodeConfigError("parameter 'latency' must be 0 in lockstep (a late pose "
+                                  'would stall the lockstep)')
+        if lockstep and self.dropout > 0.0:
+            raise NodeConfigError("parameter 'dropout' must be 0 in lockstep (a dropped pose "
+                                  'would stall the lockstep)')
+        self.rngs = [np.random.default_rng([int(seed), i]) for i in range(len(self.names))]
+        self.pubs = [self.create_publisher(PoseStamped, f'/mocap/{r}/pose', DATA_QOS)
+                     for r in self.names]
+        self.last_ns = [-1] * len(self.names)
+        self.last_pose: list = [None] * len(self.names)
+        self.queue: list = []            # (due [ns], sequence, robot index, message)
+        self.seq = 0
+        self.received = 0                # ground-truth messages taken
+        self.dt_checked = False
+        for i, r in enumerate(self.names):
+            self.create_subscription(Odometry, f'/{r}/ground_truth',
+                                     lambda m, i=i: self._on_ground_truth(i, m), DATA_QOS)
+        self.get_logger().info(f'{len(self.names)} robots at {rate:g} Hz, noise '
+                               f'{self.std_xy:g} m / {self.std_yaw:g} rad, latency '
+                               f'{self.latency_ns / _NS:g} s, dropout {self.dropout:g}')
+
+    def _on_ground_truth(self, i: int, msg: Odometry) -> None:
+        ns, x, y, yaw = conv.pose_from_odometry(msg)
+        self.received += 1
+        self._flush(ns)
+        if ns % self.period_ns or ns < self.last_ns[i]:
+            return                         # not a multiple of the period, or out of order
+        if ns == self.last_ns[i]:          # the simulator re-sent a tick: re-send the pose
+            if self.last_pose[i] is not None and self.latency_ns == 0:
+                self.pubs[i].publish(self.last_pose[i])
+            return
+        self.last_ns[i] = ns
+        self.last_pose[i] = None
+        rng = self.rngs[i]
+        if self.std_xy > 0.0:
+            x, y = x + rng.normal(0.0, self.std_xy), y + rng.normal(0.0, self.std_xy)
+        if self.std_yaw > 0.0:
+            yaw = yaw + rng.normal(0.0, self.std_yaw)
+        if self.dropout > 0.0 and rng.uniform() < self.dropout:
+            return
+        pose = conv.pose_stamped_msg(ns, 'world', x, y, yaw)
+        self.last_pose[i] = pose
+        if self.latency_ns == 0:
+            self.pubs[i].publish(pose)
+        else:
+            heapq.heappush(self.queue, (ns + self.latency_ns, self.seq, i, pose))
+            self.seq += 1
+
+    def _flush(self, now_ns: int) -> None:
+        while self.queue and self.queue[0][0] <= now_ns:
+            _, _, i, pose = heapq.heappop(self.queue)
+            self.pubs[i].publish(pose)
+
+
+def main(args=None) -> int:
+    """Run the mocap node."""
+    return run_node(Mocap, args)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

@@ -1,0 +1,133 @@
+"""``lf_sim sensor``: emulation of each robot's on-board sensing, from the mocap poses.
+
+Subscribes only ``/mocap/<robot>/pose`` for the world's robots and knows the world's (virtual)
+obstacles. For a pose stamp t it publishes every robot's ``lf_msgs/LocalObservation`` on
+``/<robot>/observation`` (stamp t, frame ``<robot>/base_link``) computed by
+``lf_nav.core.sensing.observe``: the robots within d_s whose line of sight keeps clearance d_l,
+(7) and (8), and the obstacle points of (9) and (10) by a ray cast with ``n_rays`` rays, plus the
+hit circles in the Appendix D ``circles`` mode.
+
+A frame (stamp t) is published when it holds every robot's pose stamped t. Free-running only
+(``lockstep: false``): when a pose at least ``frame_timeout`` newer arrives, an incomplete older
+frame is published anyway, the missing robots taken at their last pose if it is at most
+``max_pose_age`` old, and left out otherwise (a left-out robot gets no observation and is seen
+by nobody). In lockstep an incomplete frame is never published, so runs stay deterministic.
+"""
+
+from __future__ import annotations
+
+import collections
+from typing import Any
+
+import numpy as np
+from geometry_msgs.msg import PoseStamped
+from lf_msgs.msg import LocalObservation as LocalObservationMsg
+from rclpy.node import Node
+
+from lf_nav.core.sensing import observe
+from lf_sim import conversions as conv
+from lf_sim.nodes._common import (DATA_QOS, declare, declare_core_params, load_world_param,
+                                  run_node)
+
+_NS = 1_000_000_000
+
+
+class Sensor(Node):
+    """The sensor emulation node (see the module docstring)."""
+
+    NODE_NAME = 'sensor'
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__(self.NODE_NAME, **kwargs)
+        world = load_world_param(self)
+        self.params = declare_core_params(self, world.params)
+        self.names = world.names
+        self.n = len(self.names)
+        self.obstacles = world.obstacles
+        self.n_rays = declare(self, 'n_rays', int(world.n_rays), 'rays of the emulated range '
+                              'sensor over 360 deg, (9)-(10)', lo=1, hi=1_000_000)
+        self.circles = declare(self, 'circles', bool(world.circles_mode),
+                               'Appendix D mode: also report the obstacle circles hit')
+        self.lockstep = declare(self, 'lockstep', False,
+                                'never publish an incomplete frame (deterministic runs)')
+        self.max_age_ns = int(round(_NS * declare(
+            self, 'max_pose_age', 0.5, 'free-running: oldest last-known pose used in an '
+            'incomplete frame (sim time)', lo=0.0, hi=1e3, unit='s')))
+        self.timeout_ns = int(round(_NS * declare(
+            self, 'frame_timeout', 0.1, 'free-running: publish an incomplete frame once a pose '
+            'this much newer arrives (sim time)', lo=0.0, hi=1e3, unit='s')))
+        self.frames: dict[int, dict[int, tuple[float, float, float]]] = {}
+        # The last few poses of each robot, for incomplete frames (free-running only).
+        self.history = [collections.deque(maxlen=16) for _ in range(self.n)]
+        self.published_ns = -1
+        self.cache: dict[int, LocalObservationMsg] = {}
+        self.frames_published = 0
+        self.frames_incomplete = 0
+        self.pubs = [self.create_publisher(LocalObservationMsg, f'/{r}/observation', DATA_QOS)
+                     for r in self.names]
+        for i, r in enumerate(self.names):
+            self.create_subscription(PoseStamped, f'/mocap/{r}/pose',
+                                     lambda m, i=i: self._on_pose(i, m), DATA_QOS)
+        self.get_logger().info(f'{self.n} robots, {len(self.obstacles.segments)} obstacle '
+                               f'edges + {len(self.obstacles.circles)} circles, {self.n_rays} '
+                               f'rays, circles mode {self.circles}, d_s = {self.params.d_s:g} m,'
+                               f' d_l = {self.params.d_l:g} m')
+
+    def _on_pose(self, i: int, msg: PoseStamped) -> None:
+        ns, x, y, yaw = conv.pose_from_pose_stamped(msg)
+        if ns <= self.published_ns:
+            if ns == self.published_ns and i in self.cache:
+                self.pubs[i].publish(self.cache[i])     # a re-sent tick: re-send the view
+            return
+        self.history[i].append((ns, x, y, yaw))
+        frame = self.frames.setdefault(ns, {})
+        frame[i] = (x, y, yaw)
+        if len(frame) == self.n:
+            if not self.lockstep:
+                for old in sorted(t for t in self.frames if t < ns):
+                    self._publish(old)
+            self._publish(ns)
+        elif not self.lockstep:
+            for old in sorted(t for t in self.frames if ns - t >= self.timeout_ns and t < ns):
+                self._publish(old)
+
+    def _publish(self, ns: int) -> None:
+        frame = self.frames.pop(ns)
+        for t in [t for t in self.frames if t < ns]:
+            del self.frames[t]
+        observers = sorted(frame)
+        members = dict(frame)
+        if len(frame) < self.n:
+            self.frames_incomplete += 1
+            for j, hist in enumerate(self.history):
+                older = [p for p in hist if p[0] <= ns]
+                if j not in members and older:
+                    last = max(older)
+                    if ns - last[0] <= self.max_age_ns:
+                        members[j] = last[1:]
+            left_out = [self.names[j] for j in range(self.n) if j not in members]
+            self.get_logger().warning(
+                f'frame {ns / _NS:.3f} s incomplete: no pose from '
+                + ', '.join(self.names[j] for j in range(self.n) if j not in frame)
+                + (f'; left out: {", ".join(left_out)}' if left_out else ''),
+                throttle_duration_sec=5.0)
+        order = sorted(members)
+        poses = np.array([members[j] for j in order], dtype=np.float64).reshape(-1, 3)
+        self.cache = {}
+        for i in observers:
+            obs = observe(poses[:, :2], poses[:, 2], order.index(i), self.obstacles,
+                          self.params, self.n_rays, circles=self.circles)
+            msg = conv.observation_msg(obs, ns, f'{self.names[i]}/base_link')
+            self.cache[i] = msg
+            self.pubs[i].publish(msg)
+        self.published_ns = ns
+        self.frames_published += 1
+
+
+def main(args=None) -> int:
+    """Run the sensor node."""
+    return run_node(Sensor, args)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())
