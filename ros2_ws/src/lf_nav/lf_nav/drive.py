@@ -73,7 +73,7 @@ class DriveLimits:
     a_max: float = 0.3
     alpha_max: float = 3.5
     heading_tolerance: float = 0.05
-    kp_heading: float = 4.0
+    kp_heading: float = 10.0
     brake_fraction: float = 0.8
     min_segment: float = 1e-4
     arrive_tolerance: float = 1e-4

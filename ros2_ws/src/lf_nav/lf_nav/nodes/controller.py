@@ -139,7 +139,7 @@ class Controller(Node):
         for name, default, text, unit, lo, hi in (
                 ("heading_tolerance", 0.05, "largest heading error when the straight drive "
                  "starts", "rad", 1e-4, 1.5),
-                ("kp_heading", 4.0, "cap on the rotation rate, w <= kp_heading |heading "
+                ("kp_heading", 10.0, "cap on the rotation rate, w <= kp_heading |heading "
                  "error|", "1/s", 1e-3, math.inf),
                 ("brake_fraction", 0.8, "fraction of a_max / alpha_max the braking plan uses "
                  "(margin for the base's limiter)", "-", 0.05, 1.0),
