@@ -1,0 +1,283 @@
+"""Bag -> arrays -> the batch simulator's metrics and the paper's figures.
+
+Steps (each a plain function, testable without ROS):
+
+1. :func:`ground_truth_tracks`: every ``/<robot>/ground_truth`` (nav_msgs/Odometry, world
+   frame) of the bag, decoded with the definitions embedded in the bag: per robot the header
+   stamps [s; sim time], positions (T_i, 2) [m; world frame] and yaws (T_i,) [rad].
+2. :func:`resample`: onto one time grid for all robots. ``grid="period"`` (default): the
+   multiples of the control period T (``params.T``) inside the span every robot covers, so a
+   grid step is a step k of the paper's model (1), as in the batch simulator (whose stuck rule
+   counts steps). ``grid="stamps"``: the first robot's ground-truth stamps in that span.
+   Positions are interpolated linearly in time and yaws on the unwrapped angle; in lockstep
+   runs every robot is stamped at the same physics ticks, so grid points are samples, not
+   interpolations.
+3. :func:`analyze_arrays`: G_sigma(k) from the core (``lf_nav.core.graph.sigma_graph``, each
+   robot's own decision, at that step's yaws) and ``lf_sim.model.metrics.compute_metrics`` /
+   ``time_series``: the same keys and the same code as the batch simulator's ``metrics.json``.
+4. :func:`write_figures`: trajectories with obstacles; Figs. 12-14 (``lf_sim.plots.
+   plot_time_series``); Fig. 15-style snapshots (``lf_sim.plots.plot_snapshots``).
+
+The world (obstacles, parameters, leader, path, finish) is not in the bag: it is the ``--world``
+file, else ``<bag>/world.yaml``, else ``<bag>/../world.yaml`` (where
+``scripts/spawn_robots.sh`` stores a copy of the world it ran), see :func:`find_world`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import os
+from pathlib import Path
+from typing import Any, Callable, Iterable, Sequence
+
+import numpy as np
+from numpy.typing import NDArray
+
+from lf_sim.bag.reader import BagReader, typestore_from_msgdefs
+
+GROUND_TRUTH_SUFFIX = "/ground_truth"
+ODOMETRY_TYPE = "nav_msgs/msg/Odometry"
+GRIDS = ("period", "stamps")
+
+
+class AnalysisError(RuntimeError):
+    """The bag (or world) cannot be analyzed; the message says why."""
+
+
+@dataclasses.dataclass
+class Track:
+    """One robot's ground truth: stamps [s; sim time], xy (T, 2) [m; world], yaw (T,) [rad]."""
+
+    name: str
+    t: NDArray[np.float64]
+    xy: NDArray[np.float64]
+    yaw: NDArray[np.float64]
+
+
+@dataclasses.dataclass
+class Trajectory:
+    """All robots on one grid: t (K,) [s], positions (K, N, 2) [m], yaws (K, N) [rad]."""
+
+    names: list[str]
+    t: NDArray[np.float64]
+    positions: NDArray[np.float64]
+    yaws: NDArray[np.float64]
+
+
+def ground_truth_topics(topics: dict[str, str]) -> dict[str, str]:
+    """Robot name -> topic of every ``/<robot>/ground_truth`` Odometry topic (topic -> type in)."""
+    out = {}
+    for name, msgtype in sorted(topics.items()):
+        if name.endswith(GROUND_TRUTH_SUFFIX) and msgtype == ODOMETRY_TYPE:
+            robot = name[1:-len(GROUND_TRUTH_SUFFIX)]
+            if robot and "/" not in robot:
+                out[robot] = name
+    return out
+
+
+def yaw_of(qx: float, qy: float, qz: float, qw: float) -> float:
+    """Yaw [rad] of a unit quaternion (rotation about z of the world frame)."""
+    return math.atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
+
+
+def ground_truth_tracks(bag: str | os.PathLike, *,
+                        progress: Callable[[Iterable], Iterable] | None = None
+                        ) -> dict[str, Track]:
+    """Decode every robot's ground truth from the bag (sorted by stamp).
+
+    Raises
+    ------
+    AnalysisError
+        The bag has no ``/<robot>/ground_truth`` topic of type nav_msgs/msg/Odometry.
+    """
+    with BagReader(bag) as reader:
+        topics = {n: t.type for n, t in reader.topics.items()}
+        robots = ground_truth_topics(topics)
+        if not robots or not any(reader.topics[t].message_count for t in robots.values()):
+            raise AnalysisError(
+                f"{bag}: no ground truth to analyze: the analysis needs /<robot>/ground_truth "
+                f"({ODOMETRY_TYPE}, world frame) from the simulator; the bag has "
+                f"{sorted(topics) or 'no topics'}")
+        store = typestore_from_msgdefs({ODOMETRY_TYPE: reader.msgdefs[ODOMETRY_TYPE]})
+        by_topic = {t: r for r, t in robots.items()}
+        rows: dict[str, list[tuple[float, float, float, float]]] = {r: [] for r in robots}
+        msgs: Iterable = reader.messages(list(robots.values()))
+        if progress is not None:
+            msgs = progress(msgs)
+        for m in msgs:
+            odom = store.deserialize_cdr(m.data, ODOMETRY_TYPE)
+            p, q = odom.pose.pose.position, odom.pose.pose.orientation
+            stamp = odom.header.stamp.sec + odom.header.stamp.nanosec * 1e-9
+            rows[by_topic[m.topic]].append((stamp, p.x, p.y, yaw_of(q.x, q.y, q.z, q.w)))
+    tracks = {}
+    for robot, r in rows.items():
+        if not r:
+            continue
+        a = np.array(sorted(r), dtype=np.float64)
+        _, first = np.unique(a[:, 0], return_index=True)  # one sample per stamp
+        a = a[first]
+        tracks[robot] = Track(robot, a[:, 0], a[:, 1:3], a[:, 3])
+    return tracks
+
+
+def resample(tracks: dict[str, Track], names: Sequence[str], *, period: float,
+             grid: str = "period") -> Trajectory:
+    """All ``names`` on one time grid (see the module docstring).
+
+    Parameters
+    ----------
+    period : float
+        Control period T [s] (grid spacing for ``grid="period"``).
+    """
+    if grid not in GRIDS:
+        raise ValueError(f"grid must be one of {GRIDS}, got {grid!r}")
+    missing = [n for n in names if n not in tracks]
+    if missing:
+        raise AnalysisError(f"the world's robots {missing} have no ground truth in the bag "
+                            f"(it has {sorted(tracks)})")
+    sel = [tracks[n] for n in names]
+    lo = max(tr.t[0] for tr in sel)
+    hi = min(tr.t[-1] for tr in sel)
+    if hi < lo:
+        raise AnalysisError(f"the robots' ground truth spans do not overlap ({lo} > {hi} s)")
+    eps = 1e-9
+    if grid == "period":
+        k0, k1 = math.ceil(lo / period - eps), math.floor(hi / period + eps)
+        t = np.arange(k0, k1 + 1, dtype=np.float64) * period
+    else:
+        t0 = sel[0].t
+        t = t0[(t0 >= lo - eps) & (t0 <= hi + eps)]
+    if len(t) == 0:
+        raise AnalysisError(f"no grid point in the common span [{lo}, {hi}] s "
+                            f"(period {period} s)")
+    positions = np.stack([np.column_stack([np.interp(t, tr.t, tr.xy[:, 0]),
+                                           np.interp(t, tr.t, tr.xy[:, 1])]) for tr in sel],
+                         axis=1)
+    yaws = np.stack([np.interp(t, tr.t, np.unwrap(tr.yaw)) for tr in sel], axis=1)
+    return Trajectory(list(names), t, positions, (yaws + np.pi) % (2 * np.pi) - np.pi)
+
+
+def analyze_arrays(traj: Trajectory, world: Any, *,
+                   progress: Callable[[Iterable], Iterable] | None = None
+                   ) -> tuple[dict[str, Any], NDArray[np.bool_], dict[str, NDArray]]:
+    """Metrics (batch ``metrics.json`` keys), G_sigma (K, N, N) and the per-step series."""
+    from lf_nav.core.graph import sigma_graph
+    from lf_sim.model.metrics import compute_metrics, time_series
+
+    obstacles, params = world.obstacles, world.params
+    steps: Iterable = range(len(traj.t))
+    if progress is not None:
+        steps = progress(steps)
+    sigma = np.array([sigma_graph(traj.positions[k], traj.yaws[k], obstacles, params,
+                                  world.n_rays) for k in steps], dtype=bool)
+    metrics = compute_metrics(traj.positions, traj.names, world.leader, obstacles, params,
+                              sigma, path=world.path, finish=world.finish_arc_length)
+    return metrics, sigma, time_series(traj.positions, sigma, obstacles, params)
+
+
+def find_world(bag: str | os.PathLike, world: str | os.PathLike | None = None) -> Path:
+    """The world file of a bag: ``world``, else ``<bag>/world.yaml``, else ``<bag>/../world.yaml``."""
+    if world is not None:
+        if not Path(world).is_file():
+            raise AnalysisError(f"--world {world}: no such file")
+        return Path(world)
+    bag = Path(bag)
+    for cand in (bag / "world.yaml", bag.resolve().parent / "world.yaml"):
+        if cand.is_file():
+            return cand
+    raise AnalysisError(f"{bag}: no world file: pass --world FILE, or put the run's world at "
+                        f"{bag / 'world.yaml'} or {bag.resolve().parent / 'world.yaml'}")
+
+
+def snapshot_steps(n_steps: int, count: int = 6) -> list[int]:
+    """``count`` evenly spread steps of a trajectory, first and last included."""
+    return sorted({int(round(v)) for v in np.linspace(0, n_steps - 1, min(count, n_steps))})
+
+
+def plot_trajectories(traj: Trajectory, world: Any, out: str | os.PathLike) -> Path:
+    """Every robot's path over the run (leader blue, followers red) with the obstacles."""
+    import matplotlib.pyplot as plt
+    from lf_sim import plots
+
+    first_follower = next((i for i in range(len(traj.names)) if i != world.leader), None)
+    fig, ax = plt.subplots(figsize=(7.0, 5.0))
+    plots.draw_world(ax, path=world.path, circles=world.circles,
+                     polygons=list(world.polygons))
+    for i, name in enumerate(traj.names):
+        xy = traj.positions[:, i]
+        leader = i == world.leader
+        ax.plot(xy[:, 0], xy[:, 1], "-", lw=1.6 if leader else 0.9,
+                color="tab:blue" if leader else "tab:red", alpha=0.9,
+                label="leader" if leader else ("followers" if i == first_follower else None))
+        ax.plot(xy[0, 0], xy[0, 1], "o", ms=3, color="0.3")
+        ax.plot(xy[-1, 0], xy[-1, 1], "s", ms=3, color="tab:blue" if leader else "tab:red")
+    ax.set_aspect("equal")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_title(f"{world.name}: trajectories ({traj.t[-1] - traj.t[0]:.1f} s)")
+    ax.legend(loc="best", fontsize=8)
+    ax.grid(True, alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(out, dpi=120)
+    plt.close(fig)
+    return Path(out)
+
+
+def write_figures(traj: Trajectory, sigma: NDArray[np.bool_], series: dict[str, NDArray],
+                  world: Any, out_dir: str | os.PathLike, *, snapshots: int = 6,
+                  dt: float | None = None) -> list[Path]:
+    """trajectories.png, time_series.png (Figs. 12-14), snapshots.png (Fig. 15 style)."""
+    from lf_nav.core.sensing import neighbor_graph, sensing_graph
+    from lf_sim import plots
+
+    out_dir = Path(out_dir)
+    params, obstacles = world.params, world.obstacles
+    written = [plot_trajectories(traj, world, out_dir / "trajectories.png")]
+    written.append(plots.plot_time_series(series, out_dir / "time_series.png", d_c=params.d_c,
+                                          d_o=params.d_o, d_l=params.d_l, dt=dt))
+    steps = snapshot_steps(len(traj.t), snapshots)
+    e_n = np.array([neighbor_graph(traj.positions[k],
+                                   sensing_graph(traj.positions[k], obstacles, params), params)
+                    for k in steps])
+    written.append(plots.plot_snapshots(
+        traj.positions, sigma, world.leader, steps, out_dir / "snapshots.png", path=world.path,
+        circles=world.circles, polygons=list(world.polygons), e_n=e_n,
+        times=[traj.t[k] - traj.t[0] for k in steps]))
+    return written
+
+
+def analyze_bag(bag: str | os.PathLike, out_dir: str | os.PathLike, *,
+                world: str | os.PathLike | None = None, grid: str = "period",
+                snapshots: int = 6, progress: bool = False) -> dict[str, Any]:
+    """The whole analysis: writes ``metrics.json``, ``analysis.json`` and the PNGs.
+
+    Returns the metrics dict (keys ``lf_sim.model.metrics.METRIC_KEYS``).
+    """
+    from lf_sim.model.world import load_world
+
+    bar = None
+    if progress:
+        from functools import partial
+
+        from tqdm import tqdm
+        bar = partial(tqdm, unit="msg", dynamic_ncols=True, mininterval=0.5)
+    tracks = ground_truth_tracks(bag, progress=(lambda it: bar(it, desc="ground truth"))
+                                 if bar else None)
+    world_path = find_world(bag, world)
+    w = load_world(world_path)
+    traj = resample(tracks, w.names, period=w.params.T, grid=grid)
+    metrics, sigma, series = analyze_arrays(
+        traj, w, progress=(lambda it: bar(it, desc="G_sigma", unit="step")) if bar else None)
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    (out_dir / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n")
+    dt = float(np.median(np.diff(traj.t))) if len(traj.t) > 1 else None
+    figures = write_figures(traj, sigma, series, w, out_dir, snapshots=snapshots, dt=dt)
+    (out_dir / "analysis.json").write_text(json.dumps({
+        "bag": str(bag), "world": str(world_path), "grid": grid, "dt": dt,
+        "t_start": float(traj.t[0]), "t_end": float(traj.t[-1]), "robots": traj.names,
+        "ground_truth_samples": {n: int(len(tr.t)) for n, tr in tracks.items()},
+        "figures": [p.name for p in figures]}, indent=2) + "\n")
+    return metrics

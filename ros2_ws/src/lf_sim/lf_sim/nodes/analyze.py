@@ -1,0 +1,55 @@
+"""``ros2 run lf_sim analyze BAG --out DIR [--world FILE]``: metrics and figures of a bag.
+
+A CLI (no node: it reads files only). The work is :func:`lf_sim.bag.analysis.analyze_bag`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from typing import Sequence
+
+from lf_sim.bag.analysis import GRIDS, AnalysisError
+from lf_sim.bag.reader import BagError
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The analyze command line."""
+    p = argparse.ArgumentParser(
+        prog="ros2 run lf_sim analyze",
+        description="Analyze a bag of the ROS stack: reads every /<robot>/ground_truth, "
+                    "resamples it to the control period, and writes DIR/metrics.json (the "
+                    "batch simulator's keys, same functions), DIR/analysis.json and the "
+                    "figures trajectories.png, time_series.png (Figs. 12-14) and "
+                    "snapshots.png (Fig. 15 style). Refuses bags without ground truth.")
+    p.add_argument("bag", help="bag directory (metadata.yaml + .mcap)")
+    p.add_argument("--out", required=True, help="output directory (created)")
+    p.add_argument("--world", default=None, metavar="FILE",
+                   help="world file of the run; default BAG/world.yaml, then BAG/../world.yaml "
+                        "(where scripts/spawn_robots.sh keeps a copy)")
+    p.add_argument("--grid", choices=GRIDS, default="period",
+                   help="time grid: multiples of the control period T (default) or the first "
+                        "robot's ground-truth stamps")
+    p.add_argument("--snapshots", type=int, default=6, help="panels of snapshots.png")
+    p.add_argument("--no-progress", action="store_true", help="no progress bars")
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of ``ros2 run lf_sim analyze``."""
+    args = build_parser().parse_args(sys.argv[1:] if argv is None else list(argv))
+    from lf_sim.bag.analysis import analyze_bag
+    from lf_sim.model.world import WorldError
+    try:
+        metrics = analyze_bag(args.bag, args.out, world=args.world, grid=args.grid,
+                              snapshots=args.snapshots, progress=not args.no_progress)
+    except (AnalysisError, BagError, WorldError) as e:
+        print(f"analyze: {e}", file=sys.stderr)
+        return 2
+    print(json.dumps(metrics, indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
