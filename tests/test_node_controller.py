@@ -95,8 +95,9 @@ class Peer:
         msg.pose.orientation.z, msg.pose.orientation.w = math.sin(yaw / 2), math.cos(yaw / 2)
         self.mocap_pub.publish(msg)
 
-    def odom(self, t: float, base: Base, wait_for: str = "cmd") -> Twist | None:
-        """Publish odom at t; return the cmd_vel answering it (None if none within 5 s)."""
+    def odom(self, t: float, base: Base, wait_for: str = "cmd",
+             timeout: float = 5.0) -> Twist | None:
+        """Publish odom at t; return the cmd_vel answering it (None if none in `timeout`)."""
         msg = Odometry()
         msg.header.stamp = conv.time_from_ns(int(round(t * 1e9)))
         msg.header.frame_id, msg.child_frame_id = f"{NS}/odom", FRAME
@@ -106,7 +107,7 @@ class Peer:
         msg.twist.twist.linear.x, msg.twist.twist.angular.z = base.v, base.w
         n = len(self.of(wait_for))
         self.odom_pub.publish(msg)
-        if not spin_until(self.executor, lambda: len(self.of(wait_for)) > n, 5.0):
+        if not spin_until(self.executor, lambda: len(self.of(wait_for)) > n, timeout):
             return None
         return self.of("cmd")[-1]
 
@@ -190,6 +191,22 @@ def test_stale_observation_gives_zero_twist(make_peer) -> None:
     assert peer.controller._tracker is None and not peer.of("state")
 
 
+def test_free_running_waits_for_an_observation_taken_after_the_boundary(make_peer) -> None:
+    peer = make_peer(T=1.0, observation_timeout=5.0)
+    base = Base()
+    peer.publish_obs(0.0)
+    assert spin_until(peer.executor, lambda: len(peer.controller._obs) > 0, 5.0)
+    assert peer.odom(0.0, base) is not None
+    assert spin_until(peer.executor, lambda: len(peer.of("state")) == 1, 5.0)
+    # Period 1: the newest observation (t = 0) predates the boundary t = 1: no plan yet.
+    cmd = peer.odom(1.0, base)
+    assert (cmd.linear.x, cmd.angular.z) == (0.0, 0.0) and peer.controller.plans == 1
+    peer.publish_obs(1.0)
+    assert spin_until(peer.executor, lambda: len(peer.controller._obs) > 1, 5.0)
+    cmd = peer.odom(1.0 + DT, base)
+    assert peer.controller.plans == 2 and cmd.angular.z > 0.0
+
+
 def test_no_observation_at_all_gives_zero_twist(make_peer) -> None:
     cmd = make_peer().odom(0.0, Base())
     assert cmd is not None and (cmd.linear.x, cmd.angular.z) == (0.0, 0.0)
@@ -225,9 +242,9 @@ def test_bad_observation_gives_zero_twist_and_no_control_state(make_peer, case) 
 def test_lockstep_tick_done_only_after_the_boundary_observation(make_peer) -> None:
     peer = make_peer(T=1.0, lockstep=True)
     base = Base()
-    assert peer.odom(0.0, base, wait_for="done") is None or not peer.of("done")
-    peer.spin_for(0.3)   # bounded wait for something that must not happen
-    assert not peer.of("done"), "tick_done before the boundary observation arrived"
+    # A bounded wait for something that must not happen.
+    assert peer.odom(0.0, base, wait_for="done", timeout=0.5) is None, \
+        "tick_done before the boundary observation arrived"
     assert not peer.of("cmd"), "cmd_vel before the boundary observation arrived"
     peer.publish_obs(0.5)   # wrong stamp: still waiting
     peer.spin_for(0.2)
@@ -237,7 +254,7 @@ def test_lockstep_tick_done_only_after_the_boundary_observation(make_peer) -> No
     kinds = [k for k, _ in peer.events if k in ("cmd", "done")]
     assert kinds == ["cmd", "done"], f"cmd_vel must precede tick_done, got {kinds}"
     assert conv.ns_from_time(peer.of("done")[0].stamp) == 0
-    assert len(peer.of("state")) == 1
+    assert spin_until(peer.executor, lambda: len(peer.of("state")) == 1, 5.0)
     first = peer.of("cmd")[0]
     assert first.linear.x == 0.0 and first.angular.z > 0.0
     # Between boundaries tick_done follows every odom without a new observation.
@@ -255,13 +272,15 @@ def test_leader_plans_from_mocap_and_path(make_peer) -> None:
     assert spin_until(peer.executor, lambda: peer.mocap_pub.get_subscription_count(), 5.0)
     base = Base()
     peer.publish_obs(0.0)
-    assert peer.odom(0.0, base, wait_for="done") is None, "planned without the mocap pose"
+    assert peer.odom(0.0, base, wait_for="done", timeout=0.5) is None, \
+        "planned without the mocap pose"
     peer.publish_mocap(0.0, (0.0, 0.0), 0.0)
     assert spin_until(peer.executor, lambda: peer.of("done"), 5.0)
     params = params_from_mapping({"T": 1.0})
     world = np.asarray(path, float).reshape(-1, 2)
     expected = compute_input(LocalObservation(robots=NEIGHBOUR), params,
                              path_body=path_to_body(world, np.zeros(2), 0.0))
+    assert spin_until(peer.executor, lambda: peer.of("state"), 5.0)
     state = peer.of("state")[0]
     np.testing.assert_allclose([state.u.x, state.u.y], expected.u, atol=1e-12)
     assert peer.of("cmd")[0].angular.z > 0.0, "the path is to the left: rotate left"
@@ -335,6 +354,8 @@ def test_lockstep_closed_loop_over_many_periods(make_peer) -> None:
             start_xy = base.xy.copy()
         assert peer.odom(t, base, wait_for="done") is not None, f"no tick_done at t={t:.2f}"
         if k % period_ticks == 0:
+            n_plans = k // period_ticks + 1
+            assert spin_until(peer.executor, lambda: len(peer.of("state")) == n_plans, 5.0)
             state = peer.of("state")[-1]
             planned = math.hypot(state.u.x, state.u.y)
         base.tick(peer.of("cmd")[-1])

@@ -15,8 +15,8 @@ The displacement over the period is therefore a prefix of a segment of length <=
 direction is within the heading tolerance of u_i, and the robot is at rest at every period
 boundary (so the next plan starts from rest). Braking uses only `brake_fraction` of the
 acceleration limits and assumes the command takes effect up to `lag` = 3 dt late (one odometry
-tick of latency, one tick of discretisation and a tick of the limiter's staircase), because the base (or simulator) applies its
-own acceleration limiter to every command.
+tick of latency, one tick of discretisation and one tick of the limiter's staircase), because
+the base (or simulator) applies its own acceleration limiter to every command.
 
 All poses are in the odometry frame [m, rad]; times are sim time [s].
 """

@@ -98,7 +98,8 @@ class Controller(Node):
                 f"{self._params.T:g} s: the robot stops mid-period unless observations come "
                 f"faster than 1/T")
         if self._lockstep:
-            self.create_timer(0.25, self._check_wait, clock=Clock(clock_type=ClockType.STEADY_TIME))
+            self.create_timer(0.25, self._check_wait,
+                              clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(
             f"{self._role} controller for {self._robot or '/'}: T={self._params.T:g} s, "
             f"lockstep={self._lockstep}, deactivation={self._deactivation}, "
@@ -264,6 +265,20 @@ class Controller(Node):
                 return "mocap pose contains NaN/inf"
         return None
 
+    def _predates_period(self, index: int, obs: LocalObservationMsg,
+                         mocap: conv.Pose2D | None) -> str | None:
+        """Free-running: the inputs must be taken at or after this period's boundary.
+
+        An older observation was taken before (or while) the robot made its last move, so its
+        body frame is not the robot's current one; the plan waits for a newer one instead.
+        """
+        start_ns = index * self._T_ns - STAMP_TOL_NS
+        if conv.ns_from_time(obs.header.stamp) < start_ns:
+            return "waiting: newest observation predates the period boundary"
+        if self._leader and mocap is not None and mocap.stamp_ns < start_ns:
+            return "waiting: newest mocap pose predates the period boundary"
+        return None
+
     def _check_fresh(self, now_ns: int) -> None:
         """Abort the period's motion when the inputs went stale while executing it."""
         if self._tracker is not None and self._tracker.phase != drive.DONE:
@@ -280,6 +295,8 @@ class Controller(Node):
                        f"w={pose.w:.3g} rad/s); waiting")
             return
         reason = self._stale_reason(pose.stamp_ns, obs_msg, mocap)
+        if reason is None:
+            reason = self._predates_period(index, obs_msg, mocap)
         if reason is not None:
             return self._stop(reason)
         try:
@@ -313,11 +330,17 @@ class Controller(Node):
         self._cmd_pub.publish(conv.twist_msg(cmd.v, cmd.w))
 
     def _stop(self, reason: str) -> None:
-        """Drop the plan (`_act` then commands zero twist); warn, throttled per kind."""
+        """Drop the plan (`_act` then commands zero twist); warn, throttled per kind.
+
+        Reasons starting with ``"waiting"`` are normal (free-running, before the boundary
+        observation arrived) and only logged at debug level.
+        """
         self._tracker = None
         kind = reason.split(":")[0]
         now = time.monotonic()
-        if now - self._warned.get(kind, -math.inf) >= WARN_PERIOD:
+        if kind == "waiting":
+            self.get_logger().debug(reason)
+        elif now - self._warned.get(kind, -math.inf) >= WARN_PERIOD:
             self._warned[kind] = now
             self.get_logger().warning(f"stopping: {reason}")
 
