@@ -24,7 +24,12 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Iterable, Sequence
 
-import numpy as np
+# Small matrices only: BLAS threads would just fight the process pool for the cores. Takes
+# effect when this module is the first to import numpy (the CLI).
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
+import numpy as np  # noqa: E402
 
 FIG_WIDTHS = (0.21, 0.23, 0.25, 0.30, 0.35, 0.40, 0.45, 0.50, 0.55, 0.60)
 """Passage widths 2 eta [m] of the studies (Fig. 7: 2 eta from 0.21 to 0.6)."""
@@ -164,8 +169,9 @@ def sweep(study: str, out: Path, *, seeds: int = 30, jobs: int = 2,
             bar.close()
             return csv_path
         ctx = mp.get_context("fork" if sys.platform.startswith("linux") else "spawn")
-        pool = ctx.Pool(max(1, jobs), initializer=signal.signal,
-                        initargs=(signal.SIGINT, signal.SIG_IGN))
+        pool = ctx.Pool(max(1, jobs), initializer=_worker_init)
+        old_int = signal.signal(signal.SIGINT, _interrupt)  # also when started with SIGINT ignored
+        old_term = signal.signal(signal.SIGTERM, _interrupt)
         try:
             for row in pool.imap_unordered(_sweep_task, tasks, chunksize=1):
                 writer.writerow(row)
@@ -182,7 +188,19 @@ def sweep(study: str, out: Path, *, seeds: int = 30, jobs: int = 2,
         finally:
             pool.join()
             bar.close()
+            signal.signal(signal.SIGINT, old_int)
+            signal.signal(signal.SIGTERM, old_term)
     return csv_path
+
+
+def _interrupt(signum: int, frame: Any) -> None:
+    raise KeyboardInterrupt
+
+
+def _worker_init() -> None:
+    """Workers leave Ctrl-C and SIGTERM to the parent, which terminates them cleanly."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
 
 
 # ---------------------------------------------------------------------------- run

@@ -200,13 +200,15 @@ def corner_circles(spec: Fig6Spec) -> NDArray[np.float64]:
 
 
 def default_max_steps(spec: Fig6Spec, params: Any, count: int) -> int:
-    """Step budget: 10 x the steps for the leader's speed to cover finish + group depth.
+    """Step budget: 40 x the steps for the leader's speed to cover finish + group depth.
 
-    The group depth is the generator's half-disc radius d_n * max(1, sqrt(count / 2)) twice.
-    The stuck rule normally ends a run long before this.
+    The group depth is the generator's half-disc radius d_n * max(1, sqrt(count / 2)) twice
+    (Fig. 7 world: 44,800 steps). A group that files through a passage barely wider than 2 d_o
+    moves at a small fraction of u_max^l but keeps making progress, so the stuck rule does not
+    stop it; the budget must leave it time (2 eta = 0.21 m needs more than 11,000 steps).
     """
     depth = 2 * params.d_n * max(1.0, math.sqrt(count / 2))
-    return int(math.ceil(10 * (spec.finish + depth) / params.u_max_leader))
+    return int(math.ceil(40 * (spec.finish + depth) / params.u_max_leader))
 
 
 def fig6_world(spec: Fig6Spec, *, count: int = 10, seed: int = 0, params: str = "simulation",
