@@ -268,6 +268,22 @@ def test_records_topics_that_appear_later_and_matches_their_qos(ros_context, exe
     rec.destroy_node()
 
 
+def test_discovers_topics_with_use_sim_time_before_any_clock(ros_context, executor, pub_node,
+                                                              tmp_path):
+    from rclpy.parameter import Parameter
+    rec = Recorder(str(tmp_path / "bag"), context=ros_context, discovery_period=0.1)
+    rec.set_parameters([Parameter("use_sim_time", value=True)])
+    executor.add_node(rec)
+    executor.add_node(pub_node)
+    executor.spin_once(timeout_sec=0.2)
+    pub = pub_node.create_publisher(Odometry, "/robot_9/ground_truth", 10)
+    assert spin_until(executor, lambda: pub.get_subscription_count() > 0, 15.0), \
+        "discovery timer stood still on sim time"
+    executor.remove_node(rec)
+    rec.close()
+    rec.destroy_node()
+
+
 def test_zero_loss_under_the_stacks_load(ros_context, pub_node, tmp_path):
     """20 robots x (odom + ground_truth) at 50 Hz for 3 s: 6000 reliable messages, all kept."""
     robots, rate_hz, seconds = 20, 50.0, 3.0
@@ -314,7 +330,9 @@ def test_zero_loss_under_the_stacks_load(ros_context, pub_node, tmp_path):
 def _start_recorder(ros_domain, out, *extra):
     env = dict(os.environ, ROS_DOMAIN_ID=str(ros_domain))
     return subprocess.Popen(["ros2", "run", "lf_sim", "recorder", "--out", str(out),
-                             "--discovery-period", "0.1", "--flush-period", "0.2", *extra],
+                             "--discovery-period", "0.1", "--flush-period", "0.2", *extra,
+                             # as scripts/spawn_robots.sh runs it: sim time, no /clock yet
+                             "--ros-args", "-p", "use_sim_time:=true"],
                             env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                             text=True)
 

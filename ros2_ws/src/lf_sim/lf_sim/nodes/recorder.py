@@ -19,6 +19,7 @@ import time
 from typing import Any, Sequence
 
 import rclpy
+from rclpy.clock import Clock, ClockType
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProfile,
@@ -120,8 +121,11 @@ class Recorder(Node):
         self._skipped: set[str] = set()
         self.received: dict[str, int] = {}
         self._lock = threading.Lock()
-        self.create_timer(discovery_period, self.discover)
-        self.create_timer(flush_period, self.flush)
+        # Wall-clock timers even with use_sim_time (spawn_robots.sh sets it): sim time stands
+        # still until /clock arrives, and /clock is one of the topics to discover.
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(discovery_period, self.discover, clock=steady)
+        self.create_timer(flush_period, self.flush, clock=steady)
         self.discover()
 
     @property
