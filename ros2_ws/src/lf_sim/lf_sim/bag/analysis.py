@@ -177,18 +177,43 @@ def analyze_arrays(traj: Trajectory, world: Any, *,
     return metrics, sigma, time_series(traj.positions, sigma, obstacles, params)
 
 
+def _world_from_params(params_file: Path) -> Path | None:
+    """``simulator.ros__parameters.world_file`` of a run's ``params.yaml``, if it exists."""
+    import yaml
+    try:
+        data = yaml.safe_load(params_file.read_text(encoding="utf-8")) or {}
+        path = data["simulator"]["ros__parameters"]["world_file"]
+    except (OSError, ValueError, KeyError, TypeError, yaml.YAMLError):
+        return None
+    path = Path(path) if Path(path).is_absolute() else params_file.parent / path
+    return path if path.is_file() else None
+
+
 def find_world(bag: str | os.PathLike, world: str | os.PathLike | None = None) -> Path:
-    """The world file of a bag: ``world``, else ``<bag>/world.yaml``, else ``<bag>/../world.yaml``."""
+    """The world file of a bag, first found of:
+
+    1. ``world`` (``--world``);
+    2. ``<bag>/world.yaml``;
+    3. ``<bag>/../world.yaml`` (a run folder of ``scripts/spawn_robots.sh`` with a generated
+       group);
+    4. the ``world_file`` parameter of the simulator in ``<bag>/../params.yaml`` (the run
+       folder's parameters file that ``scripts/spawn_robots.sh`` writes).
+    """
     if world is not None:
         if not Path(world).is_file():
             raise AnalysisError(f"--world {world}: no such file")
         return Path(world)
     bag = Path(bag)
-    for cand in (bag / "world.yaml", bag.resolve().parent / "world.yaml"):
+    run = bag.resolve().parent
+    for cand in (bag / "world.yaml", run / "world.yaml"):
         if cand.is_file():
             return cand
+    found = _world_from_params(run / "params.yaml")
+    if found is not None:
+        return found
     raise AnalysisError(f"{bag}: no world file: pass --world FILE, or put the run's world at "
-                        f"{bag / 'world.yaml'} or {bag.resolve().parent / 'world.yaml'}")
+                        f"{bag / 'world.yaml'} or {run / 'world.yaml'} (or a params.yaml with "
+                        f"simulator.ros__parameters.world_file in {run})")
 
 
 def snapshot_steps(n_steps: int, count: int = 6) -> list[int]:
