@@ -52,6 +52,23 @@ def test_run_by_hand():
     assert m["violations"] == {"d_c": 1, "d_o": 1, "d_n": 2, "los": 2}
 
 
+def test_lost_link_is_counted():
+    """A link kept at k - 1 that is longer than d_n, or without line of sight, at k."""
+    x = np.array([[[0, 0], [0.9, 0], [1.5, -0.5]],        # chain 0-1-2, all within d_n
+                  [[0, 0], [1.05, 0], [1.6, -0.4]]], dtype=float)  # 0-1 now 1.05 > d_n
+    s0 = CHAIN
+    s1 = np.zeros((3, 3), dtype=bool)
+    s1[1, 2] = s1[2, 1] = True  # the robots dropped 0-1 at k = 1 (G_n lost it)
+    m = compute_metrics(x, ["a", "b", "c"], 0, OBS, P, np.array([s0, s1]), outcome="stuck")
+    assert m["violations"]["d_n"] == 1
+    assert m["min_fiedler"] == pytest.approx(0.0, abs=1e-12)
+    # the link 1-2 passes 0.03 m from the circle at k = 1: clearance below d_l -> los
+    x[1, 2] = [0.5, 0.27]  # 0.03 m below the circle: link 1-2 clearance 0.03 < d_l
+    m = compute_metrics(x, ["a", "b", "c"], 0, OBS, P, np.array([s0, s1]), outcome="stuck")
+    assert m["violations"] == {"d_c": 0, "d_o": 1, "d_n": 1, "los": 1}
+    assert m["min_los_clearance"] == pytest.approx(0.03)
+
+
 def test_disconnected_sigma_has_zero_fiedler():
     s = np.zeros((3, 3), dtype=bool)
     s[0, 1] = s[1, 0] = True

@@ -9,11 +9,17 @@ Per step k (positions x(k), preserved graph G_sigma(k)):
 * ``min_robot_distance``: min over pairs of ||x_i - x_j|| (condition (2));
 * ``min_obstacle_distance``: min over robots of the distance to the obstacle boundaries
   (condition (3); ``lf_nav.core.sensing.point_obstacle_distance``);
-* ``min_los_clearance``: min over preserved links (i, j) of the clearance of the segment
+* ``min_los_clearance``: min over the preserved links (i, j) of the clearance of the segment
   L(x_i, x_j) to the obstacles (condition (8); :func:`links_clearance`, the vectorized
   ``segment_obstacle_distance``);
-* violation counts: pairs closer than d_c; robots closer than d_o to an obstacle; preserved links
-  longer than d_n (E_sigma must stay in E_n, (32)); preserved links with clearance < d_l (35).
+* violation counts: pairs closer than d_c (2); robots closer than d_o to an obstacle (3); preserved
+  links longer than d_n (32); preserved links with clearance < d_l (35).
+
+"Preserved links" at step k are E_sigma(k) and E_sigma(k-1), measured at x(k): Theorem 2 promises
+that every link the robots decided to keep at k-1 is still in E_n at k (length <= d_n, line of
+sight >= d_l), which is what keeps G_n connected. E_sigma(k) alone at x(k) is inside E_n(k) by
+construction (the robots only keep links they sense), so a lost link shows up only through
+E_sigma(k-1).
 
 A run's metrics are the minima over its steps and the sums of the counts. Comparisons allow
 ``TOL`` = 1e-9 m of floating-point round-off. Quantities that do not exist (no obstacles, no
@@ -69,7 +75,7 @@ def links_clearance(p: NDArray[np.float64], q: NDArray[np.float64],
 
 
 def step_metrics(x: NDArray[np.float64], sigma: NDArray[np.bool_], obstacles: Obstacles,
-                 params: Any) -> dict[str, Any]:
+                 params: Any, prev_sigma: NDArray[np.bool_] | None = None) -> dict[str, Any]:
     """Metrics of one step.
 
     Parameters
@@ -78,6 +84,8 @@ def step_metrics(x: NDArray[np.float64], sigma: NDArray[np.bool_], obstacles: Ob
         Positions [m; world frame].
     sigma : (N, N) bool
         G_sigma at this step (symmetric).
+    prev_sigma : (N, N) bool, optional
+        G_sigma of the previous step; its links are checked at ``x`` too.
     obstacles : Obstacles
         World obstacles [m; world frame].
     params : lf_nav.core.params.Params
@@ -99,7 +107,8 @@ def step_metrics(x: NDArray[np.float64], sigma: NDArray[np.bool_], obstacles: Ob
         d = np.linalg.norm(x[:, None, :] - x[None, :, :], axis=-1)[iu]
         out["min_robot_distance"] = float(d.min())
         viol["d_c"] = int(np.count_nonzero(d < params.d_c - TOL))
-    links = preserved_links(sigma)
+    links = preserved_links(sigma if prev_sigma is None
+                            else np.asarray(sigma, dtype=bool) | np.asarray(prev_sigma, dtype=bool))
     if len(links):
         lengths = np.linalg.norm(x[links[:, 0]] - x[links[:, 1]], axis=1)
         viol["d_n"] = int(np.count_nonzero(lengths > params.d_n + TOL))
@@ -134,10 +143,12 @@ class MetricsAccumulator:
         self.minima: dict[str, float | None] = dict.fromkeys(SERIES_KEYS)
         self.violations = dict.fromkeys(VIOLATION_KEYS, 0)
         self.n_steps = 0
+        self._prev_sigma: NDArray[np.bool_] | None = None
 
     def update(self, x: NDArray[np.float64], sigma: NDArray[np.bool_]) -> dict[str, Any]:
         """Add one step; returns its :func:`step_metrics`."""
-        m = step_metrics(x, sigma, self.obstacles, self.params)
+        m = step_metrics(x, sigma, self.obstacles, self.params, self._prev_sigma)
+        self._prev_sigma = np.asarray(sigma, dtype=bool)
         for k in SERIES_KEYS:
             self.minima[k] = _min(self.minima[k], m[k])
             if self.keep_series:
