@@ -17,6 +17,7 @@ from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescri
 from rclpy.exceptions import (InvalidParameterTypeException, InvalidParameterValueException,
                               ParameterUninitializedException)
 from rclpy.executors import ExternalShutdownException
+from rclpy._rclpy_pybind11 import RCLError
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy, DurabilityPolicy, HistoryPolicy
@@ -135,7 +136,14 @@ def run_node(factory: Callable[..., Node], args: Sequence[str] | None = None) ->
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except RCLError:
+        if node.context.ok():
+            raise
+        # Shut down (Ctrl-C) while a callback was publishing: a normal end.
     finally:
+        on_exit = getattr(node, 'on_exit', None)
+        if on_exit is not None:
+            on_exit()
         node.destroy_node()
         rclpy.try_shutdown()
     return int(getattr(node, 'exit_code', 0))

@@ -159,6 +159,9 @@ class Simulator(Node):
         self.startup_delay = d(self, 'startup_delay', 0.5, 'wait this long after the graph '
                                'is complete, for endpoints to match (wall time)', lo=0.0,
                                hi=1e3, unit='s')
+        self.wait_for_nodes = [x.strip() for x in d(
+            self, 'wait_for_nodes', '', 'comma-separated node names that must be on the graph '
+            'before t = 0 (e.g. the recorder)').split(',') if x.strip()]
         self.exit_on_end = d(self, 'exit_on_end', True, 'shut down when the run is over')
         self.status_file = d(self, 'status_file', '', 'write the final status JSON here')
         self.trajectory_file = d(self, 'trajectory_file', '',
@@ -240,8 +243,10 @@ class Simulator(Node):
         return missing
 
     def _startup_gate(self, now: float) -> None:
-        if self.wait_for_graph:
-            missing = self._graph_missing()
+        if self.wait_for_graph or self.wait_for_nodes:
+            missing = self._graph_missing() if self.wait_for_graph else []
+            present = set(self.get_node_names())
+            missing += [f'node {n}' for n in self.wait_for_nodes if n not in present]
             if missing:
                 self.gate_ready_at = None
                 waited = now - self.gate_since
@@ -254,7 +259,8 @@ class Simulator(Node):
                 return
         if self.gate_ready_at is None:
             self.gate_ready_at = now
-        if now - self.gate_ready_at < (self.startup_delay if self.wait_for_graph else 0.0):
+        gated = self.wait_for_graph or self.wait_for_nodes
+        if now - self.gate_ready_at < (self.startup_delay if gated else 0.0):
             return
         self.started = True
         self.wall_start = now
@@ -396,22 +402,32 @@ class Simulator(Node):
             'finish_arc_length': self.world.finish_arc_length,
         }
 
-    def _finish(self, outcome: str, reason: str = '') -> None:
+    def on_exit(self) -> None:
+        """Called by run_node after spinning: an unfinished run is recorded as interrupted."""
+        if not self.finished:
+            self.exit_on_end = False
+            self._finish('interrupted', publish=False)
+
+    def _finish(self, outcome: str, reason: str = '', publish: bool = True) -> None:
         self.finished = True
         status = self.status(outcome, reason)
         self.final_status = status
-        self.status_pub.publish(String(data=json.dumps(status)))
+        if publish:
+            self.status_pub.publish(String(data=json.dumps(status)))
         if self.status_file:
             with open(self.status_file, 'w') as f:
                 json.dump(status, f, indent=1)
         if self.traj:
             self.traj.close()
             self.traj = None
-        self.get_logger().info(
-            f"outcome={outcome}{' (' + reason + ')' if reason else ''} sim_time="
-            f"{status['sim_time']:.2f}s steps={status['steps']} rtf={status['rtf']} "
-            f"contacts={status['contacts']} violations={status['violations']} "
-            f"min_distance={status['min_robot_distance']}")
+        line = (f"outcome={outcome}{' (' + reason + ')' if reason else ''} sim_time="
+                f"{status['sim_time']:.2f}s steps={status['steps']} rtf={status['rtf']} "
+                f"contacts={status['contacts']} violations={status['violations']} "
+                f"min_distance={status['min_robot_distance']}")
+        if self.context.ok():
+            self.get_logger().info(line)
+        else:
+            print(f'[simulator] {line}', flush=True)
         if outcome == 'startup_failed':
             self.exit_code = 1
         if self.tick_timer is not None:

@@ -1,0 +1,191 @@
+"""Pure helpers of scripts/spawn_robots.sh: resolve the world, write the run's ROS params file.
+
+No rclpy. ``python -m lf_sim.launch_tools prepare ...`` is what the script calls: it loads the
+world (writing a generated group to the run folder as an explicit world), checks the robot count,
+writes ``params.yaml`` for every node and prints one ``name role`` line per robot.
+
+The params file has one section per node (``simulator``, ``mocap``, ``sensor``, the recorder and
+``/**/controller``); the paper's parameters (the world's, ``lf_nav.core.params``) go to the
+sensor, the simulator and every controller, so all of them use the same numbers. The leader gets
+``role:=leader`` and its path as a flat ``[x0, y0, x1, y1, ...]`` array on its command line.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import math
+import os
+import sys
+from fractions import Fraction
+from pathlib import Path
+from typing import Any, Sequence
+
+import yaml
+
+__all__ = ["resolve_world", "mocap_rate_for", "node_parameters", "leader_arguments", "write_params",
+           "main"]
+
+
+def resolve_world(world_file: str, count: int | None, run_dir: str) -> tuple[str, Any]:
+    """Load the world; for ``robots: {generate: ...}`` write the drawn group to ``run_dir``.
+
+    Parameters
+    ----------
+    world_file : str
+        The world file.
+    count : int or None
+        Number of robots requested; must equal the world's (or replaces ``generate.count``).
+    run_dir : str
+        The run folder (gets ``world.yaml`` when the group is generated).
+
+    Returns
+    -------
+    (path, World)
+        The world file the nodes should read, and the loaded world.
+
+    Raises
+    ------
+    ValueError
+        When ``count`` does not match a world with listed robots.
+    """
+    from lf_sim.model.world import dump_world, load_world, world_from_mapping
+    world = load_world(world_file)
+    if world.generate is None:
+        if count is not None and count != len(world.robots):
+            raise ValueError(f"{world_file} lists {len(world.robots)} robots, {count} requested "
+                             "(use a world with robots: {generate: {count, seed}} for any N)")
+        return str(Path(world_file).resolve()), world
+    raw = dict(world.raw)
+    if count is not None and count != world.generate["count"]:
+        raw["robots"] = {"generate": {**world.generate, "count": int(count)}}
+        world = world_from_mapping(raw, base_dir=world.base_dir, source=world.source)
+    raw["robots"] = [{"name": r.name, "x": r.x, "y": r.y, "yaw": r.yaw} for r in world.robots]
+    raw["leader"] = world.names[world.leader]
+    src = raw.get("params")
+    if isinstance(src, str) and not os.path.isabs(src) and world.base_dir and \
+            (Path(world.base_dir) / src).is_file():
+        raw["params"] = str(Path(world.base_dir) / src)
+    out = Path(run_dir) / "world.yaml"
+    dump_world(raw, out)
+    return str(out.resolve()), load_world(out)
+
+
+def mocap_rate_for(physics_rate: float, T: float, max_rate: float = 20.0) -> float:
+    """Return the fastest mocap rate <= max_rate [Hz] whose period is a whole number of physics
+    ticks and divides the control period T (so every boundary k T has a pose).
+    """
+    dt = Fraction(1, 1) / Fraction(physics_rate).limit_denominator(10 ** 6)
+    t = Fraction(T).limit_denominator(10 ** 6)
+    n_ticks = t / dt
+    if n_ticks.denominator != 1:
+        raise ValueError(f"T = {T} s is not a whole number of physics ticks at {physics_rate} Hz")
+    ticks = int(n_ticks)
+    for k in range(1, ticks + 1):
+        if ticks % k == 0 and 1.0 / float(k * dt) <= max_rate + 1e-9:
+            return float(1 / (k * dt))
+    return 1.0 / T
+
+
+def _core_values(params: Any) -> dict[str, float]:
+    return {f.name: float(getattr(params, f.name)) for f in dataclasses.fields(params)}
+
+
+def node_parameters(world_path: str, world: Any, *, lockstep: bool, physics_rate: float,
+                    real_time_factor: float, mocap_rate: float | None, run_dir: str,
+                    max_duration: float = 0.0, bag_dir: str = "") -> dict[str, dict]:
+    """Return the params-file mapping {node: {"ros__parameters": {...}}} for one run."""
+    from lf_nav.core.params import PRESETS
+    core = _core_values(world.params)
+    rate = mocap_rate or mocap_rate_for(physics_rate, world.params.T)
+    sim = {"world_file": world_path, "physics_rate": float(physics_rate),
+           "real_time_factor": float(real_time_factor), "lockstep": bool(lockstep),
+           "max_duration": float(max_duration),
+           "status_file": str(Path(run_dir) / "status.json"),
+           "trajectory_file": str(Path(run_dir) / "ground_truth.csv"), **core}
+    mocap = {"use_sim_time": True, "world_file": world_path, "rate": float(rate),
+             "lockstep": bool(lockstep)}
+    sensor = {"use_sim_time": True, "world_file": world_path, "lockstep": bool(lockstep),
+              "n_rays": int(world.n_rays), "circles": bool(world.circles_mode), **core}
+    controller = {"use_sim_time": True, "lockstep": bool(lockstep), "role": "follower",
+                  "use_circles": bool(world.circles_mode), **core}
+    if world.params_source in PRESETS:
+        controller["preset"] = world.params_source
+    out = {"simulator": {"ros__parameters": sim}, "mocap": {"ros__parameters": mocap},
+           "sensor": {"ros__parameters": sensor},
+           "/**/controller": {"ros__parameters": controller},
+           "recorder": {"ros__parameters": {"use_sim_time": True}}}
+    return out
+
+
+def leader_arguments(world: Any) -> list[str]:
+    """Return the ``-p`` arguments that make a controller the world's leader."""
+    flat = ",".join(repr(float(v)) for p in world.path for v in p)
+    return ["-p", "role:=leader", "-p", f"path:=[{flat}]"]
+
+
+def write_params(mapping: dict, path: str) -> None:
+    """Write a params mapping as a ROS 2 params YAML file."""
+    with open(path, "w") as f:
+        yaml.safe_dump(mapping, f, sort_keys=False, default_flow_style=None, width=99)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """CLI: ``prepare --world F --out DIR [--n N] ...`` (prints ``name role`` per robot)."""
+    ap = argparse.ArgumentParser(prog="python -m lf_sim.launch_tools")
+    sub = ap.add_subparsers(dest="cmd", required=True)
+    p = sub.add_parser("prepare", help="resolve the world and write DIR/params.yaml")
+    p.add_argument("--world", required=True)
+    p.add_argument("--out", required=True, help="run folder")
+    p.add_argument("--n", type=int)
+    p.add_argument("--lockstep", action="store_true")
+    p.add_argument("--rtf", type=float, default=1.0)
+    p.add_argument("--physics-rate", type=float, default=50.0)
+    p.add_argument("--mocap-rate", type=float)
+    p.add_argument("--duration", type=float, default=0.0)
+    s = sub.add_parser("summary", help="one-line outcome from DIR/status.json")
+    s.add_argument("status")
+    s.add_argument("--bag", default="")
+    args = ap.parse_args(argv)
+    if args.cmd == "summary":
+        return _summary(args.status, args.bag)
+    from lf_sim.model.world import WorldError
+    os.makedirs(args.out, exist_ok=True)
+    try:
+        path, world = resolve_world(args.world, args.n, args.out)
+        mapping = node_parameters(path, world, lockstep=args.lockstep,
+                                  physics_rate=args.physics_rate, real_time_factor=args.rtf,
+                                  mocap_rate=args.mocap_rate, run_dir=args.out,
+                                  max_duration=args.duration)
+    except (ValueError, WorldError) as e:
+        print(f"spawn_robots: {e}", file=sys.stderr)
+        return 2
+    write_params(mapping, str(Path(args.out) / "params.yaml"))
+    for i, name in enumerate(world.names):
+        extra = " ".join(leader_arguments(world)) if i == world.leader else ""
+        print(name, "leader" if i == world.leader else "follower", extra)
+    return 0
+
+
+def _summary(status_path: str, bag: str) -> int:
+    import json
+    try:
+        with open(status_path) as f:
+            st = json.load(f)
+    except (OSError, ValueError) as e:
+        print(f"outcome=unknown (no status: {e}) bag={bag or '-'}")
+        return 1
+
+    def fmt(v: Any) -> str:
+        return "-" if v is None else (f"{v:.3f}" if isinstance(v, float) and math.isfinite(v)
+                                      else str(v))
+    print(f"outcome={st['outcome']} steps={st['steps']} sim_time={fmt(st['sim_time'])}s "
+          f"rtf={fmt(st.get('rtf'))} contacts={st['contacts']} violations={st['violations']} "
+          f"gn_disconnected_steps={st['gn_disconnected_steps']} "
+          f"min_distance={fmt(st['min_robot_distance'])} "
+          f"min_obstacle_distance={fmt(st['min_obstacle_distance'])} bag={bag or '-'}")
+    return 0 if st["outcome"] == "success" else 1
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
