@@ -249,6 +249,8 @@ def test_lockstep_tick_done_only_after_the_boundary_observation(make_peer) -> No
     peer.publish_obs(0.5)   # wrong stamp: still waiting
     peer.spin_for(0.2)
     assert not peer.of("done")
+    # The simulator re-sends a tick nobody answered: keep waiting, do not release it.
+    assert peer.odom(0.0, base, wait_for="done", timeout=0.3) is None
     peer.publish_obs(0.0)
     assert spin_until(peer.executor, lambda: peer.of("done"), 5.0), "no tick_done"
     kinds = [k for k, _ in peer.events if k in ("cmd", "done")]
@@ -263,6 +265,14 @@ def test_lockstep_tick_done_only_after_the_boundary_observation(make_peer) -> No
         assert peer.odom(k * DT, base, wait_for="done") is not None
         assert conv.ns_from_time(peer.of("done")[-1].stamp) == int(round(k * DT * 1e9))
     assert len(peer.of("state")) == 1
+
+
+def test_lockstep_releases_the_tick_when_the_observation_never_comes(make_peer) -> None:
+    peer = make_peer(T=1.0, lockstep=True, lockstep_wait_timeout=0.3)
+    assert peer.odom(0.0, Base(), wait_for="done", timeout=5.0) is not None, \
+        "the tick was never released"
+    cmd = peer.of("cmd")[-1]
+    assert (cmd.linear.x, cmd.angular.z) == (0.0, 0.0) and not peer.of("state")
 
 
 def test_leader_plans_from_mocap_and_path(make_peer) -> None:

@@ -181,7 +181,9 @@ class Controller(Node):
             self._dt = min(max((pose.stamp_ns - self._last_odom_ns) * 1e-9, 1e-3),
                            self._params.T)
         self._last_odom_ns = pose.stamp_ns
-        if self._pending is not None:   # a newer tick while waiting: the old one is released
+        if self._pending is not None:
+            if pose.stamp_ns == self._pending.stamp_ns:   # the simulator re-sent the tick
+                return self._try_pending()
             self._release(self._pending, "lockstep: a newer odom arrived while waiting for "
                                          "the boundary observation")
         if not pose.is_finite():
