@@ -180,11 +180,13 @@ def test_contacts_and_violations_are_reported(ros_context, executor, tmp_path):
     world = make_world(tmp_path, [('robot_1', 0.0, 0.0, 0.0), ('robot_2', 0.6, 0.0, math.pi)],
                        path=((0.6, 0.0), (10.0, 0.0)))
     sim, fake = start(ros_context, executor, world)
-    FakeControllers(fake, ['robot_1', 'robot_2'], lambda n, t: (0.2, 0.0))
     logs, status = [], []
     fake.create_subscription(Log, '/rosout', logs.append, 100)
     fake.create_subscription(String, '/sim/status', lambda m: status.append(json.loads(m.data)),
                              10)
+    assert spin_until(executor, lambda: sim.count_subscribers('/rosout') >= 1
+                      and sim.count_subscribers('/sim/status') >= 1, 10.0)
+    FakeControllers(fake, ['robot_1', 'robot_2'], lambda n, t: (0.2, 0.0))
     assert spin_until(executor, lambda: sim.counts['robot_contacts'] >= 1 and any(
         'CONTACT' in m.msg and m.level == Log.ERROR for m in logs), 30.0)
     # d_c = 0.3 m < the 0.35 m contact distance: the violation of (2) comes later.
