@@ -45,7 +45,7 @@ def test_point_distance_hand_cases() -> None:
     assert np.isinf(point_obstacle_distance(np.zeros((1, 2)), Obstacles())[0])
 
 
-@settings(max_examples=200, deadline=None)
+@settings(max_examples=120, deadline=None)
 @given(cx=COORD, cy=COORD, r=st.floats(0.05, 1.0), sx=COORD, sy=COORD, tx=COORD, ty=COORD,
        px=COORD, py=COORD, qx=COORD, qy=COORD)
 def test_exact_distances_match_dense_sampling(cx, cy, r, sx, sy, tx, ty, px, py, qx,

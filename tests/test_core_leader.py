@@ -1,0 +1,68 @@
+"""Leader: target path projection, lookahead, body frame, magnitude bounds (Sec. IV-C)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from numpy.testing import assert_allclose
+
+from core_helpers import SIM, with_
+from lf_nav.core.controller import compute_input
+from lf_nav.core.leader import (arc_length_of, leader_direction, path_to_body,
+                                point_at_arc_length, project_on_path)
+from lf_nav.core.observation import LocalObservation
+
+L_PATH = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0]])
+
+
+def test_straight_path_direction_and_speed() -> None:
+    v = leader_direction(np.array([[-1.0, 0.5], [5.0, 0.5]]), SIM)
+    assert_allclose(np.linalg.norm(v), SIM.u_max_leader)
+    target = np.array([SIM.leader_lookahead, 0.5])
+    assert_allclose(v / np.linalg.norm(v), target / np.linalg.norm(target))
+
+
+def test_lookahead_wraps_the_corner_and_clamps_at_the_end() -> None:
+    p = with_(SIM, leader_lookahead=0.5)
+    v = leader_direction(L_PATH - [0.8, 0.0], p)          # leader at (0.8, 0) on the path
+    assert_allclose(v / np.linalg.norm(v), np.array([0.2, 0.3]) / np.hypot(0.2, 0.3))
+    v = leader_direction(L_PATH - [1.0, 0.8], p)          # 0.2 before the end
+    assert_allclose(v / np.linalg.norm(v), [0.0, 1.0], atol=1e-12)
+    assert_allclose(leader_direction(L_PATH - [1.0, 1.0], p), 0.0)     # at the end
+    assert_allclose(leader_direction(L_PATH - [1.0, 1.3], p), 0.0)     # beyond the end
+    assert_allclose(leader_direction(np.array([[0.3, 0.2]]), p), 0.0)  # one-point path
+
+
+def test_projection_ties_go_to_the_larger_arc_length() -> None:
+    path = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]])   # U shape
+    s, d = project_on_path(np.array([0.5, 0.5]), path)
+    assert d == pytest.approx(0.5) and s == pytest.approx(2.5)
+    assert arc_length_of(np.array([0.5, -0.2]), path) == pytest.approx(0.5)
+    assert_allclose(point_at_arc_length(path, 2.5), [0.5, 1.0])
+    assert_allclose(point_at_arc_length(path, 99.0), [0.0, 1.0])
+
+
+@settings(max_examples=200, deadline=None)
+@given(x=st.floats(-2, 2), y=st.floats(-2, 2), yaw=st.floats(-np.pi, np.pi))
+def test_path_to_body_round_trip_and_invariance(x: float, y: float, yaw: float) -> None:
+    pos = np.array([x, y])
+    body = path_to_body(L_PATH, pos, yaw)
+    c, s = np.cos(yaw), np.sin(yaw)
+    assert_allclose(body @ np.array([[c, s], [-s, c]]) + pos, L_PATH, atol=1e-12)
+    assert arc_length_of(np.zeros(2), body) == pytest.approx(arc_length_of(pos, L_PATH),
+                                                             abs=1e-9)
+
+
+def test_leader_uses_the_same_magnitude_bounds() -> None:
+    path = np.array([[0.0, 0.0], [5.0, 0.0]])
+    free = compute_input(LocalObservation(), SIM, path_body=path)
+    assert_allclose(free.u, [SIM.u_max_leader, 0.0])
+    assert free.bounds["u_bar"] == pytest.approx(SIM.u_max_leader)
+    behind = LocalObservation(robots=np.array([[-0.995, 0.0]]))
+    res = compute_input(behind, SIM, path_body=path)
+    assert res.bounds["u_bar_con1"] == pytest.approx(0.0025)
+    assert_allclose(res.u, [0.0025, 0.0])
+    wall = LocalObservation(obstacle_points=np.array([[0.104, 0.0]]))
+    assert_allclose(compute_input(wall, SIM, path_body=path).u, [0.004, 0.0], atol=1e-12)
