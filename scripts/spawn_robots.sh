@@ -19,12 +19,12 @@
 # Runs until the simulator reports finish, stuck or duration, then stops every process (SIGINT,
 # then SIGTERM, then SIGKILL to each process group) and prints one line:
 #   outcome=success steps=... min_distance=... bag=DIR
-# Ctrl-C / SIGTERM stop the run the same way. Exit status: 0 success, 1 any other outcome,
-# 2 bad arguments or a node that refused to start, 130 interrupted.
+# Ctrl-C / SIGTERM stop the run the same way. Exit status: 0 success or --duration reached,
+# 1 stuck (or no outcome), 2 bad arguments or a node that refused to start, 130 interrupted.
 set -euo pipefail
 ROOT=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 
-usage() { sed -n '2,23p' "${BASH_SOURCE[0]}" | sed 's/^# \{0,1\}//'; }
+usage() { sed -n '2,22p' "${BASH_SOURCE[0]}" | sed 's/^# \{0,1\}//'; }
 die() { echo "spawn_robots: $*" >&2; exit 2; }
 
 [ $# -ge 1 ] || { usage >&2; exit 2; }

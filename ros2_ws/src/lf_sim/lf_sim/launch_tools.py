@@ -184,7 +184,7 @@ def _summary(status_path: str, bag: str) -> int:
           f"gn_disconnected_steps={st['gn_disconnected_steps']} "
           f"min_distance={fmt(st['min_robot_distance'])} "
           f"min_obstacle_distance={fmt(st['min_obstacle_distance'])} bag={bag or '-'}")
-    return 0 if st["outcome"] == "success" else 1
+    return 0 if st["outcome"] in ("success", "duration") else 1
 
 
 if __name__ == "__main__":

@@ -1,0 +1,112 @@
+"""End to end: scripts/spawn_robots.sh with 3 robots on the short corridor, lockstep, recorded.
+
+Checks, from the recorded bag (ground truth; the simulator's ground_truth.csv when no bag):
+no collision, G_n (11) connected at every control period, the leader advanced; and, on the live
+ROS graph, that every controller subscribes only to topics of its own namespace (plus /clock,
+and the leader's own /mocap/<robot>/pose).
+"""
+
+import json
+import os
+import subprocess
+import time
+
+import numpy as np
+import pytest
+
+rclpy = pytest.importorskip('rclpy')
+
+from lf_nav.core.graph import is_connected  # noqa: E402
+from lf_nav.core.leader import arc_length_of  # noqa: E402
+from lf_nav.core.sensing import (neighbor_graph, point_obstacle_distance,  # noqa: E402
+                                 sensing_graph)
+from lf_sim.kinematics import KOBUKI_DIAMETER, pairwise_distances  # noqa: E402
+from lf_sim.model.world import load_world  # noqa: E402
+from ros_helpers import spin_until  # noqa: E402
+
+SIM_SECONDS = 20.0
+# T = 0.5 s instead of the Sec. V 0.1 s: under the Kobuki limiter (0.3 m/s^2) a robot covers
+# at most a T^2 / 4 = 0.00075 m in a 0.1 s period, far below u_max = 0.01 m.
+PARAMS = '/**:\n  ros__parameters:\n    T: 0.5\n'
+
+
+def positions_from_bag(bag, names, period=0.5):
+    from lf_sim.bag.analysis import ground_truth_tracks
+    tracks = ground_truth_tracks(bag)
+    t_end = min(tr.t[-1] for tr in tracks.values())
+    grid = np.arange(0.0, t_end + 1e-9, period)
+    out = []
+    for n in names:
+        tr = tracks[n]
+        idx = np.searchsorted(tr.t, grid - 1e-9)
+        assert np.allclose(tr.t[idx], grid), f'{n}: ground truth at every period'
+        out.append(tr.xy[idx])
+    return np.stack(out, axis=1)
+
+
+def positions_from_csv(path, n):
+    a = np.loadtxt(path, delimiter=',', skiprows=1)
+    return a[:, 1:].reshape(len(a), n, 3)[:, :, :2]
+
+
+def test_spawn_short_corridor_lockstep(repo_root, ros_domain, ros_context, executor, tmp_path):
+    world = load_world(os.path.join(repo_root, 'worlds', 'short_corridor.yaml'))
+    names = world.names
+    (tmp_path / 'params.yaml').write_text(PARAMS)
+    run, bag = tmp_path / 'run', tmp_path / 'bag'
+    env = dict(os.environ, ROS_DOMAIN_ID=str(ros_domain))
+    cmd = [os.path.join(repo_root, 'scripts', 'spawn_robots.sh'), str(len(names)),
+           '--world', os.path.join(repo_root, 'worlds', 'short_corridor.yaml'), '--lockstep',
+           '--bag', str(bag), '--out', str(run), '--duration', str(SIM_SECONDS),
+           '--params', str(tmp_path / 'params.yaml'), '--timeout', '75']
+    proc = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                            text=True, start_new_session=True)
+    node = rclpy.create_node('e2e_probe', context=ros_context)
+    executor.add_node(node)
+    subscriptions = {}
+    try:
+        def controllers_up():
+            present = set(node.get_node_names_and_namespaces())
+            for n in names:
+                if ('controller', f'/{n}') in present and n not in subscriptions:
+                    subs = node.get_subscriber_names_and_types_by_node('controller', f'/{n}')
+                    if any(t == f'/{n}/observation' for t, _ in subs):
+                        subscriptions[n] = sorted(t for t, _ in subs)
+            return len(subscriptions) == len(names) or proc.poll() is not None
+        assert spin_until(executor, controllers_up, 60.0), 'controllers never appeared'
+        out, _ = proc.communicate(timeout=90)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, 2)
+            proc.wait(timeout=30)
+    print(out)
+    assert proc.returncode == 0, out
+    assert 'outcome=duration' in out and f'bag={bag}' in out
+
+    leader = names[world.leader]
+    assert set(subscriptions) == set(names)
+    for n, topics in subscriptions.items():
+        allowed = {'/clock'} | ({f'/mocap/{n}/pose'} if n == leader else set())
+        foreign = [t for t in topics if not t.startswith(f'/{n}/') and t not in allowed]
+        assert not foreign, f'{n}/controller subscribes outside its namespace: {foreign}'
+        assert f'/{n}/observation' in topics and f'/{n}/odom' in topics
+
+    status = json.loads((run / 'status.json').read_text())
+    assert status['contacts'] == 0 and status['violations'] == 0, status
+    try:
+        x = positions_from_bag(str(bag), names)
+    except ImportError:
+        x = positions_from_csv(run / 'ground_truth.csv', len(names))
+    assert len(x) >= SIM_SECONDS / 0.5, 'a sample every period'
+    obstacles = world.obstacles
+    p = world.params
+    for k, xk in enumerate(x):
+        assert pairwise_distances(xk).min() >= KOBUKI_DIAMETER, f'robot contact at step {k}'
+        assert pairwise_distances(xk).min() >= p.d_c, f'(2) violated at step {k}'
+        assert point_obstacle_distance(xk, obstacles).min() >= p.d_o, f'(3) violated at {k}'
+        e_n = neighbor_graph(xk, sensing_graph(xk, obstacles, p), p)
+        assert is_connected(e_n), f'G_n disconnected at step {k}'
+    i = world.leader
+    advanced = arc_length_of(x[-1, i], world.path) - arc_length_of(x[0, i], world.path)
+    assert advanced > 0.1, f'the leader advanced only {advanced:.3f} m'
+    assert time.monotonic() > 0
