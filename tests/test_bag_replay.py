@@ -1,8 +1,9 @@
 """Replay: the schedule (pure), timing within tolerance, one /clock only, and the
 record -> replay -> record round trip.
 
-Timing tolerance (stated in docs/BAGS.md): every message arrives within 25 ms of its due time
-relative to the first one, median within 5 ms, on a loaded CI machine (in-process, one GIL).
+Timing tolerance (stated in docs/BAGS.md): a message's arrival minus its due time, less the
+median of that over the replay (a constant latency), is below 25 ms for every message and below
+5 ms in the median (in-process: replay, DDS and the probe share one interpreter).
 """
 
 from __future__ import annotations
@@ -124,7 +125,9 @@ def test_replay_timing_within_tolerance(ros_context, executor, tmp_path, rate):
     thread.join()
     assert [k for k, _ in arrivals] == list(range(40))
     expected = [(t - times[0]) / 1e9 / rate for t in times]
-    errors = [abs((a - arrivals[0][1]) - e) for (_, a), e in zip(arrivals, expected)]
+    # arrival minus due time, aligned by its median (a constant latency is not an error)
+    lag = [a - e for (_, a), e in zip(arrivals, expected)]
+    errors = [abs(v - statistics.median(lag)) for v in lag]
     assert max(errors) < MAX_ERROR_S, f"max timing error {max(errors) * 1e3:.1f} ms"
     assert statistics.median(errors) < MEDIAN_ERROR_S, errors
     assert result["stats"].published == 40

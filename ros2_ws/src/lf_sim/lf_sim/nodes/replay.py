@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import gc
 import signal
 import sys
 import threading
@@ -27,6 +28,8 @@ from lf_sim.bag.writer import QosProfileSpec
 from lf_sim.nodes.recorder import message_class
 
 REPLAY_DEPTH = 1000
+# Bags up to this MCAP size are read into memory before the replay clock starts.
+PRELOAD_BYTES = 512 * 2**20
 
 
 def publisher_qos(offered: Sequence[QosProfileSpec]) -> QoSProfile:
@@ -66,17 +69,20 @@ class Replay(Node):
         Start over at the end, until stopped.
     clock_hz : float
         Synthesized ``/clock`` rate when the bag has no ``/clock`` (0 = none).
+    preload_bytes : int
+        Read bags whose MCAP is at most this big into memory first (else stream) [bytes].
     """
 
     def __init__(self, bag: str, *, topics: Sequence[str] = (), rate: float = 1.0,
                  start_s: float = 0.0, loop: bool = False, clock_hz: float = 100.0,
-                 context: Any = None) -> None:
+                 preload_bytes: int = PRELOAD_BYTES, context: Any = None) -> None:
         super().__init__("replay", context=context, start_parameter_services=False)
         errors = schedule.validate_options(rate, start_s)
         if errors:
             raise ValueError("; ".join(errors))
         self.bag, self.topics, self.rate = bag, list(topics), rate
         self.start_s, self.loop, self.clock_hz = start_s, loop, clock_hz
+        self.preload_bytes = preload_bytes
         with BagReader(bag) as reader:
             missing = [t for t in self.topics if t not in reader.topics]
             if missing:
@@ -96,20 +102,38 @@ class Replay(Node):
         stats = PlayStats()
         while not stop.is_set():
             with BagReader(self.bag) as reader:
-                items = schedule.plan(reader, topics=self.topics, rate=self.rate,
-                                      start_s=self.start_s, clock_hz=self.clock_hz)
-                t0 = time.monotonic()
-                for item in items:
-                    delay = t0 + item.offset_s - time.monotonic()
-                    if delay > 0 and stop.wait(delay):
+                items: Any = schedule.plan(reader, topics=self.topics, rate=self.rate,
+                                           start_s=self.start_s, clock_hz=self.clock_hz)
+                preload = reader.path.stat().st_size <= self.preload_bytes
+                if preload:
+                    # read (and decompress) before the clock starts, and keep the garbage
+                    # collector off these objects: no stalls while publishing
+                    items = list(items)
+                    gc.collect()
+                    gc.freeze()
+                try:
+                    if not self._publish_in_time(items, stop, stats):
                         return stats
-                    self.publishers_by_topic[item.topic].publish(item.data)
-                    stats.errors_s.append(time.monotonic() - t0 - item.offset_s)
-                    stats.published += 1
+                finally:
+                    if preload:
+                        gc.unfreeze()
             stats.loops += 1
             if not self.loop:
                 break
         return stats
+
+    def _publish_in_time(self, items: Any, stop: threading.Event, stats: PlayStats) -> bool:
+        """Publish each item at its due time; False when stopped."""
+        t0 = time.monotonic()
+        pubs = self.publishers_by_topic
+        for item in items:
+            delay = t0 + item.offset_s - time.monotonic()
+            if delay > 0 and stop.wait(delay):
+                return False
+            pubs[item.topic].publish(item.data)
+            stats.errors_s.append(time.monotonic() - t0 - item.offset_s)
+            stats.published += 1
+        return True
 
     def wait_for_delivery(self, timeout_s: float = 2.0) -> bool:
         """Wait until every reliable subscriber acknowledged what was published."""
