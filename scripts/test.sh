@@ -9,7 +9,7 @@ source "$ROOT/scripts/env.sh"
 export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
 cd "$ROOT"
 set +e
-python -m pytest -q -p no:cacheprovider --timeout=600 tests "$@"
+python -m pytest -q -p no:cacheprovider --timeout=600 "$@"   # no paths: testpaths in pytest.ini
 rc=$?
 set -e
 if [ "$rc" = 5 ]; then echo "test.sh: pytest collected no tests" >&2; exit 1; fi
