@@ -23,8 +23,8 @@ from typing import Any, Sequence
 
 import yaml
 
-__all__ = ["resolve_world", "mocap_rate_for", "node_parameters", "leader_arguments", "write_params",
-           "main"]
+__all__ = ["resolve_world", "mocap_rate_for", "node_parameters", "leader_arguments",
+           "write_params", "main"]
 
 
 def resolve_world(world_file: str, count: int | None, run_dir: str) -> tuple[str, Any]:

@@ -16,6 +16,7 @@ import rclpy
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.exceptions import (InvalidParameterTypeException, InvalidParameterValueException,
                               ParameterUninitializedException)
+from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
 from rclpy.executors import ExternalShutdownException
 from rclpy._rclpy_pybind11 import RCLError
 from rclpy.node import Node
@@ -30,6 +31,24 @@ CLOCK_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
 #: Status topic: the last status is kept for late subscribers.
 STATUS_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+def make_publisher(node: Node, msg_type: Any, topic: str, qos: QoSProfile) -> Any:
+    """Create a publisher without rclpy's default QoS-event handlers.
+
+    Each default handler is a waitable that rclpy's executors rebuild into the wait set at every
+    spin; with 2 N per-robot topics they dominated the simulator's tick time (docs/ROS_STACK.md).
+    """
+    return node.create_publisher(msg_type, topic, qos, event_callbacks=PublisherEventCallbacks(
+        use_default_callbacks=False))
+
+
+def make_subscription(node: Node, msg_type: Any, topic: str, callback: Callable[[Any], None],
+                      qos: QoSProfile) -> Any:
+    """Create a subscription without rclpy's default QoS-event handlers (see make_publisher)."""
+    return node.create_subscription(msg_type, topic, callback, qos,
+                                    event_callbacks=SubscriptionEventCallbacks(
+                                        use_default_callbacks=False))
 
 
 class NodeConfigError(ValueError):

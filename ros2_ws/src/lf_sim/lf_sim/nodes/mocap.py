@@ -23,7 +23,8 @@ from nav_msgs.msg import Odometry
 from rclpy.node import Node
 
 from lf_sim import conversions as conv
-from lf_sim.nodes._common import DATA_QOS, NodeConfigError, declare, load_world_param, run_node
+from lf_sim.nodes._common import (DATA_QOS, NodeConfigError, declare, load_world_param,
+                                  make_publisher, make_subscription, run_node)
 
 _NS = 1_000_000_000
 
@@ -59,7 +60,7 @@ class Mocap(Node):
             raise NodeConfigError("parameter 'dropout' must be 0 in lockstep (a dropped pose "
                                   'would stall the lockstep)')
         self.rngs = [np.random.default_rng([int(seed), i]) for i in range(len(self.names))]
-        self.pubs = [self.create_publisher(PoseStamped, f'/mocap/{r}/pose', DATA_QOS)
+        self.pubs = [make_publisher(self, PoseStamped, f'/mocap/{r}/pose', DATA_QOS)
                      for r in self.names]
         self.last_ns = [-1] * len(self.names)
         self.last_pose: list = [None] * len(self.names)
@@ -68,7 +69,7 @@ class Mocap(Node):
         self.received = 0                # ground-truth messages taken
         self.dt_checked = False
         for i, r in enumerate(self.names):
-            self.create_subscription(Odometry, f'/{r}/ground_truth',
+            make_subscription(self, Odometry, f'/{r}/ground_truth',
                                      lambda m, i=i: self._on_ground_truth(i, m), DATA_QOS)
         self.get_logger().info(f'{len(self.names)} robots at {rate:g} Hz, noise '
                                f'{self.std_xy:g} m / {self.std_yaw:g} rad, latency '

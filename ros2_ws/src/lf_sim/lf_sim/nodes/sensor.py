@@ -27,7 +27,7 @@ from rclpy.node import Node
 from lf_nav.core.sensing import observe
 from lf_sim import conversions as conv
 from lf_sim.nodes._common import (DATA_QOS, declare, declare_core_params, load_world_param,
-                                  run_node)
+                                  make_publisher, make_subscription, run_node)
 
 _NS = 1_000_000_000
 
@@ -63,10 +63,10 @@ class Sensor(Node):
         self.cache: dict[int, LocalObservationMsg] = {}
         self.frames_published = 0
         self.frames_incomplete = 0
-        self.pubs = [self.create_publisher(LocalObservationMsg, f'/{r}/observation', DATA_QOS)
+        self.pubs = [make_publisher(self, LocalObservationMsg, f'/{r}/observation', DATA_QOS)
                      for r in self.names]
         for i, r in enumerate(self.names):
-            self.create_subscription(PoseStamped, f'/mocap/{r}/pose',
+            make_subscription(self, PoseStamped, f'/mocap/{r}/pose',
                                      lambda m, i=i: self._on_pose(i, m), DATA_QOS)
         self.get_logger().info(f'{self.n} robots, {len(self.obstacles.segments)} obstacle '
                                f'edges + {len(self.obstacles.circles)} circles, {self.n_rays} '

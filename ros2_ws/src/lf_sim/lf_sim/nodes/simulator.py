@@ -37,7 +37,8 @@ from lf_sim.kinematics import (KOBUKI_DIAMETER, KobukiLimits, UnicycleState, obs
                                pairwise_distances, points_inside_obstacles, step, world_to_odom)
 from lf_sim.model.stuck import StuckDetector, StuckRule
 from lf_sim.nodes._common import (CLOCK_QOS, DATA_QOS, STATUS_QOS, NodeConfigError, declare,
-                                  declare_core_params, load_world_param, run_node)
+                                  declare_core_params, load_world_param, make_publisher,
+                                  make_subscription, run_node)
 
 _NS = 1_000_000_000
 
@@ -82,21 +83,21 @@ class Simulator(Node):
             cols = ','.join(f'{r}_x,{r}_y,{r}_yaw' for r in self.names)
             self.traj.write(f't,{cols}\n')
 
-        self.clock_pub = self.create_publisher(Clock, '/clock', CLOCK_QOS)
-        self.status_pub = self.create_publisher(String, '/sim/status', STATUS_QOS)
-        self.odom_pubs = [self.create_publisher(Odometry, f'/{r}/odom', DATA_QOS)
+        self.clock_pub = make_publisher(self, Clock, '/clock', CLOCK_QOS)
+        self.status_pub = make_publisher(self, String, '/sim/status', STATUS_QOS)
+        self.odom_pubs = [make_publisher(self, Odometry, f'/{r}/odom', DATA_QOS)
                           for r in self.names]
-        self.gt_pubs = [self.create_publisher(Odometry, f'/{r}/ground_truth', DATA_QOS)
+        self.gt_pubs = [make_publisher(self, Odometry, f'/{r}/ground_truth', DATA_QOS)
                         for r in self.names]
         # cmd_vel subscriptions are created before tick_done ones: the executor serves ready
         # subscriptions in creation order, and the tick advances from a guard condition served
         # after them, so a cmd_vel published before its tick_done is always applied.
         for i, r in enumerate(self.names):
-            self.create_subscription(Twist, f'/{r}/cmd_vel',
+            make_subscription(self, Twist, f'/{r}/cmd_vel',
                                      lambda m, i=i: self._on_cmd_vel(i, m), DATA_QOS)
         if self.lockstep:
             for i, r in enumerate(self.names):
-                self.create_subscription(Header, f'/{r}/tick_done',
+                make_subscription(self, Header, f'/{r}/tick_done',
                                          lambda m, i=i: self._on_tick_done(i, m), DATA_QOS)
         self.advance_guard = self.create_guard_condition(self._lockstep_advance)
         self.wall_start = time.monotonic()
