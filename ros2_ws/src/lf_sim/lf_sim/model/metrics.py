@@ -107,8 +107,10 @@ def step_metrics(x: NDArray[np.float64], sigma: NDArray[np.bool_], obstacles: Ob
         d = np.linalg.norm(x[:, None, :] - x[None, :, :], axis=-1)[iu]
         out["min_robot_distance"] = float(d.min())
         viol["d_c"] = int(np.count_nonzero(d < params.d_c - TOL))
-    links = preserved_links(sigma if prev_sigma is None
-                            else np.asarray(sigma, dtype=bool) | np.asarray(prev_sigma, dtype=bool))
+    kept = np.asarray(sigma, dtype=bool)
+    if prev_sigma is not None:
+        kept = kept | np.asarray(prev_sigma, dtype=bool)
+    links = preserved_links(kept)
     if len(links):
         lengths = np.linalg.norm(x[links[:, 0]] - x[links[:, 1]], axis=1)
         viol["d_n"] = int(np.count_nonzero(lengths > params.d_n + TOL))
