@@ -8,7 +8,7 @@ robots:
   - {name: robot_2, x: -1.2, y: -0.1, yaw: -2.0}
   - {name: robot_3, x: 0.0, y: 0.0, yaw: 0.0}
 leader: robot_3
-path: [[0.0, 0.0], [4.0, 0.0]]
+path: [[0.0, 0.0], [8.0, 0.0]]  # runs on past the finish: the group trails the leader by ~2 d_r
 obstacles:
   polygons:
     - [[0.5, 0.3], [2.0, 0.3], [2.0, 0.8], [0.5, 0.8]]
