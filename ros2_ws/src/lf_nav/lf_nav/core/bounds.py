@@ -40,9 +40,9 @@ INF = math.inf
 def u_bar_con1(x_js: F, v: F, d_n: float) -> float:
     """Return (36) over N_ib (38) for preserved neighbours x_js (k,2) [m]."""
     behind = x_js @ v <= 0.0
-    if not np.any(behind):
+    if not behind.any():
         return INF
-    r = math.sqrt(float(np.max(np.sum(x_js[behind] ** 2, axis=1))))
+    r = math.sqrt(float((x_js[behind] ** 2).sum(axis=1).max()))
     return max(0.5 * (d_n - r), 0.0)
 
 
@@ -50,17 +50,17 @@ def u_bar_con2(x_js: F, v: F) -> float:
     """Return (40) over N_if (39) for preserved neighbours x_js (k,2) [m]."""
     proj = x_js @ v
     front = proj > 0.0
-    if not np.any(front):
+    if not front.any():
         return INF
-    return float(np.min(proj[front]) / math.sqrt(float(v @ v)))
+    return float(proj[front].min()) / math.sqrt(float(v @ v))
 
 
 def u_bar_col(robots: F, v: F, d_c: float) -> float:
     """Return (43) over S_if (42), all sensed robots (n,2) [m]."""
     front = robots @ v > 0.0
-    if not np.any(front):
+    if not front.any():
         return INF
-    r = math.sqrt(float(np.min(np.sum(robots[front] ** 2, axis=1))))
+    r = math.sqrt(float((robots[front] ** 2).sum(axis=1).min()))
     return max(0.5 * (r - d_c), 0.0)
 
 
@@ -81,11 +81,11 @@ def u_bar_obs_points(points: F, v: F, d_o: float, resolution: float = 0.0) -> fl
         return INF
     e = v / math.sqrt(nv2)
     b = points @ e
-    l2 = np.sum(points * points, axis=1) - b * b
+    l2 = (points * points).sum(axis=1) - b * b
     hit = (b > 0.0) & (l2 < d_o * d_o)
-    if not np.any(hit):
+    if not hit.any():
         return INF
-    t = float(np.min(b[hit] - np.sqrt(d_o * d_o - l2[hit])))
+    t = float((b[hit] - np.sqrt(d_o * d_o - l2[hit])).min())
     t = max(t, 0.0)
     if resolution > 0.0:
         t = math.floor(t / resolution) * resolution
@@ -106,10 +106,10 @@ def u_bar_obs_circles(circles: F, v: F, d_o: float) -> float:
     lv = xc @ e
     lc = np.abs(cross2(e[None, :], xc))
     hit = (lv > 0.0) & (lc - rc < d_o)                                     # (107)
-    if not np.any(hit):
+    if not hit.any():
         return INF
     val = lv[hit] - np.sqrt((d_o + rc[hit]) ** 2 - lc[hit] ** 2)           # (108)
-    return max(float(np.min(val)), 0.0)
+    return max(float(val.min()), 0.0)
 
 
 def u_bar_los(x_js: F, points: F, v: F, d_l: float,
@@ -130,14 +130,14 @@ def u_bar_los(x_js: F, points: F, v: F, d_l: float,
         from .potentials import los_geometry
         los = los_geometry(x_js, points)
     in_d, g, dist = los
-    s = cross2(x_js, v[None, :])                            # v^T H x_ji
+    s = x_js[:, 0] * v[1] - x_js[:, 1] * v[0]              # v^T H x_ji = cross(x_ji, v)
     front = in_d & (g * s[None, :] > 0.0)                   # (45)
     dmin = np.where(front, dist, INF).min(axis=0)           # (46)
     ok = np.isfinite(dmin)
-    if not np.any(ok):
+    if not ok.any():
         return INF
-    sin_t = np.abs(s[ok]) / (np.sqrt(np.sum(x_js[ok] ** 2, axis=1)) * math.sqrt(nv2))
-    return float(np.min(np.maximum(dmin[ok] - d_l, 0.0) / sin_t))   # (48), (47)
+    sin_t = np.abs(s[ok]) / (np.sqrt((x_js[ok] ** 2).sum(axis=1)) * math.sqrt(nv2))
+    return float((np.maximum(dmin[ok] - d_l, 0.0) / sin_t).min())   # (48), (47)
 
 
 def input_from_bound(v: F, u_bar: float) -> F:

@@ -54,9 +54,9 @@ def triple_geometry(x_ji: NDArray[np.float64], x_mi: NDArray[np.float64], params
         ||x_jm|| [m], needed for (19).
     """
     cr = cross2(x_ji, x_mi)                       # cross(x_im, x_jm): sin alpha_m sign
-    dot = np.sum(x_ji * x_mi, axis=-1)
-    r_j2 = np.sum(x_ji * x_ji, axis=-1)
-    r_m2 = np.sum(x_mi * x_mi, axis=-1)
+    dot = (x_ji * x_mi).sum(axis=-1)
+    r_j2 = (x_ji * x_ji).sum(axis=-1)
+    r_m2 = (x_mi * x_mi).sum(axis=-1)
     r_j, r_m = np.sqrt(r_j2), np.sqrt(r_m2)
     d_jm = np.sqrt(np.maximum(r_j2 + r_m2 - 2.0 * dot, 0.0))
     near = (np.abs(cr) <= params.d_del * r_j) & (dot > 0.0) & (dot < r_j2)   # (18), (16)
@@ -117,19 +117,43 @@ def preserved_neighbors(robots: NDArray[np.float64], obstacle_points: NDArray[np
         of T (21) or T-bar (23).
     """
     if neighbors is None:
-        neighbors = np.sum(robots * robots, axis=1) <= params.d_n * params.d_n
-    idx = np.flatnonzero(neighbors)
+        neighbors = (robots * robots).sum(axis=1) <= params.d_n * params.d_n
     sigma = np.array(neighbors, dtype=bool, copy=True)
+    idx = np.flatnonzero(sigma)
     if idx.size < 2:
         return sigma
+    p = params
     xn = robots[idx]
-    t1, t2, t3, t4, d_jm = triple_geometry(xn[:, None, :], xn[None, :, :], params)
-    cand = (t1 | t2 | t3 | t4) & (d_jm <= params.d_n)        # (19): (j, m) within d_n
-    np.fill_diagonal(cand, False)
+    r2 = (xn * xn).sum(axis=1)
+    rj2 = r2[:, None]                                   # row a: j, column b: m
+    dot = xn @ xn.T                                     # x_ji . x_mi
+    cr = np.multiply.outer(xn[:, 0], xn[:, 1]) - np.multiply.outer(xn[:, 1], xn[:, 0])
+    d2_jm = (rj2 + r2[None, :]) - 2.0 * dot
+    # (18) for (i, j, m) or (j, i, m): both orientations, i.e. cr != 0 (diagonal: cr = 0)
+    cand = (cr * cr <= (p.d_del * p.d_del) * rj2) & (dot > 0.0) & (dot < rj2) & (cr != 0.0)
+    lo_n2, hi_c2 = (p.d_n - p.eps_n) ** 2, (p.d_c + p.eps_c) ** 2
+    d_n2, d_c2 = p.d_n * p.d_n, p.d_c * p.d_c
+    long_ = r2 >= lo_n2                                 # ||x_ij|| in [d_n - eps_n, d_n]
+    if long_.any():                                     # Remark 2's (22), both triples
+        short_m = (r2 > d_c2) & (r2 < hi_c2)
+        long_jm = d2_jm >= lo_n2
+        short_jm = (d2_jm > d_c2) & (d2_jm < hi_c2)
+        tbar = long_[:, None] & (((cr > 0.0) & long_jm & short_m[None, :])
+                                 | ((cr < 0.0) & long_[None, :] & short_jm))
+        cand |= tbar
+    cand &= d2_jm <= d_n2                               # (19): (j, m) within d_n
+    if not cand.any():
+        return sigma
     a, b = np.nonzero(cand)
-    if a.size and obstacle_points.shape[0]:
-        # (19): (j, m) in E_n needs L_jm clear of i's detected points by d_l
-        clear = point_segment_distance(obstacle_points, xn[a], xn[b]).min(axis=0) >= params.d_l
-        a = a[clear]
-    sigma[idx[np.unique(a)]] = False
+    if obstacle_points.shape[0]:
+        # (19): (j, m) in E_n needs L_jm clear of i's detected points by d_l. Only points in
+        # the bounding box of the candidate segments, grown by d_l, can be closer than d_l.
+        ends = np.concatenate([xn[a], xn[b]])
+        lo, hi = ends.min(axis=0) - p.d_l, ends.max(axis=0) + p.d_l
+        o = obstacle_points
+        o = o[(o[:, 0] >= lo[0]) & (o[:, 0] <= hi[0]) & (o[:, 1] >= lo[1]) & (o[:, 1] <= hi[1])]
+        if o.shape[0]:
+            clear = point_segment_distance(o, xn[a], xn[b]).min(axis=0) >= p.d_l
+            a = a[clear]
+    sigma[idx[a]] = False
     return sigma

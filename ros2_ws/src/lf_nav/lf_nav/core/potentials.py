@@ -23,6 +23,8 @@ Phi_obs and Phi_los are clamped the same way below d_o and d_l; the push away st
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numpy.typing import NDArray
 
@@ -55,6 +57,19 @@ def _col_terms(z: F, p: Params) -> tuple[F, F]:
     return val, der
 
 
+def _dphi_col_fast(z: F, p: Params) -> F:
+    """dPhi_col/dz of (27) for z already in [d_c, d_n] (hot path of the controller)."""
+    a = (p.d_n - p.d_c) ** 2
+    b = (p.d_r - p.d_c) ** 2 / p.kappa1
+    e = (p.d_n - p.d_r) ** 2 / p.kappa2
+    zr, zc, nz = z - p.d_r, z - p.d_c, p.d_n - z
+    zr2 = zr * zr
+    d1 = a * zc + b * nz
+    d2 = a * nz + e * zc
+    return (((2.0 * zr * nz - zr2) * d1 - zr2 * nz * (a - b)) / (d1 * d1)
+            + ((zr2 + 2.0 * zc * zr) * d2 - zc * zr2 * (e - a)) / (d2 * d2))
+
+
 def phi_col(z: F, params: Params) -> F:
     """Return Phi_col(z) of (27): kappa1 at d_c, 0 at d_r, kappa2 at d_n. z [m]."""
     return _col_terms(z, params)[0]
@@ -73,6 +88,14 @@ def _barrier(z: F, d0: float, dr: float, delta: float) -> tuple[F, F]:
     val = np.where(inside, 0.5 * h * h, 0.0)
     der = np.where(inside, -h / (w * w * (dr - d0)), 0.0)
     return val, der
+
+
+def _dbarrier_scalar(z: float, d0: float, dr: float, delta: float) -> float:
+    """Scalar dPhi/dz of the Phi_obs / Phi_los barrier (same clamping as `_barrier`)."""
+    if z >= dr:
+        return 0.0
+    w = (max(z, d0) - d0) / (dr - d0) + delta
+    return -(1.0 / w - 1.0 / (1.0 + delta)) / (w * w * (dr - d0))
 
 
 def phi_obs(z: F, params: Params) -> F:
@@ -138,9 +161,10 @@ def psi_obs(x_i: F, o_obs: F, params: Params) -> float:
 
 def grad_psi_obs(x_i: F, o_obs: F, params: Params) -> F:
     """Return grad_{x_i} Psi_obs with o_obs (28) fixed [1/m]."""
-    diff = x_i - o_obs
-    z = float(np.sqrt(diff @ diff))
-    return float(dphi_obs(z, params)) / z * diff
+    dx, dy = float(x_i[0] - o_obs[0]), float(x_i[1] - o_obs[1])
+    z = math.hypot(dx, dy)
+    k = _dbarrier_scalar(z, params.d_o, params.d_or, params.delta) / z
+    return np.array([k * dx, k * dy])
 
 
 def psi_los(x_i: F, x_j: F, o: F, params: Params) -> float:
@@ -155,13 +179,15 @@ def grad_psi_los(x_i: F, x_j: F, o: F, params: Params) -> F:
     With p = x_i - o, q = x_i - x_j, g = p^T H q: grad g = H (o - x_j) and
     grad ||phi(p, q)|| = sign(g) H (o - x_j) / ||q|| - |g| q / ||q||^3.
     """
-    p, q = x_i - o, x_i - x_j
-    g = float(cross2(q, p))
-    nq = float(np.sqrt(q @ q))
-    w = o - x_j
-    grad_g = np.array([-w[1], w[0]])
-    grad_f = np.sign(g) * grad_g / nq - abs(g) * q / nq ** 3
-    return float(dphi_los(abs(g) / nq, params)) * grad_f
+    px, py = float(x_i[0] - o[0]), float(x_i[1] - o[1])
+    qx, qy = float(x_i[0] - x_j[0]), float(x_i[1] - x_j[1])
+    g = qx * py - qy * px                                   # p^T H q
+    nq = math.hypot(qx, qy)
+    wx, wy = qx - px, qy - py                               # o - x_j
+    sg = (g > 0.0) - (g < 0.0)
+    k = _dbarrier_scalar(abs(g) / nq, params.d_l, params.d_lr, params.delta)
+    c1, c2 = k * sg / nq, k * abs(g) / nq ** 3
+    return np.array([-c1 * wy - c2 * qx, c1 * wx - c2 * qy])
 
 
 def psi_coh(x_i: F, x_js: F, params: Params, obstacles_detected: bool) -> float:
@@ -185,10 +211,10 @@ def los_geometry(x_js: F, points: F) -> tuple[NDArray[np.bool_], F, F]:
     ||phi(x_oi, x_ji)|| = |g| / ||x_ji|| (17), the distance of x_o from the line of L_ij [m].
     """
     proj = points @ x_js.T                                   # x_oi . x_ji
-    r2 = np.sum(x_js * x_js, axis=1)
-    in_d = (proj > 0.0) & (proj < r2[None, :])
-    g = x_js[None, :, 0] * points[:, None, 1] - x_js[None, :, 1] * points[:, None, 0]
-    return in_d, g, np.abs(g) / np.sqrt(r2)[None, :]
+    r2 = (x_js * x_js).sum(axis=1)
+    in_d = (proj > 0.0) & (proj < r2)
+    g = points @ np.array([-x_js[:, 1], x_js[:, 0]])          # x_oi^T H x_ji
+    return in_d, g, np.abs(g) / np.sqrt(r2)
 
 
 def los_target(in_d: NDArray[np.bool_], dist: F) -> tuple[int, int] | None:
@@ -196,7 +222,7 @@ def los_target(in_d: NDArray[np.bool_], dist: F) -> tuple[int, int] | None:
     if in_d.size == 0:
         return None
     masked = np.where(in_d, dist, np.inf)
-    flat = int(np.argmin(masked))
+    flat = int(masked.argmin())
     o_idx, j = divmod(flat, masked.shape[1])
     if not np.isfinite(masked[o_idx, j]):
         return None
@@ -219,10 +245,11 @@ def follower_direction(robots: F, r: F, sigma: NDArray[np.bool_], points: F,
     xs, rs = robots[sigma], r[sigma]
     grad = np.zeros(2)
     if xs.shape[0]:                                                     # (27)
-        grad += p.c1 * np.sum((dphi_col(rs, p) / rs)[:, None] * (-xs), axis=0)
+        zc = np.minimum(np.maximum(rs, p.d_c), p.d_n)
+        grad -= p.c1 * ((_dphi_col_fast(zc, p) / rs) @ xs)
     if points.shape[0]:
-        d2 = np.sum(points * points, axis=1)
-        k = int(np.argmin(d2))                                          # (28)
+        d2 = (points * points).sum(axis=1)
+        k = int(d2.argmin())                                            # (28)
         if d2[k] < p.d_or * p.d_or:
             grad += p.c2 * grad_psi_obs(x0, points[k], p)
         if xs.shape[0]:
@@ -232,7 +259,7 @@ def follower_direction(robots: F, r: F, sigma: NDArray[np.bool_], points: F,
                 grad += p.c3 * grad_psi_los(x0, xs[tgt[0]], points[tgt[1]], p)
     elif robots.shape[0]:                                               # (31), O_i empty
         far = r > p.d_n
-        if np.any(far):
-            grad += p.c4 * np.sum(((r[far] - p.d_n) / r[far])[:, None] * (-robots[far]),
-                                  axis=0)
+        if far.any():
+            rf = r[far]
+            grad -= p.c4 * (((rf - p.d_n) / rf) @ robots[far])
     return -grad
