@@ -242,7 +242,12 @@ def test_theorem2_with_observe_and_ray_sampled_obstacles(seed, n, n_circ, n_seg,
     yaws = rng.uniform(-np.pi, np.pi, n)
     leader, path_world = _leader_path(rng, x0)
     u, keep, sensed, o_i = _step_all(x0, yaws, obstacles, p, N_RAYS, leader, path_world)
+    spacing = p.d_n * 2 * np.pi / N_RAYS
+    lam = np.linspace(0.0, 1.0, 21)[:, None]
+    for i in range(n):                      # (34) against the true obstacles, same tolerance
+        d = point_obstacle_distance(x0[i] + lam * u[i], obstacles).min()
+        assert d >= p.d_o - spacing, f"seed={seed}: (34) true obstacle, robot {i}: {d}"
     _check_conditions(x0, u, keep, sensed, o_i,
                       lambda a, b: _segments_clearance(a, b, obstacles), p,
                       f"seed={seed} n={n} preset={preset}",
-                      tol35=p.d_n * 2 * np.pi / N_RAYS)
+                      tol35=spacing)
