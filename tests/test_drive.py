@@ -42,7 +42,7 @@ class Unicycle:
 
 
 def run_period(u: np.ndarray, yaw0: float, period: float, dt: float, delay_ticks: int = 0,
-               limits: drive.DriveLimits = LIMITS):
+               limits: drive.DriveLimits = LIMITS, latency: float = 0.0):
     """Track u (body frame at start) for one period; return the trajectory and commands."""
     base = Unicycle(yaw0, limits, delay_ticks)
     n_ticks = int(round(period / dt))
@@ -50,7 +50,7 @@ def run_period(u: np.ndarray, yaw0: float, period: float, dt: float, delay_ticks
     traj, cmds = [(0.0, 0.0)], []
     for k in range(n_ticks):
         state, cmd = drive.step(state, np.array([base.x, base.y]), base.yaw, base.v, base.w,
-                                k * dt, dt, limits)
+                                k * dt, dt, limits, latency)
         cmds.append(cmd)
         base.tick(cmd.v, cmd.w, dt)
         traj.append((base.x, base.y))
@@ -158,3 +158,15 @@ def test_every_period_is_a_prefix_and_ends_at_rest(length, angle, yaw0, period, 
     u = length * np.array([math.cos(angle), math.sin(angle)])
     traj, cmds, base, _ = run_period(u, yaw0, period, dt, delay_ticks, limits)
     check_prefix(u, yaw0, traj, cmds, base, tol)
+
+
+@settings(max_examples=200, deadline=None)
+@given(length=st.floats(0.0, 0.05), angle=st.floats(-math.pi, math.pi),
+       period=st.sampled_from([0.5, 1.0, 3.0]), delay_ticks=st.sampled_from([2, 3, 5]))
+def test_declared_latency_covers_late_commands(length, angle, period, delay_ticks) -> None:
+    """A base applying commands `delay_ticks` late: prefix and rest hold with latency set."""
+    dt = 0.02
+    u = length * np.array([math.cos(angle), math.sin(angle)])
+    traj, cmds, base, _ = run_period(u, 0.0, period, dt, delay_ticks,
+                                     latency=delay_ticks * dt)
+    check_prefix(u, 0.0, traj, cmds, base)

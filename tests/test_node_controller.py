@@ -146,7 +146,7 @@ def run_period(peer: Peer, base: Base, period: float, obs_each_tick: bool = True
 def test_follower_rotates_then_drives_u(make_peer) -> None:
     """Pure rotation toward u_i (left: w > 0), then pure forward motion of length ||u_i||."""
     period = 2.0
-    peer = make_peer(T=period)
+    peer = make_peer(T=period, command_latency=0.0)   # this base applies commands at once
     params = params_from_mapping({"T": period})
     expected = compute_input(LocalObservation(robots=NEIGHBOUR), params)
     length = float(np.hypot(*expected.u))

@@ -14,9 +14,10 @@ acceleration limits executes it here as
 The displacement over the period is therefore a prefix of a segment of length <= ||u_i|| whose
 direction is within the heading tolerance of u_i, and the robot is at rest at every period
 boundary (so the next plan starts from rest). Braking uses only `brake_fraction` of the
-acceleration limits and assumes the command takes effect up to `lag` = 3 dt late (one odometry
-tick of latency, one tick of discretisation and one tick of the limiter's staircase), because
-the base (or simulator) applies its own acceleration limiter to every command.
+acceleration limits and plans for a command lag of 3 dt + 2 latency (one odometry tick of
+latency, one tick of discretisation, one tick of the limiter's staircase, and twice any known
+extra latency, which also covers the larger commands still in flight), because the base (or simulator) applies its own acceleration limiter
+to every command.
 
 All poses are in the odometry frame [m, rad]; times are sim time [s].
 """
@@ -248,7 +249,8 @@ def _drive(state: TrackerState, xy: NDArray[np.float64], v: float, t: float, lag
 
 
 def step(state: TrackerState, xy: NDArray[np.float64], yaw: float, v: float, w: float, t: float,
-         dt: float, limits: DriveLimits) -> tuple[TrackerState, DriveCommand]:
+         dt: float, limits: DriveLimits,
+         latency: float = 0.0) -> tuple[TrackerState, DriveCommand]:
     """Advance the tracker by one odometry tick.
 
     Parameters
@@ -264,16 +266,20 @@ def step(state: TrackerState, xy: NDArray[np.float64], yaw: float, v: float, w: 
     t : float
         Current time [s; sim time].
     dt : float
-        Odometry tick interval [s]; the command is assumed to act up to 3 dt late.
+        Odometry tick interval [s]; the plan allows for a lag of 3 dt + 2 `latency`.
     limits : DriveLimits
         Limits and tolerances.
+    latency : float
+        Extra command latency to plan for [s; sim time], >= 0 (0 in lockstep).
 
     Returns
     -------
     tuple of (TrackerState, DriveCommand)
         The next state and the command to publish for [t, t + dt).
     """
-    lag = 3.0 * max(dt, 0.0)
+    # In-flight commands issued during the latency are larger than the current one while
+    # braking; allowing twice the latency covers them (tests/test_drive.py, up to 5 ticks).
+    lag = 3.0 * max(dt, 0.0) + 2.0 * max(latency, 0.0)
     if state.phase == ROTATE:
         out = _rotate(state, yaw, v, w, t, lag, limits)
         if out is not None:

@@ -77,6 +77,7 @@ class Controller(Node):
         self._last_index: int | None = None     # period index of the last plan
         self._last_odom_ns: int | None = None
         self._dt = min(DEFAULT_DT, self._params.T)
+        self._rest_since_ns: int | None = None     # odom stamp since which it is at rest
         self._pending: conv.Pose2D | None = None    # lockstep: odom at a boundary, waiting
         self._pending_since = 0.0
         self.plans = 0
@@ -136,6 +137,11 @@ class Controller(Node):
         self._wait_timeout = declare(self, "lockstep_wait_timeout", 10.0, descriptor(
             "lockstep: give up waiting for the boundary observation after this, stop and "
             "publish tick_done", "s; wall time", 0.1, math.inf))
+        self._latency = declare(self, "command_latency", 0.1, descriptor(
+            "free-running only: extra delay with which the base may apply a cmd_vel; the "
+            "braking plan allows for it (lockstep uses 0)", "s; sim time", 0.0, math.inf))
+        if self._lockstep:
+            self._latency = 0.0
         limits = {}
         for name, default, text, unit, lo, hi in (
                 ("heading_tolerance", 0.05, "largest heading error when the straight drive "
@@ -181,6 +187,10 @@ class Controller(Node):
             self._dt = min(max((pose.stamp_ns - self._last_odom_ns) * 1e-9, 1e-3),
                            self._params.T)
         self._last_odom_ns = pose.stamp_ns
+        if not self._at_rest(pose):
+            self._rest_since_ns = None
+        elif self._rest_since_ns is None:
+            self._rest_since_ns = pose.stamp_ns
         if self._pending is not None:
             if pose.stamp_ns == self._pending.stamp_ns:   # the simulator re-sent the tick
                 return self._try_pending()
@@ -269,12 +279,13 @@ class Controller(Node):
 
     def _predates_period(self, index: int, obs: LocalObservationMsg,
                          mocap: conv.Pose2D | None) -> str | None:
-        """Free-running: the inputs must be taken at or after this period's boundary.
+        """The inputs must be taken at or after this period's boundary and while at rest.
 
         An older observation was taken before (or while) the robot made its last move, so its
         body frame is not the robot's current one; the plan waits for a newer one instead.
         """
-        start_ns = index * self._T_ns - STAMP_TOL_NS
+        rest_ns = self._rest_since_ns if self._rest_since_ns is not None else 0
+        start_ns = max(index * self._T_ns, rest_ns) - STAMP_TOL_NS
         if conv.ns_from_time(obs.header.stamp) < start_ns:
             return "waiting: newest observation predates the period boundary"
         if self._leader and mocap is not None and mocap.stamp_ns < start_ns:
@@ -291,8 +302,7 @@ class Controller(Node):
     def _plan(self, pose: conv.Pose2D, obs_msg: LocalObservationMsg | None,
               mocap: conv.Pose2D | None, index: int) -> None:
         """Compute u_i from the observation and start tracking it; stop on any bad input."""
-        limits = self._limits
-        if abs(pose.v) > limits.rest_speed or abs(pose.w) > limits.rest_rate:
+        if not self._at_rest(pose):
             self._stop(f"not at rest at the period boundary (v={pose.v:.3g} m/s, "
                        f"w={pose.w:.3g} rad/s); waiting")
             return
@@ -315,12 +325,15 @@ class Controller(Node):
         self._last_index = index
         t_end = (index + 1) * self._T_ns * 1e-9
         self._tracker = drive.start(drive.plan_segment(pose.xy, pose.yaw, result.u, t_end),
-                                    limits)
+                                    self._limits)
         self.plans += 1
         header = Header(stamp=obs_msg.header.stamp, frame_id=self._frame)
         self._state_pub.publish(conv.control_state_msg(result, obs, header))
         self._marker_pub.publish(conv.markers_msg(result, obs, self._params.d_s, header,
                                                   ns=self._robot or "lf"))
+
+    def _at_rest(self, pose: conv.Pose2D) -> bool:
+        return abs(pose.v) <= self._limits.rest_speed and abs(pose.w) <= self._limits.rest_rate
 
     def _act(self, pose: conv.Pose2D) -> None:
         """Publish cmd_vel for [t, t + dt): the tracker's command, or zero without a plan."""
@@ -328,7 +341,8 @@ class Controller(Node):
             self._cmd_pub.publish(conv.twist_msg())
             return
         self._tracker, cmd = drive.step(self._tracker, pose.xy, pose.yaw, pose.v, pose.w,
-                                        pose.stamp_ns * 1e-9, self._dt, self._limits)
+                                        pose.stamp_ns * 1e-9, self._dt, self._limits,
+                                        self._latency)
         self._cmd_pub.publish(conv.twist_msg(cmd.v, cmd.w))
 
     def _stop(self, reason: str) -> None:
