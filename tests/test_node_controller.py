@@ -207,6 +207,23 @@ def test_free_running_waits_for_an_observation_taken_after_the_boundary(make_pee
     assert peer.controller.plans == 2 and cmd.angular.z > 0.0
 
 
+def test_free_running_plans_only_from_an_observation_taken_at_rest(make_peer) -> None:
+    peer = make_peer(T=1.0, observation_timeout=5.0)
+    base = Base()
+    base.w = 0.2                      # still turning at the boundary
+    peer.publish_obs(1.0)
+    assert spin_until(peer.executor, lambda: len(peer.controller._obs) > 0, 5.0)
+    cmd = peer.odom(1.0, base)
+    assert (cmd.linear.x, cmd.angular.z) == (0.0, 0.0) and peer.controller.plans == 0
+    base.w = 0.0                      # at rest from t = 1.04 on
+    peer.odom(1.04, base)
+    assert peer.controller.plans == 0, "planned from an observation taken while moving"
+    peer.publish_obs(1.04)
+    assert spin_until(peer.executor, lambda: len(peer.controller._obs) > 1, 5.0)
+    cmd = peer.odom(1.06, base)
+    assert peer.controller.plans == 1 and cmd.angular.z > 0.0
+
+
 def test_no_observation_at_all_gives_zero_twist(make_peer) -> None:
     cmd = make_peer().odom(0.0, Base())
     assert cmd is not None and (cmd.linear.x, cmd.angular.z) == (0.0, 0.0)
