@@ -66,3 +66,21 @@ def test_leader_uses_the_same_magnitude_bounds() -> None:
     assert_allclose(res.u, [0.0025, 0.0])
     wall = LocalObservation(obstacle_points=np.array([[0.104, 0.0]]))
     assert_allclose(compute_input(wall, SIM, path_body=path).u, [0.004, 0.0], atol=1e-12)
+
+
+@settings(max_examples=300, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), k=st.integers(2, 40))
+def test_small_path_fast_branch_equals_the_numpy_rule(seed: int, k: int) -> None:
+    """Short paths use a plain-Python loop; it must equal projection + point_at_arc_length."""
+    rng = np.random.default_rng(seed)
+    path = np.cumsum(rng.uniform(-0.5, 0.5, (k, 2)), axis=0) - rng.uniform(-0.5, 0.5, 2)
+    if rng.integers(0, 4) == 0:
+        path[1] = path[0]                                   # a zero-length segment
+    v = leader_direction(path, SIM)
+    s, _ = project_on_path(np.zeros(2), path)
+    total = float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum())
+    if s >= total - 1e-12:
+        assert_allclose(v, 0.0)
+        return
+    t = point_at_arc_length(path, s + SIM.leader_lookahead)
+    assert_allclose(v, SIM.u_max_leader * t / np.linalg.norm(t), atol=1e-12)

@@ -32,11 +32,26 @@ def path_to_body(path_world: F, x_world: F, yaw: float) -> F:
 
 
 def _segments(path: F) -> tuple[F, F, F, F]:
-    a, b = path[:-1], path[1:]
-    seg = b - a
-    length = np.sqrt(np.sum(seg * seg, axis=1))
-    s0 = np.concatenate([[0.0], np.cumsum(length)])
+    a = path[:-1]
+    seg = path[1:] - a
+    length = np.sqrt((seg * seg).sum(axis=1))
+    s0 = np.empty(length.size + 1)
+    s0[0] = 0.0
+    np.cumsum(length, out=s0[1:])
     return a, seg, length, s0
+
+
+def _project(point: F, a: F, seg: F, length: F, s0: F) -> tuple[float, float]:
+    l2 = length * length
+    pos = l2 > 0.0
+    t = ((point - a) * seg).sum(axis=1) / np.where(pos, l2, 1.0)
+    t = np.where(pos, np.minimum(np.maximum(t, 0.0), 1.0), 0.0)
+    diff = a + t[:, None] * seg - point
+    d = np.sqrt((diff * diff).sum(axis=1))
+    arc = s0[:-1] + t * length
+    best = np.flatnonzero(d <= d.min() + _TIE)
+    k = best[arc[best].argmax()]
+    return float(arc[k]), float(d[k])
 
 
 def project_on_path(point: F, path: F) -> tuple[float, float]:
@@ -48,15 +63,7 @@ def project_on_path(point: F, path: F) -> tuple[float, float]:
     point = np.asarray(point, dtype=np.float64).reshape(2)
     if path.shape[0] == 1:
         return 0.0, float(np.linalg.norm(point - path[0]))
-    a, seg, length, s0 = _segments(path)
-    l2 = length * length
-    safe = np.where(l2 > 0.0, l2, 1.0)
-    t = np.where(l2 > 0.0, np.clip(np.sum((point - a) * seg, axis=1) / safe, 0.0, 1.0), 0.0)
-    d = np.linalg.norm(a + t[:, None] * seg - point, axis=1)
-    arc = s0[:-1] + t * length
-    best = np.flatnonzero(d <= d.min() + _TIE)
-    k = best[np.argmax(arc[best])]
-    return float(arc[k]), float(d[k])
+    return _project(point, *_segments(path))
 
 
 def arc_length_of(point: F, path: F) -> float:
@@ -64,17 +71,50 @@ def arc_length_of(point: F, path: F) -> float:
     return project_on_path(point, path)[0]
 
 
+def _point_at(a: F, seg: F, length: F, s0: F, s: float) -> F:
+    s = min(max(s, 0.0), float(s0[-1]))
+    k = min(max(int(np.searchsorted(s0, s, side="right")) - 1, 0), a.shape[0] - 1)
+    if length[k] == 0.0:
+        return a[k].copy()
+    return a[k] + ((s - s0[k]) / length[k]) * seg[k]
+
+
 def point_at_arc_length(path: F, s: float) -> F:
     """Return the point of the polyline at arc length s (clamped to [0, total])."""
     path = np.asarray(path, dtype=np.float64).reshape(-1, 2)
     if path.shape[0] == 1:
         return path[0].copy()
-    a, seg, length, s0 = _segments(path)
-    s = min(max(s, 0.0), float(s0[-1]))
-    k = int(np.clip(np.searchsorted(s0, s, side="right") - 1, 0, a.shape[0] - 1))
-    if length[k] == 0.0:
-        return a[k].copy()
-    return a[k] + (s - s0[k]) / length[k] * seg[k]
+    return _point_at(*_segments(path), s)
+
+
+_SMALL_PATH = 32
+
+
+def _direction_small(path: list[list[float]], lookahead: float) -> tuple[float, float] | None:
+    """Plain-Python projection + lookahead for short polylines (same rules as numpy path)."""
+    best_d, best_s, total = math.inf, 0.0, 0.0
+    segs = []
+    for (ax, ay), (bx, by) in zip(path[:-1], path[1:]):
+        ex, ey = bx - ax, by - ay
+        ln = math.hypot(ex, ey)
+        t = 0.0
+        if ln > 0.0:
+            t = min(max(-(ax * ex + ay * ey) / (ln * ln), 0.0), 1.0)
+        d = math.hypot(ax + t * ex, ay + t * ey)
+        s = total + t * ln
+        if d < best_d - _TIE or (d <= best_d + _TIE and s > best_s):
+            best_d, best_s = min(d, best_d), s
+        segs.append((ax, ay, ex, ey, ln, total))
+        total += ln
+    if best_s >= total - _TIE:
+        return None
+    s = min(best_s + lookahead, total)
+    for ax, ay, ex, ey, ln, s0 in segs:
+        if s <= s0 + ln and ln > 0.0:
+            f = (s - s0) / ln
+            return ax + f * ex, ay + f * ey
+    ax, ay, ex, ey, _, _ = segs[-1]
+    return ax + ex, ay + ey
 
 
 def leader_direction(path_body: F, params: Params) -> F:
@@ -88,13 +128,21 @@ def leader_direction(path_body: F, params: Params) -> F:
         Uses leader_lookahead and u_max_leader.
     """
     path = np.asarray(path_body, dtype=np.float64).reshape(-1, 2)
-    origin = np.zeros(2)
-    s_star, _ = project_on_path(origin, path)
-    total = float(np.sum(np.linalg.norm(np.diff(path, axis=0), axis=1)))
-    if s_star >= total - _TIE:
+    if path.shape[0] < 2:
         return np.zeros(2)
-    target = point_at_arc_length(path, s_star + params.leader_lookahead)
-    dist = math.hypot(float(target[0]), float(target[1]))
+    if path.shape[0] <= _SMALL_PATH:
+        tgt = _direction_small(path.tolist(), params.leader_lookahead)
+        if tgt is None:
+            return np.zeros(2)
+        tx, ty = tgt
+    else:
+        geo = _segments(path)
+        s_star, _ = _project(np.zeros(2), *geo)
+        if s_star >= float(geo[3][-1]) - _TIE:
+            return np.zeros(2)
+        tx, ty = (float(c) for c in _point_at(*geo, s_star + params.leader_lookahead))
+    dist = math.hypot(tx, ty)
     if dist <= _TIE:
         return np.zeros(2)
-    return (params.u_max_leader / dist) * target
+    k = params.u_max_leader / dist
+    return np.array([k * tx, k * ty])
