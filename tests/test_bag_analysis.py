@@ -12,7 +12,8 @@ and linear motion in between. By hand: the Laplacian of the path graph P3 has ei
 0, 1, 3, so the Fiedler value is 1 at k = 0, 2, 3 and 0 at k = 1; min inter-robot distance
 0.55 m (k = 2); min robot-obstacle distance 1.5 - 0.3 = 1.2 m (robot 2 straight below the
 centre); the preserved links lie on y = 0 and pass through (0.6, 0): min LOS clearance 1.2 m;
-no violations; 3 steps, and ``stuck`` (nobody reached the finish).
+one d_n violation: the link 2-3 kept at k = 0 is 1.9 m > d_n long at x(1) (the metrics check
+E_sigma(k-1) at x(k), Theorem 2); 3 steps, and ``stuck`` (nobody reached the finish).
 """
 
 from __future__ import annotations
@@ -150,7 +151,7 @@ def test_recorded_bag_gives_the_hand_computed_metrics(recorded_bag, tmp_path):
     assert metrics["min_robot_distance"] == pytest.approx(0.55)
     assert metrics["min_obstacle_distance"] == pytest.approx(1.2)
     assert metrics["min_los_clearance"] == pytest.approx(1.2)
-    assert metrics["violations"] == {"d_c": 0, "d_o": 0, "d_n": 0, "los": 0}
+    assert metrics["violations"] == {"d_c": 0, "d_o": 0, "d_n": 1, "los": 0}
     info = json.loads((out / "analysis.json").read_text())
     assert info["t_start"] == pytest.approx(10.0) and info["t_end"] == pytest.approx(10.3)
     for png in ("trajectories.png", "time_series.png", "snapshots.png"):

@@ -107,8 +107,56 @@ class TopicSpec:
     message_count: int = 0
 
 
+_DUMPER = getattr(yaml, "CSafeDumper", yaml.SafeDumper)
+
+
 def _dump_yaml(data: Any) -> str:
-    return yaml.safe_dump(data, sort_keys=False, default_flow_style=False)
+    return yaml.dump(data, Dumper=_DUMPER, sort_keys=False, default_flow_style=False)
+
+
+def _indent(text: str, spaces: int) -> str:
+    pad = " " * spaces
+    return "".join(pad + line if line.strip() else line
+                   for line in text.rstrip("\n").splitlines(True)) + "\n"
+
+
+class MetadataRenderer:
+    """Renders ``metadata.yaml`` fast for many topics: each topic's block is rendered once.
+
+    The recorder rewrites ``metadata.yaml`` every second; rendering 180 topics' QoS profiles
+    with a YAML emitter each time would stall the recording for ~0.1-1 s. The text equals
+    ``yaml.dump({"rosbag2_bagfile_information": info})`` up to formatting (tested).
+    """
+
+    _TOPICS_AFTER = "message_count"
+
+    def __init__(self) -> None:
+        self._blocks: dict[str, str] = {}
+
+    def _topic_block(self, entry: Mapping[str, Any]) -> str:
+        md = entry["topic_metadata"]
+        key = md["name"]
+        block = self._blocks.get(key)
+        if block is None:
+            block = "  - topic_metadata:\n" + _indent(_dump_yaml(dict(md)), 6)
+            self._blocks[key] = block
+        return block + f"    message_count: {int(entry['message_count'])}\n"
+
+    def render(self, info: Mapping[str, Any]) -> str:
+        """The whole ``metadata.yaml`` text of ``info`` (from :func:`build_metadata`)."""
+        keys = list(info)
+        cut = keys.index("topics_with_message_count")
+        head = {k: info[k] for k in keys[:cut]}
+        tail = {k: info[k] for k in keys[cut + 1:]}
+        topics = info["topics_with_message_count"]
+        parts = ["rosbag2_bagfile_information:\n", _indent(_dump_yaml(head), 2)]
+        if topics:
+            parts.append("  topics_with_message_count:\n")
+            parts.extend(self._topic_block(t) for t in topics)
+        else:
+            parts.append("  topics_with_message_count: []\n")
+        parts.append(_indent(_dump_yaml(tail), 2))
+        return "".join(parts)
 
 
 def build_metadata(topics: Iterable[TopicSpec], file_name: str, start_ns: int, end_ns: int, *,
@@ -158,11 +206,14 @@ def build_metadata(topics: Iterable[TopicSpec], file_name: str, start_ns: int, e
     }
 
 
-def write_metadata_yaml(bag_dir: str | os.PathLike, info: Mapping[str, Any]) -> Path:
+def write_metadata_yaml(bag_dir: str | os.PathLike, info: Mapping[str, Any],
+                        renderer: MetadataRenderer | None = None) -> Path:
     """Write ``<bag_dir>/metadata.yaml`` atomically (temp file + rename)."""
     path = Path(bag_dir) / "metadata.yaml"
     tmp = path.with_suffix(".yaml.tmp")
-    tmp.write_text(_dump_yaml({"rosbag2_bagfile_information": dict(info)}), encoding="utf-8")
+    text = (renderer.render(info) if renderer is not None
+            else _dump_yaml({"rosbag2_bagfile_information": dict(info)}))
+    tmp.write_text(text, encoding="utf-8")
     os.replace(tmp, path)
     return path
 
@@ -214,6 +265,7 @@ class BagWriter:
         self._start_ns = 2**63 - 1
         self._end_ns = 0
         self._closed = False
+        self._renderer = MetadataRenderer()
         self.write_metadata()
 
     def add_topic(self, topic: TopicSpec, msgdef: str, encoding: str = SCHEMA_ENCODING) -> None:
@@ -275,7 +327,7 @@ class BagWriter:
 
     def write_metadata(self) -> None:
         """Rewrite ``metadata.yaml`` with the counts so far (the recorder does it periodically)."""
-        write_metadata_yaml(self.bag_dir, self.metadata())
+        write_metadata_yaml(self.bag_dir, self.metadata(), self._renderer)
 
     def flush(self) -> None:
         """Finish the chunk in progress and flush it to the OS.
@@ -292,12 +344,16 @@ class BagWriter:
             return
         self._closed = True
         info = self.metadata()
-        self._mcap.add_metadata("rosbag2", {"serialized_metadata": _dump_yaml(info).strip()})
+        text = self._renderer.render(info)
+        # the MCAP copy is the bagfile information itself (no top-level key), as rosbag2 does
+        inner = "".join(line[2:] if line.startswith("  ") else line
+                        for line in text.splitlines(True)[1:])
+        self._mcap.add_metadata("rosbag2", {"serialized_metadata": inner.strip()})
         self._mcap.finish()
         self._file.flush()
         os.fsync(self._file.fileno())
         self._file.close()
-        write_metadata_yaml(self.bag_dir, info)
+        write_metadata_yaml(self.bag_dir, info, self._renderer)
 
     def __enter__(self) -> "BagWriter":
         return self

@@ -164,10 +164,30 @@ class Recorder(Node):
 
         def on_message(data: bytes, info: Any) -> None:
             self._write(name, data, info)
+            self._drain(name, cls)
 
         self._recording[name] = self.create_subscription(
             cls, name, on_message, subscription_qos(offered, self.depth), raw=True)
         self.get_logger().info(f"recording {name} [{msgtype}]")
+
+    def _drain(self, name: str, cls: Any, limit: int = 256) -> None:
+        """Take what else is queued on this subscription now (up to ``limit``).
+
+        One executor wake-up per message costs more than the write itself (rclpy rebuilds its
+        wait set each time); taking the queued rest in the same callback roughly doubles the
+        sustained rate. Uses the subscription handle's ``take_message`` (what the executor
+        calls); without it this is a no-op.
+        """
+        handle = getattr(self._recording.get(name), "handle", None)
+        take = getattr(handle, "take_message", None)
+        if take is None:
+            return
+        with handle:
+            for _ in range(limit):
+                taken = take(cls, True)
+                if taken is None:
+                    return
+                self._write(name, taken[0], taken[1])
 
     def _write(self, name: str, data: bytes, info: Any) -> None:
         source = info.get("source_timestamp") if isinstance(info, dict) else None
