@@ -4,6 +4,7 @@
 #   scripts/spawn_robots.sh N [--world FILE] [--params FILE] [--bag DIR | --no-bag]
 #                             [--duration S] [--rtf X | --lockstep] [--out DIR]
 #                             [--physics-rate HZ] [--mocap-rate HZ] [--timeout S]
+#                             [--composed]
 #
 #   N             number of robots; must match the world, or the world uses robots: {generate}
 #   --world       world file (default worlds/sec6_l_corridor.yaml)
@@ -15,6 +16,8 @@
 #   --out DIR     run folder: params.yaml, status.json, ground_truth.csv, one log per process
 #                 (default out/runs/<date>-<pid>)
 #   --timeout S   wall-clock limit of the whole run (default none)
+#   --composed    simulator, mocap, sensor and the N controllers in one process and one
+#                 executor (the same nodes; the recorder stays apart)
 #
 # Runs until the simulator reports finish, stuck or duration, then stops every process (SIGINT,
 # then SIGTERM, then SIGKILL to each process group) and prints one line:
@@ -24,7 +27,7 @@
 set -euo pipefail
 ROOT=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 
-usage() { sed -n '2,22p' "${BASH_SOURCE[0]}" | sed 's/^# \{0,1\}//'; }
+usage() { sed -n '2,25p' "${BASH_SOURCE[0]}" | sed 's/^# \{0,1\}//'; }
 die() { echo "spawn_robots: $*" >&2; exit 2; }
 
 [ $# -ge 1 ] || { usage >&2; exit 2; }
@@ -32,7 +35,7 @@ case "$1" in -h|--help) usage; exit 0 ;; esac
 N=$1; shift
 [[ "$N" =~ ^[1-9][0-9]*$ ]] || die "N must be a positive integer, got '$N'"
 WORLD="$ROOT/worlds/sec6_l_corridor.yaml"; USER_PARAMS=""; BAG=""; NO_BAG=""; DURATION=0
-RTF=1.0; LOCKSTEP=""; OUT=""; PHYSICS=50.0; MOCAP_RATE=""; TIMEOUT=0
+RTF=1.0; LOCKSTEP=""; OUT=""; PHYSICS=50.0; MOCAP_RATE=""; TIMEOUT=0; COMPOSED=""
 while [ $# -gt 0 ]; do
   case "$1" in
     --world) WORLD=$2; shift 2 ;;
@@ -46,6 +49,7 @@ while [ $# -gt 0 ]; do
     --physics-rate) PHYSICS=$2; shift 2 ;;
     --mocap-rate) MOCAP_RATE=$2; shift 2 ;;
     --timeout) TIMEOUT=$2; shift 2 ;;
+    --composed) COMPOSED=1; shift ;;
     -h|--help) usage; exit 0 ;;
     *) die "unknown option '$1' (see --help)" ;;
   esac
@@ -154,16 +158,23 @@ if [ -z "$NO_BAG" ]; then
     BAG=""
   fi
 fi
-start mocap ros2 run lf_sim mocap --ros-args "${PARAMS[@]}"
-start sensor ros2 run lf_sim sensor --ros-args "${PARAMS[@]}"
-while read -r name role extra; do
-  # shellcheck disable=SC2086  # $extra: the leader's -p role:=leader -p path:=[...]
-  start "controller_$name" ros2 run lf_nav controller --ros-args -r "__ns:=/$name" \
-    "${PARAMS[@]}" $extra
-done <"$RUN/robots.txt"
 SIM_ARGS=()
 [ -n "$WAIT_NODES" ] && SIM_ARGS=(-p "wait_for_nodes:=$WAIT_NODES" -p "startup_delay:=1.5")
-start simulator ros2 run lf_sim simulator --ros-args "${PARAMS[@]}" "${SIM_ARGS[@]}"
+if [ -n "$COMPOSED" ]; then
+  FILES=()
+  for ((i = 1; i < ${#PARAMS[@]}; i += 2)); do FILES+=(--params-file "${PARAMS[$i]}"); done
+  start simulator python -m lf_sim.nodes._common --robots "$RUN/robots.txt" "${FILES[@]}" \
+    --sim-args "${SIM_ARGS[@]}"
+else
+  start mocap ros2 run lf_sim mocap --ros-args "${PARAMS[@]}"
+  start sensor ros2 run lf_sim sensor --ros-args "${PARAMS[@]}"
+  while read -r name role extra; do
+    # shellcheck disable=SC2086  # $extra: the leader's -p role:=leader -p path:=[...]
+    start "controller_$name" ros2 run lf_nav controller --ros-args -r "__ns:=/$name" \
+      "${PARAMS[@]}" $extra
+  done <"$RUN/robots.txt"
+  start simulator ros2 run lf_sim simulator --ros-args "${PARAMS[@]}" "${SIM_ARGS[@]}"
+fi
 
 SIM=${PIDS[simulator]}
 START=$SECONDS

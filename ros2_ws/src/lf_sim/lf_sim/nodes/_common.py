@@ -166,3 +166,71 @@ def run_node(factory: Callable[..., Node], args: Sequence[str] | None = None) ->
         node.destroy_node()
         rclpy.try_shutdown()
     return int(getattr(node, 'exit_code', 0))
+
+
+def run_composed(argv: Sequence[str] | None = None) -> int:
+    """Composed mode: simulator, mocap, sensor and every controller in one process.
+
+    ``python -m lf_sim.nodes._common --robots FILE --params-file F [--params-file G ...]
+    [--sim-args ...]``
+
+    The nodes are exactly those of the separate processes, built with the same command-line
+    arguments (``cli_args``: params files, ``__ns:=/<robot>`` for each controller, the leader's
+    ``role`` and ``path``), and spun by one executor. ``--robots`` is the ``name role [args]``
+    list that ``lf_sim.launch_tools prepare`` prints. The simulator shuts the process down at
+    the end of the run.
+    """
+    import argparse
+    import shlex
+    ap = argparse.ArgumentParser(prog='python -m lf_sim.nodes._common')
+    ap.add_argument('--robots', required=True)
+    ap.add_argument('--params-file', action='append', default=[])
+    ap.add_argument('--sim-args', nargs=argparse.REMAINDER, default=[])
+    args = ap.parse_args(list(sys.argv[1:] if argv is None else argv))
+    from lf_nav.nodes.controller import Controller
+    from lf_sim.nodes.mocap import Mocap
+    from lf_sim.nodes.sensor import Sensor
+    from lf_sim.nodes.simulator import Simulator
+    files = [a for f in args.params_file for a in ('--params-file', f)]
+    rclpy.init()
+    nodes: list = []
+    try:
+        nodes.append(Mocap(cli_args=['--ros-args', *files]))
+        nodes.append(Sensor(cli_args=['--ros-args', *files]))
+        with open(args.robots) as f:
+            for line in f:
+                if not line.strip():
+                    continue
+                name, _role, *extra = shlex.split(line)
+                nodes.append(Controller(cli_args=['--ros-args', '-r', f'__ns:=/{name}', *files,
+                                                  *extra]))
+        nodes.append(Simulator(cli_args=['--ros-args', *files, *args.sim_args]))
+    except ValueError as e:          # NodeConfigError and the controller's ParameterError
+        print(f'[ERROR] [composed]: refusing to start: {e}', file=sys.stderr, flush=True)
+        for node in nodes:
+            node.destroy_node()
+        rclpy.try_shutdown()
+        return 2
+    from rclpy.executors import SingleThreadedExecutor
+    executor = SingleThreadedExecutor()
+    for node in nodes:
+        executor.add_node(node)
+    try:
+        executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except RCLError:
+        if rclpy.ok():
+            raise
+    finally:
+        for node in nodes:
+            on_exit = getattr(node, 'on_exit', None)
+            if on_exit is not None:
+                on_exit()
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return int(getattr(nodes[-1], 'exit_code', 0))
+
+
+if __name__ == '__main__':
+    raise SystemExit(run_composed())

@@ -99,7 +99,10 @@ class Simulator(Node):
             for i, r in enumerate(self.names):
                 make_subscription(self, Header, f'/{r}/tick_done',
                                          lambda m, i=i: self._on_tick_done(i, m), DATA_QOS)
-        self.advance_guard = self.create_guard_condition(self._lockstep_advance)
+        # rclpy's EventsExecutor has no guard conditions; it also serves messages in arrival
+        # order, so there the tick can advance right in the last tick_done callback.
+        self.advance_guard = (self.create_guard_condition(self._lockstep_advance)
+                              if self.defer_advance else None)
         self.wall_start = time.monotonic()
         self.wait_since = time.monotonic()
         self.last_republish = time.monotonic()
@@ -163,6 +166,10 @@ class Simulator(Node):
         self.wait_for_nodes = [x.strip() for x in d(
             self, 'wait_for_nodes', '', 'comma-separated node names that must be on the graph '
             'before t = 0 (e.g. the recorder)').split(',') if x.strip()]
+        self.defer_advance = d(self, 'defer_advance', True,
+                               'lockstep: advance from a guard condition served after the '
+                               'ready cmd_vel messages (false for executors that serve messages '
+                               'in arrival order, e.g. rclpy EventsExecutor)')
         self.exit_on_end = d(self, 'exit_on_end', True, 'shut down when the run is over')
         self.status_file = d(self, 'status_file', '', 'write the final status JSON here')
         self.trajectory_file = d(self, 'trajectory_file', '',
@@ -196,7 +203,10 @@ class Simulator(Node):
             return
         self.tick_done[i] = True
         if self.tick_done.all():
-            self.advance_guard.trigger()
+            if self.advance_guard is not None:
+                self.advance_guard.trigger()
+            else:
+                self._lockstep_advance()
 
     def _lockstep_advance(self) -> None:
         if self.finished or not self.tick_done.all():

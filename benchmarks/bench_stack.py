@@ -1,0 +1,213 @@
+#!/usr/bin/env python3
+"""Benchmark of the ROS 2 stack (not a test): real-time factor, latency, CPU and memory.
+
+    python benchmarks/bench_stack.py [--n 1 5 10 20] [--modes lockstep rtf1] [--duration S]
+                                     [--out DIR]
+
+For every N and mode it runs ``scripts/spawn_robots.sh N --no-bag`` on an open world with a
+generated group (Sec. VI parameters, a straight 30 m path, no obstacles: the load is the stack
+itself) for ``--duration`` seconds of sim time, and measures:
+
+* achieved real-time factor: sim time / wall time from t = 0 to the end (the simulator's
+  status.json);
+* pose -> observation -> cmd_vel latency of robot_1, from a probe node on the run's domain:
+  wall receipt time of ``/mocap/robot_1/pose`` stamped t, of ``/robot_1/observation`` stamped t,
+  and of the first ``/robot_1/cmd_vel`` after that observation (percentiles 50/90/99);
+* CPU [% of one core] and resident memory [MiB] of every process, from /proc/<pid>/stat and
+  /proc/<pid>/status (no psutil), over the run (utime + stime deltas / wall).
+
+Prints a table and writes DIR/bench.json. The machine's load average is recorded with it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+CLK_TCK = os.sysconf("SC_CLK_TCK")
+PAGE = os.sysconf("SC_PAGE_SIZE")
+
+
+def bench_world(n: int, path: Path) -> Path:
+    """An open world: N robots generated behind the start of a straight 30 m path."""
+    from lf_sim.model.world import dump_world
+    dump_world({"name": f"bench_{n}", "params": "experiment",
+                "robots": {"generate": {"count": n, "seed": 1}},
+                "path": [[0.0, 0.0], [30.0, 0.0]], "finish": {"arc_length": 29.0},
+                "max_steps": 100000, "sensing": {"n_rays": 360}}, path)
+    return path
+
+
+def proc_sample(pid: int) -> tuple[float, float] | None:
+    """(cpu seconds, rss MiB) of a process, or None when it is gone."""
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            fields = f.read().rsplit(")", 1)[1].split()
+        cpu = (int(fields[11]) + int(fields[12])) / CLK_TCK        # utime, stime
+        with open(f"/proc/{pid}/statm") as f:
+            rss = int(f.read().split()[1]) * PAGE / 2 ** 20
+        return cpu, rss
+    except (OSError, IndexError, ValueError):
+        return None
+
+
+class Probe:
+    """Subscribes robot_1's pose, observation and cmd_vel; records wall receipt times."""
+
+    def __init__(self, domain: int) -> None:
+        import rclpy
+        from geometry_msgs.msg import PoseStamped, Twist
+        from lf_msgs.msg import LocalObservation
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.qos import QoSProfile, ReliabilityPolicy
+        self.rclpy = rclpy
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context, domain_id=domain)
+        self.node = rclpy.create_node("bench_probe", context=self.context)
+        qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+        self.pose: dict[int, float] = {}
+        self.obs: dict[int, float] = {}
+        self.cmd: list[float] = []
+        ns = lambda s: s.sec * 1_000_000_000 + s.nanosec  # noqa: E731
+        self.node.create_subscription(PoseStamped, "/mocap/robot_1/pose", lambda m: self.pose.
+                                      setdefault(ns(m.header.stamp), time.monotonic()), qos)
+        self.node.create_subscription(LocalObservation, "/robot_1/observation", lambda m: self.
+                                      obs.setdefault(ns(m.header.stamp), time.monotonic()), qos)
+        self.node.create_subscription(Twist, "/robot_1/cmd_vel",
+                                      lambda m: self.cmd.append(time.monotonic()), qos)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.stop = threading.Event()
+        self.thread = threading.Thread(target=self._spin, daemon=True)
+        self.thread.start()
+
+    def _spin(self) -> None:
+        while not self.stop.is_set():
+            self.executor.spin_once(timeout_sec=0.05)
+
+    def close(self) -> dict[str, list[float]]:
+        self.stop.set()
+        self.thread.join(timeout=5)
+        self.executor.shutdown()
+        self.node.destroy_node()
+        self.rclpy.try_shutdown(context=self.context)
+        cmd = np.array(sorted(self.cmd))
+        pose_obs, obs_cmd = [], []
+        for stamp, t_obs in self.obs.items():
+            if stamp in self.pose:
+                pose_obs.append(t_obs - self.pose[stamp])
+                k = np.searchsorted(cmd, t_obs)
+                if k < len(cmd):
+                    obs_cmd.append(cmd[k] - t_obs)
+        return {"pose_to_observation": pose_obs, "observation_to_cmd_vel": obs_cmd,
+                "pose_to_cmd_vel": [a + b for a, b in zip(pose_obs, obs_cmd)]}
+
+
+def percentiles(values: list[float]) -> dict[str, float | None]:
+    if not values:
+        return {"p50": None, "p90": None, "p99": None, "count": 0}
+    a = np.array(values) * 1e3
+    return {"p50": round(float(np.percentile(a, 50)), 2), "p90": round(float(
+        np.percentile(a, 90)), 2), "p99": round(float(np.percentile(a, 99)), 2),
+        "count": len(values)}
+
+
+def run_one(n: int, mode: str, duration: float, out: Path, domain: int) -> dict:
+    run = out / f"n{n}_{mode}"
+    world = bench_world(n, out / f"world_{n}.yaml")
+    cmd = [str(ROOT / "scripts" / "spawn_robots.sh"), str(n), "--world", str(world), "--no-bag",
+           "--out", str(run), "--duration", str(duration), "--timeout", str(60 + 20 * duration)]
+    cmd += ["--lockstep"] if mode == "lockstep" else ["--rtf", "1"]
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain))
+    load0 = os.getloadavg()
+    probe = Probe(domain)
+    proc = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                            text=True, start_new_session=True)
+    pids: dict[str, int] = {}
+    first: dict[str, tuple[float, float, float]] = {}
+    last: dict[str, tuple[float, float, float]] = {}
+    while proc.poll() is None:
+        pid_file = run / "pids.txt"
+        if pid_file.is_file():
+            for line in pid_file.read_text().split("\n"):
+                if line.strip():
+                    name, pid = line.split()
+                    pids[name] = int(pid)
+        now = time.monotonic()
+        for name, pid in pids.items():
+            s = proc_sample(pid)
+            if s is not None:
+                first.setdefault(name, (now, *s))
+                last[name] = (now, *s)
+        time.sleep(0.5)
+    output = proc.stdout.read() if proc.stdout else ""
+    latency = probe.close()
+    status = json.loads((run / "status.json").read_text()) if (run / "status.json").is_file() \
+        else {}
+    procs = {}
+    for name in sorted(last):
+        t0, c0, _ = first[name]
+        t1, c1, rss = last[name]
+        procs[name] = {"cpu_percent": round(100.0 * (c1 - c0) / max(t1 - t0, 1e-9), 1),
+                       "rss_mib": round(rss, 1)}
+    controllers = [v for k, v in procs.items() if k.startswith("controller_")]
+    return {
+        "n": n, "mode": mode, "sim_time": status.get("sim_time"), "rtf": status.get("rtf"),
+        "wall_time": status.get("wall_time"), "outcome": status.get("outcome"),
+        "exit_code": proc.returncode, "loadavg_before": [round(x, 2) for x in load0],
+        "loadavg_after": [round(x, 2) for x in os.getloadavg()],
+        "latency_ms": {k: percentiles(v) for k, v in latency.items()},
+        "processes": procs,
+        "controller_mean": {
+            "cpu_percent": round(float(np.mean([c["cpu_percent"] for c in controllers])), 1)
+            if controllers else None,
+            "rss_mib": round(float(np.mean([c["rss_mib"] for c in controllers])), 1)
+            if controllers else None},
+        "spawn_output_tail": output.strip().split("\n")[-1:],
+    }
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--n", type=int, nargs="+", default=[1, 5, 10, 20])
+    ap.add_argument("--modes", nargs="+", choices=("lockstep", "rtf1"),
+                    default=["lockstep", "rtf1"])
+    ap.add_argument("--duration", type=float, default=20.0, help="sim seconds per run")
+    ap.add_argument("--out", default=None, help="output folder (default: a temp folder)")
+    ap.add_argument("--domain", type=int, default=None,
+                    help="ROS domain (default ROS_DOMAIN_ID or 99)")
+    args = ap.parse_args(argv)
+    out = Path(args.out or tempfile.mkdtemp(prefix="lf_bench_"))
+    out.mkdir(parents=True, exist_ok=True)
+    domain = args.domain if args.domain is not None else int(os.environ.get("ROS_DOMAIN_ID",
+                                                                           99))
+    results = []
+    for n in args.n:
+        for mode in args.modes:
+            r = run_one(n, mode, args.duration, out, domain)
+            results.append(r)
+            lat = r["latency_ms"]["pose_to_cmd_vel"]
+            sim = r["processes"].get("simulator", {})
+            print(f"N={n:2d} {mode:8s} rtf={r['rtf']} sim={r['sim_time']}s "
+                  f"pose->cmd p50/p90/p99={lat['p50']}/{lat['p90']}/{lat['p99']} ms "
+                  f"sim cpu={sim.get('cpu_percent')}% rss={sim.get('rss_mib')} MiB "
+                  f"ctrl cpu={r['controller_mean']['cpu_percent']}% "
+                  f"rss={r['controller_mean']['rss_mib']} MiB load={r['loadavg_after'][0]}",
+                  flush=True)
+            (out / "bench.json").write_text(json.dumps(results, indent=1))
+    print(f"wrote {out / 'bench.json'}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
