@@ -1,0 +1,34 @@
+#!/usr/bin/env bash
+# The paper's Sec. VI experiment end to end on the ROS 2 stack: 7 robots through the L-shaped
+# corridor (worlds/sec6_l_corridor.yaml), lockstep, recorded, then analyzed into figures.
+#
+#   scripts/demo.sh [OUT]        (default OUT = out/demo; it is replaced)
+#
+# Prints the run's one-line outcome and the paths of the figures.
+set -euo pipefail
+ROOT=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
+OUT=${1:-"$ROOT/out/demo"}
+rm -rf "$OUT"
+mkdir -p "$OUT"
+set +e
+"$ROOT/scripts/spawn_robots.sh" 7 --world "$ROOT/worlds/sec6_l_corridor.yaml" --lockstep \
+  --out "$OUT" --bag "$OUT/bag"
+rc=$?
+set -e
+[ -f "$OUT/outcome.txt" ] || { echo "demo: the run produced no outcome (exit $rc)" >&2; exit 1; }
+# shellcheck disable=SC1091
+source "$ROOT/scripts/env.sh"
+EXES=$(ros2 pkg executables lf_sim 2>/dev/null || true)
+if [[ " ${EXES//$'\n'/ } " == *" analyze "* ]] && [ -d "$OUT/bag" ]; then
+  ros2 run lf_sim analyze "$OUT/bag" --out "$OUT/analysis" --no-progress >"$OUT/analysis.log" \
+    2>&1 || echo "demo: analysis failed, see $OUT/analysis.log" >&2
+else
+  echo "demo: WARNING: lf_sim analyze or the bag is not available; no figures" >&2
+fi
+echo "demo: outcome: $(cat "$OUT/outcome.txt")"
+if [ -d "$OUT/analysis" ]; then
+  for f in "$OUT"/analysis/*.png "$OUT"/analysis/*.json; do
+    [ -e "$f" ] && echo "demo: $f"
+  done
+fi
+exit "$rc"
