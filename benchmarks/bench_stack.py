@@ -1,10 +1,11 @@
 #!/usr/bin/env python3
 """Benchmark of the ROS 2 stack (not a test): real-time factor, latency, CPU and memory.
 
-    python benchmarks/bench_stack.py [--n 1 5 10 20] [--modes lockstep rtf1] [--duration S]
-                                     [--out DIR]
+    python benchmarks/bench_stack.py [--n 1 5 10 20] [--duration S] [--out DIR]
+        [--modes lockstep rtf1 lockstep_composed rtf1_composed]
 
-For every N and mode it runs ``scripts/spawn_robots.sh N --no-bag`` on an open world with a
+For every N and mode it runs ``scripts/spawn_robots.sh N --no-bag`` (``--lockstep`` or
+``--rtf 1``; ``*_composed``: with ``--composed``) on an open world with a
 generated group (Sec. VI parameters, a straight 30 m path, no obstacles: the load is the stack
 itself) for ``--duration`` seconds of sim time, and measures:
 
@@ -127,7 +128,8 @@ def run_one(n: int, mode: str, duration: float, out: Path, domain: int) -> dict:
     world = bench_world(n, out / f"world_{n}.yaml")
     cmd = [str(ROOT / "scripts" / "spawn_robots.sh"), str(n), "--world", str(world), "--no-bag",
            "--out", str(run), "--duration", str(duration), "--timeout", str(60 + 20 * duration)]
-    cmd += ["--lockstep"] if mode == "lockstep" else ["--rtf", "1"]
+    cmd += ["--lockstep"] if mode.startswith("lockstep") else ["--rtf", "1"]
+    cmd += ["--composed"] if mode.endswith("_composed") else []
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain))
     load0 = os.getloadavg()
     probe = Probe(domain)
@@ -180,7 +182,8 @@ def run_one(n: int, mode: str, duration: float, out: Path, domain: int) -> dict:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--n", type=int, nargs="+", default=[1, 5, 10, 20])
-    ap.add_argument("--modes", nargs="+", choices=("lockstep", "rtf1"),
+    ap.add_argument("--modes", nargs="+",
+                    choices=("lockstep", "rtf1", "lockstep_composed", "rtf1_composed"),
                     default=["lockstep", "rtf1"])
     ap.add_argument("--duration", type=float, default=20.0, help="sim seconds per run")
     ap.add_argument("--out", default=None, help="output folder (default: a temp folder)")
@@ -198,7 +201,7 @@ def main(argv: list[str] | None = None) -> int:
             results.append(r)
             lat = r["latency_ms"]["pose_to_cmd_vel"]
             sim = r["processes"].get("simulator", {})
-            print(f"N={n:2d} {mode:8s} rtf={r['rtf']} sim={r['sim_time']}s "
+            print(f"N={n:2d} {mode:17s} rtf={r['rtf']} sim={r['sim_time']}s "
                   f"pose->cmd p50/p90/p99={lat['p50']}/{lat['p90']}/{lat['p99']} ms "
                   f"sim cpu={sim.get('cpu_percent')}% rss={sim.get('rss_mib')} MiB "
                   f"ctrl cpu={r['controller_mean']['cpu_percent']}% "

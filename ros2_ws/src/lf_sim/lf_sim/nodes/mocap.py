@@ -15,6 +15,7 @@ and dropout are refused (the sensor would wait for a pose that never comes).
 from __future__ import annotations
 
 import heapq
+import math
 from typing import Any
 
 import numpy as np
@@ -68,6 +69,7 @@ class Mocap(Node):
         self.seq = 0
         self.received = 0                # ground-truth messages taken
         self.dt_checked = False
+        self.first_gt_ns: int | None = None
         for i, r in enumerate(self.names):
             make_subscription(self, Odometry, f'/{r}/ground_truth',
                                      lambda m, i=i: self._on_ground_truth(i, m), DATA_QOS)
@@ -78,6 +80,8 @@ class Mocap(Node):
     def _on_ground_truth(self, i: int, msg: Odometry) -> None:
         ns, x, y, yaw = conv.pose_from_odometry(msg)
         self.received += 1
+        if not self.dt_checked and i == 0:
+            self._check_rate(ns)
         self._flush(ns)
         if ns % self.period_ns or ns < self.last_ns[i]:
             return                         # not a multiple of the period, or out of order
@@ -101,6 +105,19 @@ class Mocap(Node):
         else:
             heapq.heappush(self.queue, (ns + self.latency_ns, self.seq, i, pose))
             self.seq += 1
+
+    def _check_rate(self, ns: int) -> None:
+        """Warn once when the period is not a whole number of ground-truth intervals."""
+        if self.first_gt_ns is None or ns <= self.first_gt_ns:
+            self.first_gt_ns = ns
+            return
+        dt = ns - self.first_gt_ns
+        self.dt_checked = True
+        if self.period_ns % dt:
+            lcm = self.period_ns * dt // math.gcd(self.period_ns, dt)
+            self.get_logger().warning(
+                f"parameter 'rate': the period {self.period_ns / _NS:g} s is not a multiple of "
+                f'the ground-truth interval {dt / _NS:g} s; poses come every {lcm / _NS:g} s')
 
     def _flush(self, now_ns: int) -> None:
         while self.queue and self.queue[0][0] <= now_ns:
