@@ -7,6 +7,7 @@ integrates it with Kobuki's acceleration limiter and publishes the next odom.
 from __future__ import annotations
 
 import math
+import os
 import subprocess
 
 import numpy as np
@@ -25,7 +26,7 @@ from visualization_msgs.msg import MarkerArray  # noqa: E402
 from lf_nav import conversions as conv  # noqa: E402
 from lf_nav.core import PRESETS, LocalObservation, compute_input, params_from_mapping  # noqa
 from lf_nav.core.leader import path_to_body  # noqa: E402
-from lf_nav.core.params import ParameterError  # noqa: E402
+from lf_nav.core.params import PARAMETER_TABLE, ParameterError  # noqa: E402
 from lf_nav.nodes.controller import QOS, Controller  # noqa: E402
 from ros_helpers import spin_until  # noqa: E402
 
@@ -342,8 +343,9 @@ def test_refuses_to_start_on_bad_parameters(ros_context, overrides, name) -> Non
 
 def test_parameters_have_descriptors_with_ranges(make_peer) -> None:
     node = make_peer().controller
-    for spec_name in [s.name for s in __import__("lf_nav.core.params", fromlist=["x"])
-                      .PARAMETER_TABLE] + ["v_max", "heading_tolerance", "observation_timeout"]:
+    names = [s.name for s in PARAMETER_TABLE] + ["v_max", "heading_tolerance",
+                                                 "observation_timeout", "command_latency"]
+    for spec_name in names:
         desc = node.describe_parameter(spec_name)
         assert desc.description and desc.floating_point_range, spec_name
     assert node.get_parameter("d_s").value == PRESETS["simulation"].d_s
@@ -352,8 +354,7 @@ def test_parameters_have_descriptors_with_ranges(make_peer) -> None:
 def test_ros2_run_refuses_out_of_range_parameter(ros_domain) -> None:
     out = subprocess.run(["ros2", "run", "lf_nav", "controller", "--ros-args", "-r",
                           f"__ns:=/{NS}", "-p", "d_s:=-1.0"], capture_output=True, text=True,
-                         timeout=60, env={**__import__("os").environ,
-                                          "ROS_DOMAIN_ID": str(ros_domain)})
+                         timeout=60, env={**os.environ, "ROS_DOMAIN_ID": str(ros_domain)})
     assert out.returncode == 2, out
     assert "d_s" in out.stderr + out.stdout and "refusing to start" in out.stderr + out.stdout
 
