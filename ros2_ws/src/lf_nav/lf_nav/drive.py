@@ -16,8 +16,8 @@ direction is within the heading tolerance of u_i, and the robot is at rest at ev
 boundary (so the next plan starts from rest). Braking uses only `brake_fraction` of the
 acceleration limits and plans for a command lag of 3 dt + 2 latency (one odometry tick of
 latency, one tick of discretisation, one tick of the limiter's staircase, and twice any known
-extra latency, which also covers the larger commands still in flight), because the base (or simulator) applies its own acceleration limiter
-to every command.
+extra latency, which also covers the larger commands still in flight), because the base (or
+simulator) applies its own acceleration limiter to every command.
 
 All poses are in the odometry frame [m, rad]; times are sim time [s].
 """
