@@ -12,8 +12,9 @@ itself) for ``--duration`` seconds of sim time, and measures:
 * achieved real-time factor: sim time / wall time from t = 0 to the end (the simulator's
   status.json);
 * pose -> observation -> cmd_vel latency of robot_1, from a probe node on the run's domain:
-  wall receipt time of ``/mocap/robot_1/pose`` stamped t, of ``/robot_1/observation`` stamped t,
-  and of the first ``/robot_1/cmd_vel`` after that observation (percentiles 50/90/99);
+  the DDS source timestamps (publication times) of ``/mocap/robot_1/pose`` stamped t, of
+  ``/robot_1/observation`` stamped t, and of the first ``/robot_1/cmd_vel`` published after
+  that observation (percentiles 50/90/99);
 * CPU [% of one core] and resident memory [MiB] of every process, from /proc/<pid>/stat and
   /proc/<pid>/status (no psutil), over the run (utime + stime deltas / wall).
 
@@ -80,12 +81,17 @@ class Probe:
         self.obs: dict[int, float] = {}
         self.cmd: list[float] = []
         ns = lambda s: s.sec * 1_000_000_000 + s.nanosec  # noqa: E731
-        self.node.create_subscription(PoseStamped, "/mocap/robot_1/pose", lambda m: self.pose.
-                                      setdefault(ns(m.header.stamp), time.monotonic()), qos)
-        self.node.create_subscription(LocalObservation, "/robot_1/observation", lambda m: self.
-                                      obs.setdefault(ns(m.header.stamp), time.monotonic()), qos)
+        # The publishers' DDS source timestamps (system clock) [s]: exact, whatever the
+        # probe's own scheduling delay.
+        src = lambda info: info["source_timestamp"] * 1e-9  # noqa: E731
+        self.node.create_subscription(
+            PoseStamped, "/mocap/robot_1/pose",
+            lambda m, info: self.pose.setdefault(ns(m.header.stamp), src(info)), qos)
+        self.node.create_subscription(
+            LocalObservation, "/robot_1/observation",
+            lambda m, info: self.obs.setdefault(ns(m.header.stamp), src(info)), qos)
         self.node.create_subscription(Twist, "/robot_1/cmd_vel",
-                                      lambda m: self.cmd.append(time.monotonic()), qos)
+                                      lambda m, info: self.cmd.append(src(info)), qos)
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         self.stop = threading.Event()
