@@ -154,7 +154,7 @@ def run_one(n: int, mode: str, duration: float, out: Path, domain: int) -> dict:
         now = time.monotonic()
         for name, pid in pids.items():
             s = proc_sample(pid)
-            if s is not None:
+            if s is not None and s[1] > 0.0:      # a zombie has no resident memory
                 first.setdefault(name, (now, *s))
                 last[name] = (now, *s)
         time.sleep(0.5)
