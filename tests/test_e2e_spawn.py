@@ -110,3 +110,36 @@ def test_spawn_short_corridor_lockstep(repo_root, ros_domain, ros_context, execu
     advanced = arc_length_of(x[-1, i], world.path) - arc_length_of(x[0, i], world.path)
     assert advanced > 0.1, f'the leader advanced only {advanced:.3f} m'
     assert time.monotonic() > 0
+
+
+def test_launch_tools_mocap_rate_and_params(repo_root, tmp_path):
+    from lf_sim.launch_tools import (leader_arguments, mocap_rate_for, node_parameters,
+                                     resolve_world)
+    assert mocap_rate_for(50.0, 0.1) == pytest.approx(10.0)
+    assert mocap_rate_for(50.0, 0.5) == pytest.approx(10.0)
+    assert mocap_rate_for(100.0, 0.1) == pytest.approx(20.0)
+    with pytest.raises(ValueError, match='whole number'):
+        mocap_rate_for(30.0, 0.05)
+    world_file = os.path.join(repo_root, 'worlds', 'short_corridor.yaml')
+    with pytest.raises(ValueError, match='3 robots, 5 requested'):
+        resolve_world(world_file, 5, str(tmp_path))
+    path, world = resolve_world(world_file, 3, str(tmp_path))
+    mapping = node_parameters(path, world, lockstep=True, physics_rate=50.0,
+                              real_time_factor=1.0, mocap_rate=None, run_dir=str(tmp_path))
+    assert 'use_sim_time' not in mapping['simulator']['ros__parameters']
+    ctl = mapping['/**/controller']['ros__parameters']
+    assert ctl['use_sim_time'] and ctl['lockstep'] and ctl['d_s'] == world.params.d_s
+    assert leader_arguments(world) == ['-p', 'role:=leader', '-p', 'path:=[0.0,0.0,4.0,0.0]']
+
+
+def test_launch_tools_generated_world(tmp_path):
+    from lf_sim.launch_tools import resolve_world
+    from lf_sim.model.world import dump_world
+    src = tmp_path / 'gen.yaml'
+    dump_world({'name': 'g', 'params': 'experiment', 'robots': {'generate': {'count': 3,
+                                                                            'seed': 2}},
+                'path': [[0.0, 0.0], [10.0, 0.0]], 'finish': {'arc_length': 9.0},
+                'max_steps': 100}, src)
+    path, world = resolve_world(str(src), 6, str(tmp_path / 'run'))
+    assert path.endswith('run/world.yaml') and len(world.robots) == 6
+    assert world.generate is None and world.names[world.leader] == 'robot_6'
