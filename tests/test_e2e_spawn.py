@@ -129,7 +129,8 @@ def test_launch_tools_mocap_rate_and_params(repo_root, tmp_path):
     assert 'use_sim_time' not in mapping['simulator']['ros__parameters']
     ctl = mapping['/**/controller']['ros__parameters']
     assert ctl['use_sim_time'] and ctl['lockstep'] and ctl['d_s'] == world.params.d_s
-    assert leader_arguments(world) == ['-p', 'role:=leader', '-p', 'path:=[0.0,0.0,4.0,0.0]']
+    flat = ','.join(repr(float(v)) for v in world.path.reshape(-1))
+    assert leader_arguments(world) == ['-p', 'role:=leader', '-p', f'path:=[{flat}]']
 
 
 def test_launch_tools_generated_world(tmp_path):
