@@ -37,31 +37,52 @@ F = NDArray[np.float64]
 INF = math.inf
 
 
-def u_bar_con1(x_js: F, v: F, d_n: float) -> float:
-    """Return (36) over N_ib (38) for preserved neighbours x_js (k,2) [m]."""
-    behind = x_js @ v <= 0.0
+def _con1(proj: F, r2: F, d_n: float) -> float:
+    behind = proj <= 0.0                                    # (38)
     if not behind.any():
         return INF
-    r = math.sqrt(float((x_js[behind] ** 2).sum(axis=1).max()))
-    return max(0.5 * (d_n - r), 0.0)
+    return max(0.5 * (d_n - math.sqrt(float(r2[behind].max()))), 0.0)
+
+
+def _con2(proj: F, nv: float) -> float:
+    front = proj > 0.0                                      # (39)
+    if not front.any():
+        return INF
+    return float(proj[front].min()) / nv
+
+
+def _col(proj: F, r2: F, d_c: float) -> float:
+    front = proj > 0.0                                      # (42)
+    if not front.any():
+        return INF
+    return max(0.5 * (math.sqrt(float(r2[front].min())) - d_c), 0.0)
+
+
+def _obs_points(points: F, d2: F, e: F, d_o: float, resolution: float) -> float:
+    b = points @ e
+    l2 = d2 - b * b
+    hit = (b > 0.0) & (l2 < d_o * d_o)
+    if not hit.any():
+        return INF
+    t = max(float((b[hit] - np.sqrt(d_o * d_o - l2[hit])).min()), 0.0)
+    if resolution > 0.0:
+        t = math.floor(t / resolution) * resolution
+    return t
+
+
+def u_bar_con1(x_js: F, v: F, d_n: float) -> float:
+    """Return (36) over N_ib (38) for preserved neighbours x_js (k,2) [m]."""
+    return _con1(x_js @ v, (x_js * x_js).sum(axis=1), d_n)
 
 
 def u_bar_con2(x_js: F, v: F) -> float:
     """Return (40) over N_if (39) for preserved neighbours x_js (k,2) [m]."""
-    proj = x_js @ v
-    front = proj > 0.0
-    if not front.any():
-        return INF
-    return float(proj[front].min()) / math.sqrt(float(v @ v))
+    return _con2(x_js @ v, math.hypot(float(v[0]), float(v[1])))
 
 
 def u_bar_col(robots: F, v: F, d_c: float) -> float:
     """Return (43) over S_if (42), all sensed robots (n,2) [m]."""
-    front = robots @ v > 0.0
-    if not front.any():
-        return INF
-    r = math.sqrt(float((robots[front] ** 2).sum(axis=1).min()))
-    return max(0.5 * (r - d_c), 0.0)
+    return _col(robots @ v, (robots * robots).sum(axis=1), d_c)
 
 
 def u_bar_obs_points(points: F, v: F, d_o: float, resolution: float = 0.0) -> float:
@@ -76,20 +97,10 @@ def u_bar_obs_points(points: F, v: F, d_o: float, resolution: float = 0.0) -> fl
     floor(exact / h) h. This is never larger than the exact value (conservative), and is
     exact up to h.
     """
-    nv2 = float(v @ v)
-    if points.shape[0] == 0 or nv2 == 0.0:
+    nv = math.hypot(float(v[0]), float(v[1]))
+    if points.shape[0] == 0 or nv == 0.0:
         return INF
-    e = v / math.sqrt(nv2)
-    b = points @ e
-    l2 = (points * points).sum(axis=1) - b * b
-    hit = (b > 0.0) & (l2 < d_o * d_o)
-    if not hit.any():
-        return INF
-    t = float((b[hit] - np.sqrt(d_o * d_o - l2[hit])).min())
-    t = max(t, 0.0)
-    if resolution > 0.0:
-        t = math.floor(t / resolution) * resolution
-    return t
+    return _obs_points(points, (points * points).sum(axis=1), v / nv, d_o, resolution)
 
 
 def u_bar_obs_circles(circles: F, v: F, d_o: float) -> float:

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from .bounds import (input_from_bound, u_bar_col, u_bar_con1, u_bar_con2, u_bar_los,
+from .bounds import (_col, _con1, _con2, _obs_points, input_from_bound, u_bar_los,
                      u_bar_obs_circles, u_bar_obs_points)
 from .deactivation import preserved_neighbors
 from .leader import leader_direction
@@ -56,6 +56,12 @@ class ControlResult:
 
 
 def _checked(value: object, cols: int, name: str, min_rows: int = 0) -> NDArray[np.float64]:
+    if (type(value) is np.ndarray and value.dtype == np.float64 and value.ndim == 2
+            and value.shape[1] == cols and value.shape[0] >= min_rows):
+        # fast path: NaN/inf propagate through the sum; a huge finite sum re-checks exactly
+        if value.size == 0 or math.isfinite(float(value.sum())) or np.isfinite(value).all():
+            return value
+        raise ValueError(f"{name} contains NaN or inf")
     try:
         arr = np.asarray(value, dtype=np.float64)
     except (TypeError, ValueError):
@@ -104,7 +110,7 @@ def compute_input(obs: LocalObservation, params: Params, *, path_body: NDArray[n
     points = _checked(obs.obstacle_points, 2, "obs.obstacle_points")
     p = params
     r2 = np.einsum("ij,ij->i", robots, robots)
-    if np.any(r2 == 0.0):
+    if r2.size and r2.min() == 0.0:
         raise ValueError("obs.robots contains a robot at the origin (x_ji = 0)")
     r = np.sqrt(r2)
     neighbors = r2 <= p.d_n * p.d_n                                   # (11), (12)
@@ -125,9 +131,16 @@ def compute_input(obs: LocalObservation, params: Params, *, path_body: NDArray[n
     if not np.isfinite(v).all():
         raise FloatingPointError(f"direction v is not finite: {v}")
 
-    b_con1 = u_bar_con1(xs, v, p.d_n)                                 # (36), (38)
-    b_con2 = u_bar_con2(xs, v)                                        # (40), (39)
-    b_col = u_bar_col(robots, v, p.d_c)                               # (43), (42)
+    nv = math.hypot(float(v[0]), float(v[1]))
+    if nv > 0.0:
+        proj = robots @ v                                             # v^T x_ji
+        proj_s, r2_s = proj[sigma], r2[sigma]
+        b_con1 = _con1(proj_s, r2_s, p.d_n)                           # (36), (38)
+        b_con2 = _con2(proj_s, nv)                                    # (40), (39)
+        b_col = _col(proj, r2, p.d_c)                                 # (43), (42)
+    else:                                                             # u = 0 anyway
+        b_con1 = _con1(np.zeros(xs.shape[0]), r2[sigma], p.d_n)
+        b_con2 = b_col = math.inf
     if use_circles:
         circles = _checked(obs.obstacle_circles, 3, "obs.obstacle_circles")
         if circles.shape[0] and np.any(circles[:, 2] <= 0.0):
@@ -139,8 +152,11 @@ def compute_input(obs: LocalObservation, params: Params, *, path_body: NDArray[n
                          - circles[None, :, 2])
             rest = points[~np.any(gap <= _ON_CIRCLE_TOL, axis=1)]
         b_obs = min(b_obs, u_bar_obs_points(rest, v, p.d_o, p.u_obs_resolution))
+    elif points.shape[0] and nv > 0.0:                                # (44)
+        d2 = (points * points).sum(axis=1)
+        b_obs = _obs_points(points, d2, v / nv, p.d_o, p.u_obs_resolution)
     else:
-        b_obs = u_bar_obs_points(points, v, p.d_o, p.u_obs_resolution)   # (44)
+        b_obs = math.inf
     b_los = u_bar_los(xs, points, v, p.d_l, los)                      # (45)-(48)
     u_bar = min(b_con1, b_con2, b_col, b_obs, b_los, limit)           # (49)
     u = input_from_bound(v, u_bar)                                    # (50)
