@@ -7,9 +7,13 @@ Not a test. Run from the repository root:
 Each case is one fixed, realistic observation (simulation preset): n robots at 0.35-1.9 m
 (about half within d_n, so deactivation, Psi_col and the con/LOS bounds all work), and p
 obstacle points on two walls 0.25 m left and right of the robot (like the corridors of Fig. 6),
-clipped to d_s. Every call is timed on its own; we print the median and the 90th percentile of
-the wall-clock time (time.perf_counter_ns) and of the thread CPU time (time.thread_time_ns,
-which excludes time spent descheduled on a loaded machine).
+clipped to d_s. Every call is timed on its own with time.perf_counter_ns (wall) and
+time.thread_time_ns (CPU of this thread, which excludes time spent descheduled).
+
+Shared machines are noisy, so the calls of each case are split into ``--rounds`` rounds,
+interleaved over all cases; the table gives the smallest per-round median (the least
+disturbed round) and the 90th percentile over all calls. The header prints the load average
+and the median time of one tiny numpy op, to judge how loaded the machine was.
 """
 
 from __future__ import annotations
@@ -43,11 +47,11 @@ def observation(n: int, p: int, rng: np.random.Generator) -> LocalObservation:
     return LocalObservation(robots=robots, obstacle_points=walls)
 
 
-def time_case(obs: LocalObservation, calls: int, leader: bool) -> tuple[float, ...]:
-    """Return (median, p90) wall and (median, p90) thread-CPU time of one call [us]."""
+def time_calls(obs: LocalObservation, calls: int, leader: bool) -> tuple[np.ndarray, ...]:
+    """Return the wall and thread-CPU times of `calls` single calls [us]."""
     params = PRESETS["simulation"]
     path = np.array([[0.0, 0.0], [10.0, 0.0]]) if leader else None
-    for _ in range(50):
+    for _ in range(20):
         compute_input(obs, params, path_body=path)
     wall = np.empty(calls)
     cpu = np.empty(calls)
@@ -56,8 +60,7 @@ def time_case(obs: LocalObservation, calls: int, leader: bool) -> tuple[float, .
         compute_input(obs, params, path_body=path)
         c1, t1 = time.thread_time_ns(), time.perf_counter_ns()
         wall[k], cpu[k] = (t1 - t0) / 1e3, (c1 - c0) / 1e3
-    return (float(np.median(wall)), float(np.percentile(wall, 90)),
-            float(np.median(cpu)), float(np.percentile(cpu, 90)))
+    return wall, cpu
 
 
 def reference_op_ns() -> float:
@@ -75,22 +78,33 @@ def main() -> None:
     """Print the table."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--calls", type=int, default=2000, help="timed calls per case")
+    ap.add_argument("--rounds", type=int, default=5, help="interleaved rounds per case")
     ap.add_argument("--leader", action="store_true", help="time the leader (path) branch")
     args = ap.parse_args()
     rng = np.random.default_rng(0)
     print(f"# {platform.python_implementation()} {platform.python_version()}, numpy "
           f"{np.__version__}, {platform.machine()}, {os.cpu_count()} CPUs, load average "
-          f"{os.getloadavg()[0]:.1f}; {args.calls} calls per case; "
+          f"{os.getloadavg()[0]:.1f}; {args.calls} calls per case in {args.rounds} rounds; "
           f"{'leader' if args.leader else 'follower'}; reference np.add(2-vectors) "
           f"{reference_op_ns():.0f} ns")
     print("| neighbours | obstacle points | wall median [us] | wall p90 [us] "
-          "| CPU median [us] | CPU p90 [us] |")
+          "| CPU median [us] | CPU p90 [us] |")  # median: best round; p90: all calls
     print("|---:|---:|---:|---:|---:|---:|")
-    for n in NEIGHBOURS:
-        for p in POINTS:
-            obs = observation(n, p, rng)
-            w50, w90, c50, c90 = time_case(obs, args.calls, args.leader)
-            print(f"| {n} | {p} | {w50:.0f} | {w90:.0f} | {c50:.0f} | {c90:.0f} |")
+    cases = [(n, p, observation(n, p, rng)) for n in NEIGHBOURS for p in POINTS]
+    per_round = max(args.calls // args.rounds, 1)
+    walls: dict[tuple[int, int], list[np.ndarray]] = {(n, p): [] for n, p, _ in cases}
+    cpus: dict[tuple[int, int], list[np.ndarray]] = {(n, p): [] for n, p, _ in cases}
+    for _ in range(args.rounds):
+        for n, p, obs in cases:
+            w, c = time_calls(obs, per_round, args.leader)
+            walls[(n, p)].append(w)
+            cpus[(n, p)].append(c)
+    for n, p, _ in cases:
+        w, c = walls[(n, p)], cpus[(n, p)]
+        print(f"| {n} | {p} | {min(np.median(x) for x in w):.0f} | "
+              f"{np.percentile(np.concatenate(w), 90):.0f} | "
+              f"{min(np.median(x) for x in c):.0f} | "
+              f"{np.percentile(np.concatenate(c), 90):.0f} |")
 
 
 if __name__ == "__main__":
