@@ -121,3 +121,31 @@ def test_observe_is_body_frame_of_robot_i(yaw: float, seed: int) -> None:
     assert obs.obstacle_circles.shape == (1, 3)
     assert_allclose(obs.obstacle_circles[0, :2] @ rot.T + x[1], [2.5, 0.0], atol=1e-12)
     assert observe(x, yaws, 1, ob, p, 36).obstacle_circles.shape == (0, 3)
+
+
+def _dense_reference(o, circles, d_s, n_rays):
+    """Brute-force first hits of every ray on every circle (reference for ray_cast)."""
+    ang = np.arange(n_rays) * 2 * np.pi / n_rays
+    d = np.stack([np.cos(ang), np.sin(ang)], axis=1)
+    oc = o - circles[:, :2]
+    b = d @ oc.T
+    cc = (oc ** 2).sum(1) - circles[:, 2] ** 2
+    disc = b * b - cc
+    sq = np.sqrt(np.maximum(disc, 0))
+    t1, t2 = -b - sq, -b + sq
+    t = np.where(disc >= 0, np.where(t1 >= 0, t1, np.where(t2 >= 0, t2, np.inf)), np.inf)
+    t = t.min(axis=1)
+    hit = t <= d_s
+    return o + t[hit, None] * d[hit]
+
+
+@settings(max_examples=300, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), n_rays=st.sampled_from([7, 90, 360, 720]))
+def test_windowed_ray_cast_equals_the_dense_reference(seed: int, n_rays: int) -> None:
+    rng = np.random.default_rng(seed)
+    circles = np.column_stack([rng.uniform(-2.5, 2.5, (12, 2)), rng.uniform(0.01, 0.8, 12)])
+    o = rng.uniform(-1, 1, 2)
+    got = ray_cast(o, Obstacles(circles=circles), SIM.d_s, n_rays)
+    ref = _dense_reference(o, circles, SIM.d_s, n_rays)
+    assert got.shape == ref.shape, (got.shape, ref.shape)
+    assert_allclose(got, ref, atol=1e-12)

@@ -146,6 +146,61 @@ def neighbor_graph(positions: NDArray[np.float64], E_s: NDArray[np.bool_],
     return np.asarray(E_s, dtype=bool) & (dist <= params.d_n)
 
 
+def _circle_roots(b: NDArray[np.float64], cc: NDArray[np.float64]) -> NDArray[np.float64]:
+    """First boundary hit t >= 0 of a unit ray with b = d.(o - c), cc = ||o - c||^2 - r^2."""
+    disc = b * b - cc
+    sq = np.sqrt(np.maximum(disc, 0.0))
+    t1, t2 = -b - sq, -b + sq
+    tc = np.where(t1 >= 0.0, t1, np.where(t2 >= 0.0, t2, np.inf))
+    return np.where(disc >= 0.0, tc, np.inf)
+
+
+def _ray_circles(origin: NDArray[np.float64], circles: NDArray[np.float64],
+                 d: NDArray[np.float64], d_s: float, t: NDArray[np.float64],
+                 which: NDArray[np.int64]) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
+    """Update (t, which) with the circles; only rays in each circle's angular window."""
+    n_rays = d.shape[0]
+    step = 2.0 * np.pi / n_rays
+    oc = origin[None, :] - circles[:, :2]
+    dist = np.sqrt((oc * oc).sum(axis=1))
+    r = circles[:, 2]
+    near = np.abs(dist - r) <= d_s                                         # boundary in range
+    outside = near & (dist > r)
+    inside = np.flatnonzero(near & ~outside)
+    tmat_cols = []
+    idx_out = np.flatnonzero(outside)
+    if idx_out.size:
+        # rays whose angle is within asin(r / dist) of the centre direction (plus one ray of
+        # margin for rounding); other rays cannot meet the circle
+        half = np.arcsin(np.minimum(r[idx_out] / dist[idx_out], 1.0))
+        theta = np.arctan2(-oc[idx_out, 1], -oc[idx_out, 0])
+        k_lo = np.floor((theta - half) / step).astype(np.int64) - 1
+        k_hi = np.ceil((theta + half) / step).astype(np.int64) + 1
+        count = np.minimum(k_hi - k_lo + 1, n_rays)
+        total = int(count.sum())
+        grp = np.repeat(np.arange(idx_out.size), count)
+        start = np.cumsum(count) - count
+        k = (np.repeat(k_lo, count) + (np.arange(total) - np.repeat(start, count))) % n_rays
+        o = oc[idx_out[grp]]
+        rr = r[idx_out[grp]]
+        bb = (d[k] * o).sum(axis=1)
+        tp = _circle_roots(bb, (o * o).sum(axis=1) - rr * rr)
+        dense = np.full((n_rays, idx_out.size), np.inf)
+        dense[k, grp] = tp
+        tmat_cols.append((dense, idx_out))
+    if inside.size:                                                        # origin in a disc
+        oi = oc[inside]
+        tin = _circle_roots(d @ oi.T, (oi * oi).sum(axis=1) - r[inside] ** 2)
+        tmat_cols.append((tin, inside))
+    for tc, ids in tmat_cols:
+        kk = np.argmin(tc, axis=1)
+        tk = tc[np.arange(n_rays), kk]
+        better = tk < t
+        t = np.where(better, tk, t)
+        which = np.where(better, ids[kk], which)
+    return t, which
+
+
 def _ray_hits(origin: NDArray[np.float64], obstacles: Obstacles, d_s: float,
               n_rays: int) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
     """Return the hit distance t of every ray (inf = no hit) and the circle index hit (or -1)."""
@@ -157,24 +212,7 @@ def _ray_hits(origin: NDArray[np.float64], obstacles: Obstacles, d_s: float,
     which = np.full(n_rays, -1, dtype=np.int64)
     circles = obstacles.circles
     if circles.shape[0]:
-        oc = origin[None, :] - circles[:, :2]
-        dist_c = np.linalg.norm(oc, axis=1)
-        keep = np.abs(dist_c - circles[:, 2]) <= d_s                       # boundary in range
-        idx = np.nonzero(keep)[0]
-        if idx.size:
-            oc, r = oc[idx], circles[idx, 2]
-            b = d @ oc.T                                                   # (R,C)
-            cc = np.sum(oc * oc, axis=1) - r * r
-            disc = b * b - cc[None, :]
-            sq = np.sqrt(np.maximum(disc, 0.0))
-            t1, t2 = -b - sq, -b + sq
-            tc = np.where(t1 >= 0.0, t1, np.where(t2 >= 0.0, t2, np.inf))
-            tc = np.where(disc >= 0.0, tc, np.inf)
-            k = np.argmin(tc, axis=1)
-            tk = tc[np.arange(n_rays), k]
-            better = tk < t
-            t = np.where(better, tk, t)
-            which = np.where(better, idx[k], which)
+        t, which = _ray_circles(origin, circles, d, d_s, t, which)
     segs = obstacles.segments
     if segs.shape[0]:
         a, bb = segs[:, 0], segs[:, 1]
