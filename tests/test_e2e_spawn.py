@@ -144,3 +144,32 @@ def test_launch_tools_generated_world(tmp_path):
     path, world = resolve_world(str(src), 6, str(tmp_path / 'run'))
     assert path.endswith('run/world.yaml') and len(world.robots) == 6
     assert world.generate is None and world.names[world.leader] == 'robot_6'
+
+
+def test_spawn_ctrl_c_stops_everything(repo_root, ros_domain, tmp_path):
+    import signal
+    run = tmp_path / 'run'
+    env = dict(os.environ, ROS_DOMAIN_ID=str(ros_domain))
+    proc = subprocess.Popen([os.path.join(repo_root, 'scripts', 'spawn_robots.sh'), '3',
+                             '--world', os.path.join(repo_root, 'worlds', 'short_corridor.yaml'),
+                             '--lockstep', '--no-bag', '--out', str(run)], env=env,
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                            start_new_session=True)
+    try:
+        log = run / 'simulator.log'
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline and proc.poll() is None and not (
+                log.is_file() and 'starting at t = 0' in log.read_text()):
+            time.sleep(0.2)
+        assert proc.poll() is None, proc.communicate()[0]
+        pids = [int(line.split()[1]) for line in (run / 'pids.txt').read_text().splitlines()]
+        assert len(pids) == 6, 'mocap, sensor, 3 controllers, simulator'
+        proc.send_signal(signal.SIGINT)
+        out, _ = proc.communicate(timeout=40)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+    assert proc.returncode == 130, out
+    assert 'outcome=interrupted' in out
+    assert not [p for p in pids if os.path.exists(f'/proc/{p}')], 'orphans left'
+    assert json.loads((run / 'status.json').read_text())['outcome'] == 'interrupted'
