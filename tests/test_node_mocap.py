@@ -118,3 +118,12 @@ def test_out_of_range_parameter(ros_context, world_file):
         Mocap(context=ros_context, parameter_overrides=[
             Parameter('world_file', value=world_file), Parameter('dropout', value=1.5)])
     assert math.isfinite(0.0)
+
+
+def test_rate_not_dividing_the_physics_is_reported(ros_context, executor, world_file, capfd):
+    rig = Rig(ros_context, executor, world_file, rate=20.0)   # 50 ms on a 20 ms grid
+    rig.feed(11)
+    assert spin_until(executor, lambda: len(rig.poses['robot_1']) == 3, 10.0)
+    stamps = [conv.ns_from_time(p.header.stamp) for p in rig.poses['robot_1']]
+    assert stamps == [0, 100_000_000, 200_000_000], 'multiples of 50 ms on the 20 ms grid'
+    assert "poses come every 0.1 s" in capfd.readouterr().err
