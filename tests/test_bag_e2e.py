@@ -8,7 +8,6 @@ from __future__ import annotations
 import json
 import os
 import subprocess
-import threading
 
 import numpy as np
 import pytest
@@ -19,6 +18,8 @@ from ros_helpers import leased_domain, spin_until  # noqa: E402
 
 from lf_sim.bag.reader import BagReader, read_metadata, typestore_from_bag  # noqa: E402
 from lf_sim.model.metrics import METRIC_KEYS  # noqa: E402
+
+pytestmark = pytest.mark.e2e
 
 DURATION_S = 4.0
 # replay timing tolerance, end to end (replay -> DDS -> recorder process), see docs/BAGS.md
@@ -144,11 +145,11 @@ def test_stack_bag_replays_into_the_same_messages(stack_run, ros_context, execut
 
 def test_stack_bag_replays_with_its_timing(stack_run, ros_context, executor, ros_domain,
                                            tmp_path):
-    """Arrival times at a recorder process against the recorded times, /clock + one robot."""
+    """Arrival times at a recorder process against the original send times, /clock + robot_1."""
     bag = stack_run / "bag"
     topic = "/robot_1/ground_truth"
     with BagReader(bag) as r:
-        recorded = [m.log_time_ns for m in r.messages([topic])]
+        recorded = [m.publish_time_ns for m in r.messages([topic])]  # the original send times
     stats = _replay_and_record(bag, ["/clock", topic], ros_context, executor, ros_domain,
                                tmp_path / "again")
     with BagReader(tmp_path / "again") as r:

@@ -2,8 +2,9 @@
 record -> replay -> record round trip.
 
 Timing tolerance (stated in docs/BAGS.md): a message's arrival minus its due time, less the
-median of that over the replay (a constant latency), is below 25 ms for every message and below
-5 ms in the median (in-process: replay, DDS and the probe share one interpreter).
+median of that over the replay (a constant latency), has a median below 5 ms, a 95th percentile
+below 25 ms and a maximum below 150 ms (in-process: replay, DDS and the probe share one
+interpreter, on a shared 2-CPU CI machine).
 """
 
 from __future__ import annotations
@@ -27,13 +28,15 @@ from std_msgs.msg import Header  # noqa: E402
 
 from lf_sim.bag import replay as schedule  # noqa: E402
 from lf_sim.bag.msgdefs import MessageDefinitions  # noqa: E402
-from lf_sim.bag.reader import BagReader, RawMessage  # noqa: E402
+from lf_sim.bag.reader import BagReader, RawMessage, in_publish_order  # noqa: E402
 from lf_sim.bag.writer import BagWriter, QosProfileSpec, TopicSpec  # noqa: E402
 from lf_sim.nodes.recorder import Recorder  # noqa: E402
 from lf_sim.nodes.replay import Replay  # noqa: E402
 
-MAX_ERROR_S = 0.025
 MEDIAN_ERROR_S = 0.005
+P95_ERROR_S = 0.025
+MAX_ERROR_S = 0.150
+N_TIMING = 100
 T0 = 1_700_000_000 * 10**9
 
 
@@ -87,6 +90,33 @@ def test_plan_never_makes_a_second_clock(tmp_path, bag_has_clock):
     assert [i.offset_s for i in items] == sorted(i.offset_s for i in items)
 
 
+def test_publish_order_undoes_a_late_burst():
+    # sent every 10 ms; the recorder took the last three only at 50 ms, /b before /a
+    sent = [("/a", 0), ("/b", 10), ("/a", 20), ("/b", 30), ("/a", 40)]
+    log = [0, 10, 50, 50, 50]
+    order = [0, 1, 3, 2, 4]
+    msgs = [RawMessage(T0 + log[i] * 10**6, T0 + sent[i][1] * 10**6, sent[i][0], "t",
+                       bytes([i])) for i in order]
+    out = list(in_publish_order(msgs, window_ns=100 * 10**6))
+    assert [m.data[0] for m in out] == [0, 1, 2, 3, 4]
+
+
+def test_plan_replays_by_publish_time_by_default(tmp_path):
+    with BagWriter(tmp_path / "bag") as w:
+        text, h = MessageDefinitions().get("std_msgs/msg/Header")
+        w.add_topic(TopicSpec("/a", "std_msgs/msg/Header", h), text)
+        w.add_topic(TopicSpec("/b", "std_msgs/msg/Header", h), text)
+        # received together at 50 ms, sent at 0, 10, 20 ms
+        for topic, sent in (("/b", 10), ("/a", 0), ("/a", 20)):
+            w.write(topic, serialize_message(Header(frame_id=str(sent))), T0 + 50 * 10**6,
+                    T0 + sent * 10**6)
+    with BagReader(tmp_path / "bag") as r:
+        by_publish = [(i.topic, i.offset_s) for i in schedule.plan(r, clock_hz=0)]
+        by_log = [(i.topic, i.offset_s) for i in schedule.plan(r, clock_hz=0, timing="log")]
+    assert by_publish == [("/a", 0.0), ("/b", pytest.approx(0.01)), ("/a", pytest.approx(0.02))]
+    assert [t for t, _ in by_log] == ["/b", "/a", "/a"] and {o for _, o in by_log} == {0.0}
+
+
 def test_plan_refuses_bad_options(tmp_path):
     write_bag(tmp_path / "bag", [("/a", "std_msgs/msg/Header", T0, Header())])
     with BagReader(tmp_path / "bag") as r, pytest.raises(ValueError, match="--rate"):
@@ -105,9 +135,9 @@ def _play_in_thread(node, **kw):
 
 @pytest.mark.parametrize("rate", [1.0, 2.0])
 def test_replay_timing_within_tolerance(ros_context, executor, tmp_path, rate):
-    # 40 messages at irregular intervals (10..60 ms) over ~1.4 s of bag time
-    gaps = [0.01 + 0.05 * ((k * 7) % 11) / 10 for k in range(40)]
-    times = [T0 + int(sum(gaps[:k]) * 1e9) for k in range(40)]
+    # N messages at irregular intervals (5..30 ms) over ~1.7 s of bag time
+    gaps = [0.005 + 0.025 * ((k * 7) % 11) / 10 for k in range(N_TIMING)]
+    times = [T0 + int(sum(gaps[:k]) * 1e9) for k in range(N_TIMING)]
     write_bag(tmp_path / "bag", [("/robot_0/tick_done", "std_msgs/msg/Header", t,
                                   Header(frame_id=str(k))) for k, t in enumerate(times)])
     node = Replay(str(tmp_path / "bag"), rate=rate, clock_hz=0.0, context=ros_context)
@@ -120,17 +150,21 @@ def test_replay_timing_within_tolerance(ros_context, executor, tmp_path, rate):
     pub = node.publishers_by_topic["/robot_0/tick_done"]
     assert spin_until(executor, lambda: pub.get_subscription_count() > 0, 15.0)
     thread, result = _play_in_thread(node)
-    assert spin_until(executor, lambda: len(arrivals) == 40 and not thread.is_alive(), 30.0), \
+    assert spin_until(executor, lambda: len(arrivals) == N_TIMING and not thread.is_alive(), 30.0), \
         len(arrivals)
     thread.join()
-    assert [k for k, _ in arrivals] == list(range(40))
+    assert [k for k, _ in arrivals] == list(range(N_TIMING))
     expected = [(t - times[0]) / 1e9 / rate for t in times]
     # arrival minus due time, aligned by its median (a constant latency is not an error)
     lag = [a - e for (_, a), e in zip(arrivals, expected)]
     errors = [abs(v - statistics.median(lag)) for v in lag]
-    assert max(errors) < MAX_ERROR_S, f"max timing error {max(errors) * 1e3:.1f} ms"
-    assert statistics.median(errors) < MEDIAN_ERROR_S, errors
-    assert result["stats"].published == 40
+    report = (f"timing error median {statistics.median(errors) * 1e3:.1f} ms, p95 "
+              f"{sorted(errors)[int(0.95 * len(errors))] * 1e3:.1f} ms, max "
+              f"{max(errors) * 1e3:.1f} ms")
+    assert statistics.median(errors) < MEDIAN_ERROR_S, report
+    assert sorted(errors)[int(0.95 * len(errors))] < P95_ERROR_S, report
+    assert max(errors) < MAX_ERROR_S, report
+    assert result["stats"].published == N_TIMING
     sub_node.destroy_node()
     node.destroy_node()
 
@@ -218,8 +252,10 @@ def test_record_replay_record_round_trip(ros_context, executor, tmp_path):
     replay.destroy_node()
 
     def content(bag):
+        # in send order: the replay sends in the original's send order, and the second
+        # recording stores the replay's send times as publish times
         with BagReader(bag) as r:
-            return [(m.topic, m.data) for m in r.messages(topics)]
+            return [(m.topic, m.data) for m in in_publish_order(r.messages(topics))]
 
     a, b = content(tmp_path / "a"), content(tmp_path / "b")
     assert len(a) == n

@@ -9,6 +9,7 @@
 from __future__ import annotations
 
 import dataclasses
+import heapq
 import os
 from pathlib import Path
 from typing import Any, Iterable, Iterator
@@ -66,7 +67,8 @@ def read_metadata(bag_dir: str | os.PathLike) -> dict[str, Any]:
     return data["rosbag2_bagfile_information"]
 
 
-def _qos_list(text: str) -> list[QosProfileSpec]:
+def qos_list_from_yaml(text: str) -> list[QosProfileSpec]:
+    """The ``offered_qos_profiles`` channel metadata (a YAML list) as profiles."""
     if not text:
         return []
     data = yaml.safe_load(text)
@@ -84,6 +86,30 @@ def split_msgdef(msgdef: str, msgtype: str) -> list[tuple[str, str]]:
         pkg, _, name = head[5:].strip().rpartition("/")
         out.append((f"{pkg}/msg/{name}", body))
     return out
+
+
+# Receive time - source time is below this for every message of a healthy recording [ns].
+REORDER_WINDOW_NS = 5 * 10**9
+
+
+def in_publish_order(messages: Iterable[RawMessage],
+                     window_ns: int = REORDER_WINDOW_NS) -> Iterator[RawMessage]:
+    """Messages (log-time order in) re-sorted by publish (source) time, streaming.
+
+    The log time of a recorded message is when the recorder received it, so a recorder that
+    fell behind for a moment logs a burst of messages microseconds apart, in the order it
+    happened to take them from its subscriptions. The publish time is when each was sent.
+    Every message is sent before it is received (same clock on one machine), so holding
+    messages until the log time has passed their publish time by ``window_ns`` sorts them
+    exactly, as long as no message waited longer than that (ties keep log-time order).
+    """
+    heap: list[tuple[int, int, RawMessage]] = []
+    for n, m in enumerate(messages):
+        heapq.heappush(heap, (m.publish_time_ns, n, m))
+        while heap and heap[0][0] < m.log_time_ns - window_ns:
+            yield heapq.heappop(heap)[2]
+    while heap:
+        yield heapq.heappop(heap)[2]
 
 
 class BagReader:
@@ -116,7 +142,8 @@ class BagReader:
             self.topics[ch.topic] = TopicSpec(
                 name=ch.topic, type=msgtype,
                 type_description_hash=ch.metadata.get("topic_type_hash", ""),
-                offered_qos_profiles=_qos_list(ch.metadata.get("offered_qos_profiles", "")),
+                offered_qos_profiles=qos_list_from_yaml(
+                    ch.metadata.get("offered_qos_profiles", "")),
                 serialization_format=ch.message_encoding,
                 message_count=int(counts.get(cid, 0)))
         stats = self._summary.statistics

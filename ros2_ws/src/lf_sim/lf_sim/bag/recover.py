@@ -18,11 +18,12 @@ import sys
 from pathlib import Path
 from typing import Any
 
+import yaml
 from mcap.records import Channel, Message, Schema
 from mcap.stream_reader import StreamReader
 from mcap.writer import CompressionType, Writer as McapWriter
 
-from lf_sim.bag.reader import BagError, _qos_list, mcap_path
+from lf_sim.bag.reader import BagError, qos_list_from_yaml, mcap_path
 from lf_sim.bag.writer import LIBRARY, PROFILE, TopicSpec, build_metadata, write_metadata_yaml
 
 
@@ -80,7 +81,7 @@ def recover(bag_dir: str | os.PathLike) -> dict[str, Any]:
         topics = [TopicSpec(name=c.topic, type=schemas[c.schema_id].name if c.schema_id in
                             schemas else "",
                             type_description_hash=c.metadata.get("topic_type_hash", ""),
-                            offered_qos_profiles=_qos_list(c.metadata.get(
+                            offered_qos_profiles=qos_list_from_yaml(c.metadata.get(
                                 "offered_qos_profiles", "")),
                             serialization_format=c.message_encoding,
                             message_count=counts[cid])
@@ -89,7 +90,6 @@ def recover(bag_dir: str | os.PathLike) -> dict[str, Any]:
         end = messages[-1].log_time if messages else 0
         info = build_metadata(topics, path.name, start, end,
                               custom_data={"recovered_from": torn.name})
-        import yaml
         w.add_metadata("rosbag2", {"serialized_metadata": yaml.safe_dump(
             info, sort_keys=False).strip()})
         w.finish()

@@ -1,26 +1,31 @@
 """Replay schedule: bag in, ``(time, topic, message bytes)`` out. No ROS here.
 
-Message k of the bag, logged at ``t_k`` [ns], is due ``(t_k - t_0) / 1e9 / rate - start``
-seconds [wall] after replay starts, where ``t_0`` is the bag's first log time and ``start``
-[s of bag time] skips the head of the bag. ``/clock``:
+Message k of the bag, sent at ``t_k`` [ns], is due ``((t_k - t_0) / 1e9 - start) / rate``
+seconds [wall] after replay starts, where ``t_0`` is the bag's first such time and ``start``
+[s of bag time] skips the head of the bag. ``t_k`` is the message's publish time (the source
+timestamp the recorder stored: when the original was sent) by default, so the replay has the
+original timing and order even where the recorder received a burst late; ``timing="log"``
+replays by receive time (what ``ros2 bag play`` does). ``/clock``:
 
 * the bag holds ``/clock`` (every bag of the stack: the simulator publishes it): it is replayed
   like any topic, and no other clock is made (never two clocks);
 * the bag has none: a ``rosgraph_msgs/Clock`` carrying the bag time ``t_k`` is scheduled at
-  ``clock_hz`` (what ``ros2 bag play --clock`` does), and before each burst of messages.
+  ``clock_hz`` (what ``ros2 bag play --clock`` does), before the data due at the same time.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import heapq
+import itertools
 import struct
-from typing import Iterable, Iterator, Sequence
+from typing import Callable, Iterable, Iterator, Sequence
 
-from lf_sim.bag.reader import BagReader, RawMessage
+from lf_sim.bag.reader import BagReader, RawMessage, in_publish_order
 
 CLOCK_TOPIC = "/clock"
 CLOCK_TYPE = "rosgraph_msgs/msg/Clock"
+TIMINGS = ("publish", "log")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -44,13 +49,23 @@ def _offset(t_ns: int, t0_ns: int, rate: float, start_s: float) -> float:
     return ((t_ns - t0_ns) / 1e9 - start_s) / rate
 
 
+def _log_time(m: RawMessage) -> int:
+    return m.log_time_ns
+
+
+def _publish_time(m: RawMessage) -> int:
+    return m.publish_time_ns
+
+
 def message_schedule(messages: Iterable[RawMessage], t0_ns: int, *, rate: float = 1.0,
-                     start_s: float = 0.0) -> Iterator[Scheduled]:
-    """Due times of recorded messages (log-time order in, same order out)."""
+                     start_s: float = 0.0,
+                     time_of: Callable[[RawMessage], int] = _log_time) -> Iterator[Scheduled]:
+    """Due times of recorded messages (in ``time_of`` order in, same order out)."""
     for m in messages:
-        off = _offset(m.log_time_ns, t0_ns, rate, start_s)
+        t = time_of(m)
+        off = _offset(t, t0_ns, rate, start_s)
         if off >= 0.0:
-            yield Scheduled(off, m.log_time_ns, m.topic, m.type, m.data)
+            yield Scheduled(off, t, m.topic, m.type, m.data)
 
 
 def clock_schedule(t0_ns: int, t1_ns: int, *, rate: float = 1.0, start_s: float = 0.0,
@@ -66,18 +81,21 @@ def clock_schedule(t0_ns: int, t1_ns: int, *, rate: float = 1.0, start_s: float 
         t += step_ns
 
 
-def validate_options(rate: float, start_s: float) -> list[str]:
+def validate_options(rate: float, start_s: float, timing: str = "publish") -> list[str]:
     """Every broken rule of the replay options (empty when fine)."""
     errors = []
     if not rate > 0:
         errors.append(f"--rate must be > 0, got {rate}")
     if start_s < 0:
         errors.append(f"--start must be >= 0 s, got {start_s}")
+    if timing not in TIMINGS:
+        errors.append(f"--timing must be one of {TIMINGS}, got {timing!r}")
     return errors
 
 
 def plan(reader: BagReader, *, topics: Sequence[str] | None = None, rate: float = 1.0,
-         start_s: float = 0.0, clock_hz: float = 100.0) -> Iterator[Scheduled]:
+         start_s: float = 0.0, clock_hz: float = 100.0,
+         timing: str = "publish") -> Iterator[Scheduled]:
     """The whole replay of one pass over ``reader``'s bag, in due-time order.
 
     Parameters
@@ -90,18 +108,30 @@ def plan(reader: BagReader, *, topics: Sequence[str] | None = None, rate: float 
         Seconds of bag time to skip.
     clock_hz : float
         Rate [Hz of bag time] of the synthesized ``/clock`` when the bag has none; 0 = none.
+    timing : {"publish", "log"}
+        Replay by the messages' publish (source) times, or by their receive (log) times.
     """
-    errors = validate_options(rate, start_s)
+    errors = validate_options(rate, start_s, timing)
     if errors:
         raise ValueError("; ".join(errors))
     wanted = None
     if topics:
         wanted = list(dict.fromkeys(list(topics) + ([CLOCK_TOPIC] if CLOCK_TOPIC in
                                                     reader.topics else [])))
-    t0 = reader.start_ns
-    start_ns = t0 + int(start_s * 1e9)
-    msgs = message_schedule(reader.messages(wanted, start_ns=start_ns), t0, rate=rate,
-                            start_s=start_s)
+    if timing == "log":
+        t0 = reader.start_ns
+        raw: Iterator[RawMessage] = reader.messages(wanted,
+                                                    start_ns=t0 + int(start_s * 1e9))
+        time_of = _log_time
+    else:
+        raw = in_publish_order(reader.messages(wanted))
+        first = next(raw, None)
+        if first is None:
+            return iter(())
+        t0 = first.publish_time_ns
+        raw = itertools.chain([first], raw)
+        time_of = _publish_time
+    msgs = message_schedule(raw, t0, rate=rate, start_s=start_s, time_of=time_of)
     if CLOCK_TOPIC in reader.topics:
         return msgs
     clock = clock_schedule(t0, reader.end_ns, rate=rate, start_s=start_s, clock_hz=clock_hz)

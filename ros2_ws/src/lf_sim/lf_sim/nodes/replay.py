@@ -69,20 +69,24 @@ class Replay(Node):
         Start over at the end, until stopped.
     clock_hz : float
         Synthesized ``/clock`` rate when the bag has no ``/clock`` (0 = none).
+    timing : {"publish", "log"}
+        Replay by the recorded publish (source) times (default) or receive times.
     preload_bytes : int
         Read bags whose MCAP is at most this big into memory first (else stream) [bytes].
     """
 
     def __init__(self, bag: str, *, topics: Sequence[str] = (), rate: float = 1.0,
                  start_s: float = 0.0, loop: bool = False, clock_hz: float = 100.0,
-                 preload_bytes: int = PRELOAD_BYTES, context: Any = None) -> None:
+                 timing: str = "publish", preload_bytes: int = PRELOAD_BYTES,
+                 context: Any = None) -> None:
         super().__init__("replay", context=context, start_parameter_services=False)
-        errors = schedule.validate_options(rate, start_s)
+        errors = schedule.validate_options(rate, start_s, timing)
         if errors:
             raise ValueError("; ".join(errors))
         self.bag, self.topics, self.rate = bag, list(topics), rate
         self.start_s, self.loop, self.clock_hz = start_s, loop, clock_hz
         self.preload_bytes = preload_bytes
+        self.timing = timing
         with BagReader(bag) as reader:
             missing = [t for t in self.topics if t not in reader.topics]
             if missing:
@@ -103,7 +107,8 @@ class Replay(Node):
         while not stop.is_set():
             with BagReader(self.bag) as reader:
                 items: Any = schedule.plan(reader, topics=self.topics, rate=self.rate,
-                                           start_s=self.start_s, clock_hz=self.clock_hz)
+                                           start_s=self.start_s, clock_hz=self.clock_hz,
+                                           timing=self.timing)
                 preload = reader.path.stat().st_size <= self.preload_bytes
                 if preload:
                     # read (and decompress) before the clock starts, and keep the garbage
@@ -161,6 +166,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="skip the first S seconds of the bag")
     p.add_argument("--clock-hz", type=float, default=100.0, metavar="HZ",
                    help="rate of the synthesized /clock for bags without one (0 = none)")
+    p.add_argument("--timing", choices=schedule.TIMINGS, default="publish",
+                   help="replay by the messages' recorded publish (source) times: the original "
+                        "timing and order (default); or by their receive (log) times, like "
+                        "ros2 bag play")
     p.add_argument("--delay", type=float, default=1.0, metavar="S",
                    help="wall seconds to wait before publishing, for discovery (default 1)")
     return p
@@ -177,7 +186,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     node = None
     try:
         node = Replay(args.bag, topics=args.topics, rate=args.rate, start_s=args.start,
-                      loop=args.loop, clock_hz=args.clock_hz)
+                      loop=args.loop, clock_hz=args.clock_hz, timing=args.timing)
         for sig in (signal.SIGINT, signal.SIGTERM):
             signal.signal(sig, lambda *_: stop.set())
         if not stop.wait(max(args.delay, 0.0)):
