@@ -150,8 +150,8 @@ def test_replay_timing_within_tolerance(ros_context, executor, tmp_path, rate):
     pub = node.publishers_by_topic["/robot_0/tick_done"]
     assert spin_until(executor, lambda: pub.get_subscription_count() > 0, 15.0)
     thread, result = _play_in_thread(node)
-    assert spin_until(executor, lambda: len(arrivals) == N_TIMING and not thread.is_alive(), 30.0), \
-        len(arrivals)
+    assert spin_until(executor, lambda: len(arrivals) == N_TIMING and not thread.is_alive(),
+                      30.0), len(arrivals)
     thread.join()
     assert [k for k, _ in arrivals] == list(range(N_TIMING))
     expected = [(t - times[0]) / 1e9 / rate for t in times]
