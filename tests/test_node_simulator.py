@@ -221,9 +221,11 @@ def test_finish_gives_success(ros_context, executor, tmp_path):
                        finish=0.3)
     sim, fake = start(ros_context, executor, world, status_file=str(status_file),
                       trajectory_file=str(tmp_path / 'traj.csv'))
-    FakeControllers(fake, ['robot_1'], lambda n, t: (0.5, 0.0))
+    ctl = FakeControllers(fake, ['robot_1'], lambda n, t: (0.5, 0.0))
     assert spin_until(executor, lambda: sim.finished, 30.0)
     st = json.loads(status_file.read_text())
+    assert spin_until(executor, lambda: ctl.last_t('robot_1') == pytest.approx(st['sim_time']),
+                      10.0), 'the final state is published too'
     assert st['outcome'] == 'success' and st['contacts'] == 0
     assert st['arc_lengths'][0] >= 0.3
     rows = (tmp_path / 'traj.csv').read_text().splitlines()

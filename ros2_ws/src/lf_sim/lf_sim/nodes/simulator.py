@@ -296,16 +296,15 @@ class Simulator(Node):
         self.state = step(self.state, cmd[:, 0], cmd[:, 1], self.dt_ns / _NS, self.limits)
         self.k += 1
         self.tick_done[:] = False
+        # The state at t_{k+1} goes out first, so the last state of a run (the one that ends
+        # it) is in the recorded ground truth too.
+        self._publish_state()
         self._check_contacts()
         if self.k % self.ticks_per_T == 0:
             self._evaluate_period()
-        if self.finished:
-            return
-        if self.k >= self.max_ticks:
+        if not self.finished and self.k >= self.max_ticks:
             self._finish('duration' if self.duration_given else 'stuck',
                          reason='max_duration' if self.duration_given else 'max_steps')
-            return
-        self._publish_state()
 
     def _publish_state(self) -> None:
         ns = self.t_ns
