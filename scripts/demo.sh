@@ -2,17 +2,19 @@
 # The paper's Sec. VI experiment end to end on the ROS 2 stack: 7 robots through the L-shaped
 # corridor (worlds/sec6_l_corridor.yaml), lockstep, recorded, then analyzed into figures.
 #
-#   scripts/demo.sh [OUT]        (default OUT = out/demo; it is replaced)
+#   scripts/demo.sh [OUT [SPAWN_ARGS ...]]   (default OUT = out/demo; it is replaced)
 #
+# SPAWN_ARGS go to spawn_robots.sh, e.g. --duration 30 for a short smoke run, --composed.
 # Prints the run's one-line outcome and the paths of the figures.
 set -euo pipefail
 ROOT=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 OUT=${1:-"$ROOT/out/demo"}
+[ $# -gt 0 ] && shift
 rm -rf "$OUT"
 mkdir -p "$OUT"
 set +e
 "$ROOT/scripts/spawn_robots.sh" 7 --world "$ROOT/worlds/sec6_l_corridor.yaml" --lockstep \
-  --out "$OUT" --bag "$OUT/bag"
+  --out "$OUT" --bag "$OUT/bag" "$@"
 rc=$?
 set -e
 [ -f "$OUT/outcome.txt" ] || { echo "demo: the run produced no outcome (exit $rc)" >&2; exit 1; }
