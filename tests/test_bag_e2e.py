@@ -64,9 +64,10 @@ def test_stack_bag_opens_in_rosbags_with_only_its_embedded_definitions(stack_run
         assert types[f"/{robot}/ground_truth"] == "nav_msgs/msg/Odometry"
         assert types[f"/{robot}/observation"] == "lf_msgs/msg/LocalObservation"
         assert types[f"/{robot}/control_state"] == "lf_msgs/msg/ControlState"
-        # every physics tick's ground truth is in the bag (lockstep: nothing may be missed)
-        assert counts[f"/{robot}/ground_truth"] == status["ticks"]
-    assert counts["/clock"] in (status["ticks"], status["ticks"] + 1)  # + the final clock
+        # every physics tick's ground truth is in the bag (lockstep: nothing may be missed):
+        # the states at t_0 .. t_ticks (the simulator publishes the final state too)
+        assert counts[f"/{robot}/ground_truth"] == status["ticks"] + 1
+    assert counts["/clock"] == counts["/robot_1/ground_truth"]
 
 
 def test_stack_bag_decodes_in_mcap_ros2(stack_run):
