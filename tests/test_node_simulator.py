@@ -212,7 +212,8 @@ def test_obstacle_contact(ros_context, executor, tmp_path):
     FakeControllers(fake, ['robot_1'], lambda n, t: (0.3, 0.0))
     assert spin_until(executor, lambda: sim.counts['obstacle_contacts'] >= 1, 30.0)
     assert sim.state.x[0] < 0.5 - 0.175 + 0.02, 'contact when the disc touches the wall'
-    assert spin_until(executor, lambda: sim.counts['d_o_violations'] >= 1, 30.0)
+    assert spin_until(executor, lambda: sim.counts['d_o_violations'] >= 1
+                      and sim.counts['d_o_violation_steps'] >= 1, 30.0)
 
 
 def test_finish_gives_success(ros_context, executor, tmp_path):

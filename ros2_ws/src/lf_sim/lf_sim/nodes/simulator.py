@@ -71,7 +71,8 @@ class Simulator(Node):
         self.finished = False
         self.exit_code = 0
         self.counts = {'robot_contacts': 0, 'obstacle_contacts': 0,
-                       'd_c_violations': 0, 'd_o_violations': 0, 'gn_disconnected_steps': 0}
+                       'd_c_violations': 0, 'd_o_violations': 0, 'gn_disconnected_steps': 0,
+                       'd_c_violation_steps': 0, 'd_o_violation_steps': 0}
         self.in_contact: set = set()
         self.in_violation: set = set()
         self.minima = {'min_robot_distance': math.inf, 'min_obstacle_distance': math.inf}
@@ -373,6 +374,13 @@ class Simulator(Node):
             row = ','.join(f'{a:.6f},{b:.6f},{c:.6f}' for a, b, c in zip(s.x, s.y, s.yaw))
             self.traj.write(f'{self.t_ns / _NS:.6f},{row}\n')
             self.traj.flush()
+        # Per control period, as the bag analysis and the batch metrics count them.
+        if self.n > 1 and pairwise_distances(x).min() < self.params.d_c:
+            self.counts['d_c_violation_steps'] += 1
+        if self.has_obstacles and (point_obstacle_distance(x, self.obstacles).min()
+                                   < self.params.d_o or points_inside_obstacles(
+                                       x, self.world.circles, self.world.polygons).any()):
+            self.counts['d_o_violation_steps'] += 1
         if self.n > 1:
             e_n = neighbor_graph(x, sensing_graph(x, self.obstacles, self.params), self.params)
             if not is_connected(e_n):
