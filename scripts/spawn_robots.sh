@@ -163,7 +163,7 @@ SIM_ARGS=()
 if [ -n "$COMPOSED" ]; then
   FILES=()
   for ((i = 1; i < ${#PARAMS[@]}; i += 2)); do FILES+=(--params-file "${PARAMS[$i]}"); done
-  start simulator python -m lf_sim.nodes._common --robots "$RUN/robots.txt" "${FILES[@]}" \
+  start simulator ros2 run lf_sim composed --robots "$RUN/robots.txt" "${FILES[@]}" \
     --sim-args "${SIM_ARGS[@]}"
 else
   start mocap ros2 run lf_sim mocap --ros-args "${PARAMS[@]}"

@@ -70,8 +70,11 @@ def test_spawn_short_corridor_lockstep(repo_root, ros_domain, ros_context, execu
             for n in names:
                 if ('controller', f'/{n}') in present and n not in subscriptions:
                     subs = node.get_subscriber_names_and_types_by_node('controller', f'/{n}')
-                    if any(t == f'/{n}/observation' for t, _ in subs):
-                        subscriptions[n] = sorted(t for t, _ in subs)
+                    seen = {t for t, _ in subs}
+                    # Discovery delivers a node's endpoints one by one: wait for the whole set
+                    # the controller creates in its constructor before judging it.
+                    if {f'/{n}/observation', f'/{n}/odom'} <= seen:
+                        subscriptions[n] = sorted(seen)
             return len(subscriptions) == len(names) or proc.poll() is not None
         assert spin_until(executor, controllers_up, 60.0), 'controllers never appeared'
         out, _ = proc.communicate(timeout=90)

@@ -73,7 +73,7 @@ class DriveLimits:
     w_max: float = math.pi
     a_max: float = 0.3
     alpha_max: float = 3.5
-    heading_tolerance: float = 0.05
+    heading_tolerance: float = 0.01
     kp_heading: float = 10.0
     brake_fraction: float = 0.8
     min_segment: float = 1e-4

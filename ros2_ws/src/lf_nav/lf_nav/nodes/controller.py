@@ -144,7 +144,7 @@ class Controller(Node):
             self._latency = 0.0
         limits = {}
         for name, default, text, unit, lo, hi in (
-                ("heading_tolerance", 0.05, "largest heading error when the straight drive "
+                ("heading_tolerance", 0.01, "largest heading error when the straight drive "
                  "starts", "rad", 1e-4, 1.5),
                 ("kp_heading", 10.0, "cap on the rotation rate, w <= kp_heading |heading "
                  "error|", "1/s", 1e-3, math.inf),
