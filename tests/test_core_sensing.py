@@ -10,8 +10,9 @@ from numpy.testing import assert_allclose
 
 from core_helpers import SIM, with_
 from lf_nav.core.geometry import rotation
-from lf_nav.core.sensing import (Obstacles, neighbor_graph, observe, point_obstacle_distance,
-                                 ray_cast, segment_obstacle_distance, sensing_graph)
+from lf_nav.core.sensing import (SLAB_INSET, Obstacles, los_reach, neighbor_graph, observe,
+                                 observe_indexed, point_obstacle_distance, ray_cast,
+                                 segment_obstacle_distance, sensing_graph, targeted_points)
 
 COORD = st.floats(-2.0, 2.0)
 
@@ -117,7 +118,13 @@ def test_observe_is_body_frame_of_robot_i(yaw: float, seed: int) -> None:
     expect = (np.delete(x, 1, axis=0) - x[1]) @ rot
     assert_allclose(obs.robots, expect, atol=1e-12)
     world_pts = obs.obstacle_points @ rot.T + x[1]
-    assert_allclose(world_pts, ray_cast(x[1], ob, p.d_s, 36), atol=1e-9)
+    partners = np.delete(x, 1, axis=0)
+    partners = partners[np.linalg.norm(partners - x[1], axis=1) <= p.d_n]
+    assert_allclose(world_pts, ray_cast(x[1], ob, p.d_s, 36, targeted=True, partners=partners,
+                                        reach=los_reach(p)), atol=1e-9)
+    plain = observe(x, yaws, 1, ob, p, 36, targeted=False).obstacle_points @ rot.T + x[1]
+    assert_allclose(plain, ray_cast(x[1], ob, p.d_s, 36), atol=1e-9)
+    assert_allclose(world_pts[:plain.shape[0]], plain, atol=1e-12)   # rays first, then targets
     assert obs.obstacle_circles.shape == (1, 3)
     assert_allclose(obs.obstacle_circles[0, :2] @ rot.T + x[1], [2.5, 0.0], atol=1e-12)
     assert observe(x, yaws, 1, ob, p, 36).obstacle_circles.shape == (0, 3)
@@ -149,3 +156,151 @@ def test_windowed_ray_cast_equals_the_dense_reference(seed: int, n_rays: int) ->
     ref = _dense_reference(o, circles, SIM.d_s, n_rays)
     assert got.shape == ref.shape, (got.shape, ref.shape)
     assert_allclose(got, ref, atol=1e-12)
+
+
+# --------------------------------------------------------------------------- targeted rays
+def _random_scene(rng, n_circ=4, n_seg=4):
+    circles = np.column_stack([rng.uniform(-1.5, 1.5, (n_circ, 2)), rng.uniform(0.02, 0.6, n_circ)])
+    segs = rng.uniform(-1.5, 1.5, (n_seg, 2, 2))
+    return Obstacles(circles=circles, segments=segs)
+
+
+def _first_hit_checks(o, hits, ob):
+    """Every hit is on a boundary, within d_s, and no boundary is crossed before it."""
+    assert np.all(np.linalg.norm(hits - o, axis=1) <= SIM.d_s + 1e-12)
+    assert_allclose(point_obstacle_distance(hits, ob), 0.0, atol=1e-9)
+    lam = np.linspace(0, 1, 400)[1:-1]
+    mids = (o + lam[None, :, None] * (hits - o)[:, None, :]).reshape(-1, 2)
+    assert np.all(point_obstacle_distance(mids, ob) > 0), "a targeted ray passed a boundary"
+
+
+@settings(max_examples=200, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1))
+def test_targeted_hits_are_first_boundary_points(seed: int) -> None:
+    """Targeted rays are ordinary rays: their hits satisfy (9)-(10) like the others."""
+    rng = np.random.default_rng(seed)
+    ob = _random_scene(rng)
+    o = rng.uniform(-1, 1, 2)
+    partners = o + rng.uniform(-1, 1, (3, 2))
+    tp, tid = targeted_points(o, ob, SIM.d_s, partners, los_reach(SIM))
+    assert_allclose(point_obstacle_distance(tp, ob), 0.0, atol=1e-9)  # targets on a boundary
+    on_circle = tid >= 0
+    c = ob.circles[tid[on_circle]]
+    assert_allclose(np.linalg.norm(tp[on_circle] - c[:, :2], axis=1), c[:, 2], atol=1e-9)
+    hits = ray_cast(o, ob, SIM.d_s, 0, targeted=True, partners=partners, reach=los_reach(SIM))
+    if hits.shape[0]:
+        _first_hit_checks(o, hits, ob)
+    both = ray_cast(o, ob, SIM.d_s, 90, targeted=True, partners=partners, reach=los_reach(SIM))
+    assert_allclose(both, np.vstack([ray_cast(o, ob, SIM.d_s, 90), hits]), atol=1e-15)
+
+
+@settings(max_examples=200, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1))
+def test_targeted_rays_detect_the_exact_nearest_point(seed: int) -> None:
+    """(28): the nearest obstacle point is always visible, so with targeted rays the nearest
+    detected point is at exactly the distance to the obstacles (few rays on purpose)."""
+    rng = np.random.default_rng(seed)
+    ob = _random_scene(rng)
+    o = rng.uniform(-1, 1, 2)
+    true = point_obstacle_distance(o[None], ob)[0]
+    hits = ray_cast(o, ob, SIM.d_s, 8, targeted=True)
+    if true <= SIM.d_s:
+        assert abs(np.linalg.norm(hits - o, axis=1).min() - true) <= 1e-12
+    plain = ray_cast(o, ob, SIM.d_s, 8)
+    if plain.shape[0]:
+        assert np.linalg.norm(plain - o, axis=1).min() >= true - 1e-12
+
+
+def _side_minima(o, xj, pts):
+    """Per side of the line through o, xj: min perp distance of pts in the open slab D."""
+    ln = np.linalg.norm(xj - o)
+    u = (xj - o) / ln
+    rel = pts - o
+    proj = rel @ u
+    perp = rel @ np.array([-u[1], u[0]])
+    in_d = (proj > 0) & (proj < ln)
+    pos = perp[in_d & (perp > 0)]
+    neg = -perp[in_d & (perp < 0)]
+    return (pos.min() if pos.size else np.inf), (neg.min() if neg.size else np.inf)
+
+
+def _dense_boundary_fine(ob, spacing=2e-4):
+    pts = []
+    for cx, cy, r in ob.circles:
+        k = max(64, int(np.ceil(2 * np.pi * r / spacing)))
+        a = np.arange(k) * 2 * np.pi / k
+        pts.append(np.column_stack([cx + r * np.cos(a), cy + r * np.sin(a)]))
+    for a, b in ob.segments:
+        k = max(2, int(np.ceil(np.linalg.norm(b - a) / spacing)) + 1)
+        pts.append(a + np.linspace(0, 1, k)[:, None] * (b - a))
+    return np.vstack(pts)
+
+
+@settings(max_examples=150, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), view=st.sampled_from(["i", "j"]))
+def test_targeted_rays_give_the_exact_los_minimum(seed: int, view: str) -> None:
+    """(45)-(46) and the proof of Theorem 2, 4): for a link (i, j) in S_i, on each side of
+    the line, the detected point of D_ij closest to the line is at most as far as every
+    obstacle point of D_ij within reach of L_ij -- from i's and from j's view."""
+    rng = np.random.default_rng(seed)
+    p = SIM
+    xi = rng.uniform(-0.3, 0.3, 2)
+    ang = rng.uniform(0, 2 * np.pi)
+    xj = xi + rng.uniform(p.d_c, p.d_n) * np.array([np.cos(ang), np.sin(ang)])
+    nrm = np.array([-np.sin(ang), np.cos(ang)])
+    circles, segs = [], []
+    for _ in range(rng.integers(1, 5)):                       # near the link, both sides
+        s = rng.uniform(-0.3, 1.3)
+        r = rng.uniform(0.01, 0.6)
+        off = rng.choice([-1, 1]) * (p.d_l + r + rng.uniform(1e-4, 0.1))
+        c = xi + s * (xj - xi) + off * nrm
+        circles.append([c[0], c[1], r])
+    for _ in range(rng.integers(0, 4)):
+        s = rng.uniform(-0.3, 1.3)
+        c = xi + s * (xj - xi) + rng.choice([-1, 1]) * rng.uniform(p.d_l, 0.15) * nrm
+        t = rng.uniform(0, 2 * np.pi)
+        h = rng.uniform(0.02, 0.4) * np.array([np.cos(t), np.sin(t)])
+        segs.append([c - h, c + h])
+    ob = Obstacles(circles=np.array(circles).reshape(-1, 3),
+                   segments=np.array(segs).reshape(-1, 2, 2))
+    x = np.stack([xi, xj])
+    assume_ok = (point_obstacle_distance(x, ob).min() >= p.d_o
+                 and segment_obstacle_distance(xi, xj, ob) >= p.d_l)
+    if not assume_ok:
+        return
+    k = 0 if view == "i" else 1
+    obs, idx = observe_indexed(x, np.zeros(2), k, ob, p, 36)
+    assert idx.tolist() == [1 - k]
+    det = obs.obstacle_points + x[k]
+    truth = _dense_boundary_fine(ob)
+    near_line = np.abs((truth - xi) @ nrm) < p.d_o            # A_ij of (84) (inside D_ij)
+    got = _side_minima(xi, xj, det)
+    ref = _side_minima(xi, xj, truth[near_line])
+    for g, r in zip(got, ref):
+        assert g <= r + 1e-12, (got, ref)
+    plain = observe_indexed(x, np.zeros(2), k, ob, p, 36, targeted=False)[0]
+    assert plain.obstacle_points.shape[0] <= obs.obstacle_points.shape[0]
+
+
+def test_targeted_los_hand_cases() -> None:
+    """Link (0,0)-(1,0): circle point under the centre, slab-edge point, segment clip end,
+    and an occluded target replaced by the occluder (closer to the line, still in D_ij)."""
+    o, xj = np.zeros(2), np.array([[1.0, 0.0]])
+    ob = Obstacles(circles=[[0.5, 0.3, 0.2], [1.3, -0.5, 0.45]],
+                   segments=[[[-0.5, -0.3], [0.5, -0.2]]])
+    tp, _ = targeted_points(o, ob, 2.0, xj, 0.5)
+    want = [[0.5, 0.1],                                        # centre - r n, in the slab
+            [1.0 - SLAB_INSET, -0.5 + np.sqrt(0.45 ** 2 - (0.3 + SLAB_INSET) ** 2)],  # slab edge
+            [0.5, -0.2]]                                       # segment: clip end nearest
+    for w in want:
+        assert np.min(np.linalg.norm(tp - w, axis=1)) < 1e-12, (w, tp)
+    # occluder: a small circle between x_i and the target (0.5, 0.1)
+    ob2 = Obstacles(circles=[[0.5, 0.3, 0.2], [0.25, 0.05, 0.02]])
+    hits = ray_cast(o, ob2, 2.0, 0, targeted=True, partners=xj, reach=0.5)
+    d = np.array([0.5, 0.1]) / np.linalg.norm([0.5, 0.1])
+    on_ray = hits[np.abs(hits @ np.array([-d[1], d[0]])) < 1e-12]
+    assert on_ray.shape[0] >= 1
+    first = on_ray[np.argmin(np.linalg.norm(on_ray, axis=1))]
+    assert np.linalg.norm(first - [0.5, 0.1]) > 0.1            # the occluder's hit
+    assert 0 < first[0] < 1 and 0 < first[1] < 0.1             # in D_ij, closer to the line
+    assert abs(np.linalg.norm(first - [0.25, 0.05]) - 0.02) < 1e-12

@@ -103,27 +103,6 @@ def _step_all(x, yaws, obstacles, p, n_rays, leader, path_world):
     return u, keep, sensed, o_i
 
 
-def _check_conditions(x, u, keep, sensed, o_i, obstacles, p, label):
-    li, lj = np.meshgrid(LAM, LAM, indexing="ij")
-    li, lj = li.ravel(), lj.ravel()
-    n = x.shape[0]
-    both = keep & keep.T
-    for i in range(n):
-        pi = x[i] + li[:, None] * u[i]                                   # p_i samples
-        if o_i[i].shape[0]:                                               # (34)
-            d = np.linalg.norm(pi[:, None, :] - o_i[i][None], axis=-1).min()
-            assert d >= p.d_o - TOL, f"{label}: (34) robot {i} at {d} < d_o"
-        for j in range(i + 1, n):
-            pj = x[j] + lj[:, None] * u[j]
-            dist = np.linalg.norm(pi - pj, axis=1)
-            if sensed[i, j]:                                              # (33)
-                assert dist.min() >= p.d_c - TOL, f"{label}: (33) ({i},{j}) {dist.min()}"
-            if both[i, j]:
-                assert dist.max() <= p.d_n + TOL, f"{label}: (32) ({i},{j}) {dist.max()}"
-                clear = _segments_clearance(pi, pj, obstacles).min()       # (35), true O
-                assert clear >= p.d_l - TOL, f"{label}: (35) ({i},{j}) clearance {clear}"
-
-
 def _check_conditions(x, u, keep, sensed, o_i, clearance, p, label, tol35=TOL):
     """Check (32)-(35) on a 21 x 21 grid of (lambda_i, lambda_j); clearance(P, Q) gives the
     distance of each segment L(P_k, Q_k) to the obstacle set O used for (35)."""
@@ -219,11 +198,27 @@ def test_theorem2_exact_with_a_finite_obstacle_set(seed, n, n_circ, n_seg, prese
                       f"seed={seed} n={n} preset={preset}")
 
 
-#: Ray-sampled O_i misses obstacle points between rays; robot j then cannot bound its
-#: motion towards a point of L_ij that only robot i detects ((93) needs A_ij in O_j). The
-#: shortfall shrinks with the ray spacing (measured: 1.1 mm at 720 rays, 0.03 mm at 36000
-#: for the same configuration); we allow one ray spacing at distance d_n.
+#: Evenly spaced rays per robot in the observe() test; the targeted rays come on top.
 N_RAYS = 720
+
+
+def tol34(p, n_rays: int, obstacles: Obstacles) -> float:
+    """Bound on the (34) shortfall against the *true* boundary with point-sampled O_i.
+
+    The first contact c of the path with the boundary is where v points, unknown when sensing,
+    so it is in general not a targeted point. The evenly spaced ray nearest in angle to c
+    (offset <= pi/n_rays) hits the same boundary at q, ||q - c|| <= g with
+    g = R sin(pi/n) / cos(alpha + pi/n), R = d_o + u_max >= ||c - x_i|| and the incidence
+    sin(alpha) <= u_max / d_o (c is the foot of a path point within u_max of x_i, and
+    ||c - x_i|| >= d_o by (3)). (44) keeps the path >= d_o from q, and for a circle of radius r
+    ||y - q||^2 = h^2 + (1 + h/r) ||q - c||^2 (h the path point's distance to the circle;
+    factor 1 for a segment), so d_o - h <= d_o - sqrt(d_o^2 - kappa g^2),
+    kappa = 1 + d_o / r_min. (docs/CONTROL_LAW.md, "Sensing".)"""
+    half = np.pi / n_rays
+    alpha = np.arcsin(min(p.u_max / p.d_o, 1.0))
+    g = (p.d_o + p.u_max) * np.sin(half) / np.cos(alpha + half)
+    kappa = 1.0 + (p.d_o / obstacles.circles[:, 2].min() if obstacles.circles.shape[0] else 0.0)
+    return float(p.d_o - np.sqrt(max(p.d_o ** 2 - kappa * g * g, 0.0)))
 
 
 @SETTINGS
@@ -231,8 +226,11 @@ N_RAYS = 720
        preset=st.sampled_from(["sim_umax51", "exp"]))
 def test_theorem2_with_observe_and_ray_sampled_obstacles(seed, n, n_circ, n_seg,
                                                          preset) -> None:
-    """observe() + compute_input for every robot, circles/segments: (32), (33) exact, (34)
-    exact for the detected points, (35) against the true obstacles up to the ray spacing."""
+    """observe() (evenly spaced + targeted rays) + compute_input for every robot: (32), (33)
+    exact; (34) exact for the detected points; (35) exact (1e-9 m) against the *true*
+    circles/segments -- the targeted rays put the point of D_ij closest to the line of L_ij
+    in both O_i and O_j, which is all the proof of 4) needs; (34) against the true boundary
+    within `tol34` (micrometres; the contact point depends on v)."""
     p = _theorem2_params(preset)
     rng = np.random.default_rng(seed)
     x0 = random_connected_config(rng, n, p, rich=True)
@@ -242,12 +240,18 @@ def test_theorem2_with_observe_and_ray_sampled_obstacles(seed, n, n_circ, n_seg,
     yaws = rng.uniform(-np.pi, np.pi, n)
     leader, path_world = _leader_path(rng, x0)
     u, keep, sensed, o_i = _step_all(x0, yaws, obstacles, p, N_RAYS, leader, path_world)
-    spacing = p.d_n * 2 * np.pi / N_RAYS
+    tol = tol34(p, N_RAYS, obstacles)
     lam = np.linspace(0.0, 1.0, 21)[:, None]
-    for i in range(n):                      # (34) against the true obstacles, same tolerance
+    for i in range(n):                      # (34) against the true obstacles
         d = point_obstacle_distance(x0[i] + lam * u[i], obstacles).min()
-        assert d >= p.d_o - spacing, f"seed={seed}: (34) true obstacle, robot {i}: {d}"
+        assert d >= p.d_o - tol - TOL, f"seed={seed}: (34) true obstacle, robot {i}: {d}"
     _check_conditions(x0, u, keep, sensed, o_i,
                       lambda a, b: _segments_clearance(a, b, obstacles), p,
-                      f"seed={seed} n={n} preset={preset}",
-                      tol35=spacing)
+                      f"seed={seed} n={n} preset={preset}")
+
+
+def test_tol34_values() -> None:
+    """The stated (34) tolerance for the presets used (so the docs can quote it)."""
+    assert tol34(_theorem2_params("sim_umax51"), N_RAYS, Obstacles()) < 3e-6
+    assert tol34(EXP, N_RAYS, Obstacles()) < 4e-6
+    assert tol34(SIM, 360, Obstacles(circles=[[0, 0, 0.5]])) < 7e-6

@@ -3,12 +3,12 @@
 x_i(k+1) = x_i(k) + u_i(k) for all robots at once (synchronous). At every step k, for every
 robot i, from the positions x(k):
 
-1. robot i's local view (S_i by (7)-(8), O_i by the ray cast (9)-(10), all in i's body frame,
-   Remark 1), exactly as ``lf_nav.core.sensing.observe_indexed`` builds it, but sensed once per
-   step for the whole group: E_s comes from one ``sensing_graph`` call (each pair's line of sight
-   is checked once, not twice), and ``ray_cast`` is skipped for a robot farther than d_s from
-   every obstacle (it would hit nothing). ``observations`` is tested against
-   ``observe_indexed``; the Appendix D circles mode uses ``observe_indexed`` itself;
+1. robot i's local view (S_i by (7)-(8), O_i by the ray cast (9)-(10) with the evenly spaced
+   and the targeted rays, all in i's body frame, Remark 1), built by the core's
+   ``lf_nav.core.sensing.observe_from`` exactly as ``observe_indexed`` builds it, but with S_i
+   from one ``sensing_graph`` call for the whole group (each pair's line of sight is checked
+   once, not twice); the ray cast is skipped for a robot farther than d_s from every obstacle
+   (it would hit nothing). ``observations`` is tested against ``observe_indexed``;
 2. ``lf_nav.core.controller.compute_input`` gives u_i in the body frame (the leader also gets
    its target path in its body frame, ``lf_nav.core.leader.path_to_body``);
 3. u_i is rotated to the world frame, u_i = R(yaw_i) ^i u_i (Remark 1). Yaws keep their initial
@@ -34,7 +34,7 @@ from lf_nav.core.controller import compute_input
 from lf_nav.core.geometry import rotation
 from lf_nav.core.leader import arc_length_of, path_to_body
 from lf_nav.core.observation import LocalObservation
-from lf_nav.core.sensing import observe_indexed, point_obstacle_distance, ray_cast, sensing_graph
+from lf_nav.core.sensing import Obstacles, observe_from, point_obstacle_distance, sensing_graph
 from lf_sim.model.metrics import MetricsAccumulator
 from lf_sim.model.stuck import STUCK, SUCCESS, StuckDetector, StuckRule, is_success
 from lf_sim.model.world import World
@@ -82,24 +82,26 @@ def observations(world: World, x: NDArray[np.float64], yaws: NDArray[np.float64]
                  ) -> list[tuple[LocalObservation, NDArray[np.int64]]]:
     """Every robot's ``observe_indexed(x, yaws, i, ...)``, sensed once for the whole group.
 
+    S_i comes from one ``sensing_graph`` call; the observation itself is built by the core's
+    ``observe_from`` (evenly spaced and targeted rays, circles mode), the function
+    ``observe_indexed`` uses, so the sensing model exists once. A robot farther than d_s from
+    every obstacle is given no obstacles (every ray would miss anyway).
+
     Returns, for each robot i, its local observation [m; body frame of robot i] and the world
     indices of the rows of ``robots`` (ascending, as the core orders them).
     """
     params, obstacles = world.params, world.obstacles
     n = len(x)
-    if world.circles_mode:
-        return [observe_indexed(x, yaws, i, obstacles, params, world.n_rays, circles=True)
-                for i in range(n)]
     e_s = sensing_graph(x, obstacles, params)
     near = (point_obstacle_distance(x, obstacles) <= params.d_s if not obstacles.empty
             else np.zeros(n, dtype=bool))
+    none = Obstacles()
     out = []
     for i in range(n):
-        rot = rotation(float(yaws[i]))  # body -> world; row vectors @ rot: world -> body
         idx = np.flatnonzero(e_s[i])
-        pts = ((ray_cast(x[i], obstacles, params.d_s, world.n_rays) - x[i]) @ rot if near[i]
-               else np.zeros((0, 2)))
-        out.append((LocalObservation(robots=(x[idx] - x[i]) @ rot, obstacle_points=pts), idx))
+        obs = observe_from(x, yaws, i, idx, obstacles if near[i] else none, params,
+                           world.n_rays, circles=world.circles_mode)
+        out.append((obs, idx))
     return out
 
 
