@@ -101,3 +101,24 @@ def test_decision_is_invariant_to_the_body_frame_rotation(seed: int, yaw: float)
     pts = rng.uniform(-1, 1, (20, 2))
     rot = rotation(yaw)
     assert (sigma(rel, pts) == sigma(rel @ rot, pts @ rot)).all()
+
+
+def test_link_ending_a_step_exactly_at_d_n_stays_a_neighbour():
+    """(36) is exact, so a kept link can end a step at d_n plus a few ulps; it must stay in N_i.
+
+    Measured in a batch run: d_n + 2.2e-16 m dropped the link from N_i and split G_n for good.
+    """
+    from lf_nav.core.controller import compute_input
+    from lf_nav.core.observation import LocalObservation
+    from lf_nav.core.params import PRESETS
+    from lf_nav.core.sensing import neighbor_graph
+    p = PRESETS["simulation"]
+    r = p.d_n + 2.2e-16
+    res = compute_input(LocalObservation(robots=np.array([[r, 0.0]])), p)
+    assert res.neighbors.tolist() == [True] and res.sigma.tolist() == [True]
+    positions = np.array([[0.0, 0.0], [r, 0.0]])
+    E_s = np.ones((2, 2), dtype=bool) & ~np.eye(2, dtype=bool)
+    assert neighbor_graph(positions, E_s, p)[0, 1]
+    # ...while a link that is really longer than d_n is not a neighbour.
+    res = compute_input(LocalObservation(robots=np.array([[p.d_n + 1e-9, 0.0]])), p)
+    assert res.neighbors.tolist() == [False]

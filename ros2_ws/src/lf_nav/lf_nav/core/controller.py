@@ -18,6 +18,7 @@ from numpy.typing import NDArray
 from .bounds import (_col, _con1, _con2, _obs_points, input_from_bound, u_bar_los,
                      u_bar_obs_circles, u_bar_obs_points)
 from .deactivation import preserved_neighbors
+from .geometry import within_d_n
 from .leader import leader_direction
 from .observation import LocalObservation
 from .params import Params
@@ -113,7 +114,7 @@ def compute_input(obs: LocalObservation, params: Params, *, path_body: NDArray[n
     if r2.size and r2.min() == 0.0:
         raise ValueError("obs.robots contains a robot at the origin (x_ji = 0)")
     r = np.sqrt(r2)
-    neighbors = r2 <= p.d_n * p.d_n                                   # (11), (12)
+    neighbors = within_d_n(r2, p.d_n)                                 # (11), (12)
     if deactivation:
         sigma = preserved_neighbors(robots, points, p, neighbors)     # (24)
     else:

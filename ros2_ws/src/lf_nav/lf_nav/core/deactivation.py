@@ -28,7 +28,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from .geometry import cross2, point_segment_distance
+from .geometry import ROUNDOFF, cross2, point_segment_distance, within_d_n
 from .params import Params
 
 __all__ = ["preserved_neighbors", "in_T", "in_T_bar", "triple_geometry"]
@@ -64,10 +64,11 @@ def triple_geometry(x_ji: NDArray[np.float64], x_mi: NDArray[np.float64], params
     T_jim = near & (cr < 0.0)
     lo_n = params.d_n - params.eps_n
     hi_c = params.d_c + params.eps_c
-    ij_long = (r_j >= lo_n) & (r_j <= params.d_n)
-    Tbar_ijm = (ij_long & (d_jm >= lo_n) & (d_jm <= params.d_n) & (r_m > params.d_c)
+    hi_n = params.d_n + ROUNDOFF
+    ij_long = (r_j >= lo_n) & (r_j <= hi_n)
+    Tbar_ijm = (ij_long & (d_jm >= lo_n) & (d_jm <= hi_n) & (r_m > params.d_c)
                 & (r_m < hi_c) & (cr > 0.0))
-    Tbar_jim = (ij_long & (r_m >= lo_n) & (r_m <= params.d_n) & (d_jm > params.d_c)
+    Tbar_jim = (ij_long & (r_m >= lo_n) & (r_m <= hi_n) & (d_jm > params.d_c)
                 & (d_jm < hi_c) & (cr < 0.0))
     return T_ijm, T_jim, Tbar_ijm, Tbar_jim, d_jm
 
@@ -75,7 +76,7 @@ def triple_geometry(x_ji: NDArray[np.float64], x_mi: NDArray[np.float64], params
 def _edges_n(x_i: NDArray[np.float64], x_j: NDArray[np.float64], x_m: NDArray[np.float64],
              params: Params) -> bool:
     d = [np.linalg.norm(x_i - x_j), np.linalg.norm(x_j - x_m), np.linalg.norm(x_m - x_i)]
-    return bool(max(d) <= params.d_n)
+    return bool(max(d) <= params.d_n + ROUNDOFF)
 
 
 def in_T(x_i: NDArray[np.float64], x_j: NDArray[np.float64], x_m: NDArray[np.float64],
@@ -117,7 +118,7 @@ def preserved_neighbors(robots: NDArray[np.float64], obstacle_points: NDArray[np
         of T (21) or T-bar (23).
     """
     if neighbors is None:
-        neighbors = (robots * robots).sum(axis=1) <= params.d_n * params.d_n
+        neighbors = within_d_n((robots * robots).sum(axis=1), params.d_n)
     sigma = np.array(neighbors, dtype=bool, copy=True)
     idx = np.flatnonzero(sigma)
     if idx.size < 2:
@@ -132,7 +133,7 @@ def preserved_neighbors(robots: NDArray[np.float64], obstacle_points: NDArray[np
     # (18) for (i, j, m) or (j, i, m): both orientations, i.e. cr != 0 (diagonal: cr = 0)
     cand = (cr * cr <= (p.d_del * p.d_del) * rj2) & (dot > 0.0) & (dot < rj2) & (cr != 0.0)
     lo_n2, hi_c2 = (p.d_n - p.eps_n) ** 2, (p.d_c + p.eps_c) ** 2
-    d_n2, d_c2 = p.d_n * p.d_n, p.d_c * p.d_c
+    d_n2, d_c2 = (p.d_n + ROUNDOFF) ** 2, p.d_c * p.d_c   # (19) with the N_i allowance
     long_ = r2 >= lo_n2                                 # ||x_ij|| in [d_n - eps_n, d_n]
     if long_.any():                                     # Remark 2's (22), both triples
         short_m = (r2 > d_c2) & (r2 < hi_c2)

@@ -26,6 +26,18 @@ __all__ = [
 H: NDArray[np.float64] = np.array([[0.0, -1.0], [1.0, 0.0]])
 
 
+#: Floating-point allowance [m] at the boundaries of the sets of the paper that the control law
+#: drives the state onto exactly: the bounds (36) and (48) are exact, so a kept link can end a
+#: step at ||x_ij|| = d_n or at clearance d_l to the last bit (measured: d_n + 2.2e-16 m,
+#: d_l - 7e-17 m). Without it such a link drops out of N_i / E_s and G_n can split for good.
+ROUNDOFF = 1e-12
+
+
+def within_d_n(r2: NDArray[np.float64], d_n: float) -> NDArray[np.bool_]:
+    """Return ||x_ji|| <= d_n, (11) and (12), from squared distances r2 [m^2] (ROUNDOFF applied)."""
+    return np.asarray(r2) <= (d_n + ROUNDOFF) ** 2
+
+
 def cross2(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
     """Return a_x b_y - a_y b_x (= b^T H a, the z component of a x b) along the last axis."""
     return a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]

@@ -14,6 +14,7 @@ from numpy.typing import NDArray
 from scipy.sparse.csgraph import connected_components
 
 from .deactivation import preserved_neighbors
+from .geometry import within_d_n
 from .params import Params
 from .sensing import Obstacles, observe_indexed
 
@@ -58,7 +59,7 @@ def keep_matrix(positions: NDArray[np.float64], yaws: NDArray[np.float64],
     keep = np.zeros((n, n), dtype=bool)
     for i in range(n):
         obs, idx = observe_indexed(x, yaws, i, obstacles, params, n_rays)
-        nb = np.sum(obs.robots ** 2, axis=1) <= params.d_n ** 2
+        nb = within_d_n(np.sum(obs.robots ** 2, axis=1), params.d_n)
         s = preserved_neighbors(obs.robots, obs.obstacle_points, params, nb) if deactivation \
             else nb
         keep[i, idx[s]] = True

@@ -21,8 +21,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from .geometry import (point_segment_distance, rotation, segments_circles_distance,
-                       segments_segments_distance)
+from .geometry import (ROUNDOFF, point_segment_distance, rotation, segments_circles_distance,
+                       segments_segments_distance, within_d_n)
 from .observation import LocalObservation
 from .params import Params
 
@@ -121,7 +121,7 @@ def segment_obstacle_distance(p: NDArray[np.float64], q: NDArray[np.float64],
 #: Round-off allowance [m] of the line-of-sight test (8). The bound (48) is exact, so a kept
 #: link can end a step at clearance d_l to the last bit (measured: d_l - 7e-17 m); without this
 #: allowance such a link would drop out of E_s and G_n could split for one step.
-LOS_ROUNDOFF = 1e-12
+LOS_ROUNDOFF = ROUNDOFF
 
 
 def sensing_graph(positions: NDArray[np.float64], obstacles: Obstacles,
@@ -154,7 +154,7 @@ def neighbor_graph(positions: NDArray[np.float64], E_s: NDArray[np.bool_],
     """Return E_n (11): the E_s edges of length <= d_n, as an (N,N) boolean matrix."""
     x = np.asarray(positions, dtype=np.float64).reshape(-1, 2)
     dist = np.linalg.norm(x[:, None, :] - x[None, :, :], axis=-1)
-    return np.asarray(E_s, dtype=bool) & (dist <= params.d_n)
+    return np.asarray(E_s, dtype=bool) & within_d_n(dist * dist, params.d_n)
 
 
 def _circle_roots(b: NDArray[np.float64], cc: NDArray[np.float64]) -> NDArray[np.float64]:
