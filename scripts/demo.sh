@@ -1,19 +1,24 @@
 #!/usr/bin/env bash
 # The paper's Sec. VI experiment end to end on the ROS 2 stack: 7 robots through the L-shaped
 # corridor (worlds/sec6_l_corridor.yaml), lockstep, recorded, then analyzed into figures.
+# The nodes run composed (one process, one executor: the same simulator, mocap, sensor and 7
+# controller nodes, each controller still seeing only its own topics), which is the faster mode
+# on a quiet 2-core machine; pass --separate to run one process per node instead.
 #
-#   scripts/demo.sh [OUT [SPAWN_ARGS ...]]   (default OUT = out/demo; it is replaced)
+#   scripts/demo.sh [OUT [--separate] [SPAWN_ARGS ...]]   (default OUT = out/demo; it is replaced)
 #
-# SPAWN_ARGS go to spawn_robots.sh, e.g. --duration 30 for a short smoke run, --composed.
+# SPAWN_ARGS go to spawn_robots.sh, e.g. --duration 30 for a short smoke run.
 # Prints the run's one-line outcome and the paths of the figures.
 set -euo pipefail
 ROOT=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 OUT=${1:-"$ROOT/out/demo"}
 [ $# -gt 0 ] && shift
+MODE=(--composed)
+if [ "${1:-}" = --separate ]; then MODE=(); shift; fi
 rm -rf "$OUT"
 mkdir -p "$OUT"
 set +e
-"$ROOT/scripts/spawn_robots.sh" 7 --world "$ROOT/worlds/sec6_l_corridor.yaml" --lockstep \
+"$ROOT/scripts/spawn_robots.sh" 7 --world "$ROOT/worlds/sec6_l_corridor.yaml" --lockstep "${MODE[@]}" \
   --out "$OUT" --bag "$OUT/bag" "$@"
 rc=$?
 set -e
