@@ -138,6 +138,26 @@ def load_world_param(node: Node) -> Any:
         raise NodeConfigError(f"parameter 'world_file': {e}") from None
 
 
+def init_cli(parser: Any, argv: Sequence[str] | None = None) -> tuple[Any, Any]:
+    """Start a CLI node that finishes its work itself on SIGINT/SIGTERM (recorder, replay).
+
+    Parses the node's own arguments (ROS arguments removed), initialises rclpy without its
+    signal handlers, and returns ``(args, stop)``: ``stop`` is a ``threading.Event`` set by
+    SIGINT or SIGTERM, so the caller can close its files cleanly instead of being interrupted.
+    """
+    import signal
+    import threading
+    from rclpy.signals import SignalHandlerOptions
+    from rclpy.utilities import remove_ros_args
+    argv = list(sys.argv if argv is None else argv)
+    args = parser.parse_args(remove_ros_args(argv)[1:])
+    stop = threading.Event()
+    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.set())
+    return args, stop
+
+
 def run_node(factory: Callable[..., Node], args: Sequence[str] | None = None) -> int:
     """Jazzy main(): init, build, spin until Ctrl-C or shutdown, destroy, shut down.
 

@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import argparse
 import importlib
-import signal
 import sys
 import threading
 import time
@@ -236,19 +235,13 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``ros2 run lf_sim recorder``."""
-    from rclpy.signals import SignalHandlerOptions
-    from rclpy.utilities import remove_ros_args
-    argv = list(sys.argv if argv is None else argv)
-    args = build_parser().parse_args(remove_ros_args(argv)[1:])
-    stop = threading.Event()
-    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+    from lf_sim.nodes._common import init_cli
+    args, stop = init_cli(build_parser(), argv)
     node = None
     try:
         node = Recorder(args.out, args.topics, discovery_period=args.discovery_period,
                         flush_period=args.flush_period, depth=args.depth,
                         chunk_size=args.chunk_size, compression=args.compression)
-        for sig in (signal.SIGINT, signal.SIGTERM):
-            signal.signal(sig, lambda *_: stop.set())
         spin_until_stopped(node, stop)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass

@@ -11,7 +11,6 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import gc
-import signal
 import sys
 import threading
 import time
@@ -177,18 +176,12 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``ros2 run lf_sim replay``."""
-    from rclpy.signals import SignalHandlerOptions
-    from rclpy.utilities import remove_ros_args
-    argv = list(sys.argv if argv is None else argv)
-    args = build_parser().parse_args(remove_ros_args(argv)[1:])
-    stop = threading.Event()
-    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+    from lf_sim.nodes._common import init_cli
+    args, stop = init_cli(build_parser(), argv)
     node = None
     try:
         node = Replay(args.bag, topics=args.topics, rate=args.rate, start_s=args.start,
                       loop=args.loop, clock_hz=args.clock_hz, timing=args.timing)
-        for sig in (signal.SIGINT, signal.SIGTERM):
-            signal.signal(sig, lambda *_: stop.set())
         if not stop.wait(max(args.delay, 0.0)):
             stats = node.play(stop)
             node.wait_for_delivery()
