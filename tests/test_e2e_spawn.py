@@ -157,7 +157,11 @@ def test_spawn_ctrl_c_stops_everything(repo_root, ros_domain, tmp_path):
                              '--world', os.path.join(repo_root, 'worlds', 'short_corridor.yaml'),
                              '--lockstep', '--no-bag', '--out', str(run)], env=env,
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                            start_new_session=True)
+                            start_new_session=True,
+                            # As from a terminal: a test runner started as a background job of
+                            # a non-interactive shell inherits SIGINT *ignored*, and bash cannot
+                            # trap a signal ignored on entry, so restore the default first.
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     try:
         log = run / 'simulator.log'
         deadline = time.monotonic() + 60
