@@ -176,6 +176,14 @@ def test_spawn_ctrl_c_stops_everything(repo_root, ros_domain, tmp_path):
     finally:
         if proc.poll() is None:
             os.killpg(proc.pid, signal.SIGKILL)
+            # The nodes run in process groups of their own (setsid): kill those too, so a
+            # failing test leaves no orphans behind.
+            pid_file = run / 'pids.txt'
+            for line in (pid_file.read_text().splitlines() if pid_file.is_file() else []):
+                try:
+                    os.killpg(int(line.split()[1]), signal.SIGKILL)
+                except (ProcessLookupError, PermissionError, ValueError, IndexError):
+                    pass
     assert proc.returncode == 130, out
     assert 'outcome=interrupted' in out
     assert not [p for p in pids if os.path.exists(f'/proc/{p}')], 'orphans left'
