@@ -55,6 +55,11 @@ def plot_success_rates(rows: Sequence[Mapping[str, Any]], out: str | Path, *, ti
     ax.grid(True, alpha=0.3)
     ax.legend(loc="lower right", fontsize=8)
     ax.set_title(title, fontsize=10)
+    return save_figure(fig, out)
+
+
+def save_figure(fig: Any, out: str | Path) -> Path:
+    """Lay out, write (PNG, 120 dpi) and close a figure; return its path."""
     fig.tight_layout()
     fig.savefig(out, dpi=120)
     plt.close(fig)
@@ -132,10 +137,7 @@ def plot_snapshots(positions: NDArray[np.float64], sigma: NDArray[np.bool_], lea
         ax.tick_params(labelsize=7)
         if n == 0:
             ax.legend(loc="upper left", fontsize=7)
-    fig.tight_layout()
-    fig.savefig(out, dpi=120)
-    plt.close(fig)
-    return Path(out)
+    return save_figure(fig, out)
 
 
 def plot_time_series(series: Mapping[str, NDArray[np.float64]], out: str | Path, *,
@@ -164,7 +166,4 @@ def plot_time_series(series: Mapping[str, NDArray[np.float64]], out: str | Path,
         ax.grid(True, alpha=0.3)
         ax.set_ylim(bottom=0)
     axes[-1].set_xlabel("time [s]" if dt else "step k")
-    fig.tight_layout()
-    fig.savefig(out, dpi=120)
-    plt.close(fig)
-    return Path(out)
+    return save_figure(fig, out)

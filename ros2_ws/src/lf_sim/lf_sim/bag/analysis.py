@@ -244,10 +244,7 @@ def plot_trajectories(traj: Trajectory, world: Any, out: str | os.PathLike) -> P
     ax.set_title(f"{world.name}: trajectories ({traj.t[-1] - traj.t[0]:.1f} s)")
     ax.legend(loc="best", fontsize=8)
     ax.grid(True, alpha=0.3)
-    fig.tight_layout()
-    fig.savefig(out, dpi=120)
-    plt.close(fig)
-    return Path(out)
+    return plots.save_figure(fig, out)
 
 
 def write_figures(traj: Trajectory, sigma: NDArray[np.bool_], series: dict[str, NDArray],
