@@ -2,9 +2,10 @@
 
     experiment run   --world FILE [--seed S] [--no-deactivation] --out DIR
     experiment sweep --study fig7|fig8|fig9|all --out DIR [--seeds 30] [--jobs 2] [--widths ...]
+                     [--sensing points|circles]
     experiment plot  --sweep DIR --out DIR
     experiment plot  --run DIR --out DIR
-    experiment world --study fig7 --width W [--case C] [--seed S] --out FILE
+    experiment world --study fig7 --width W [--case C] [--seed S] [--sensing M] --out FILE
 
 Installed as the console script ``experiment`` of lf_sim (``ros2 run lf_sim experiment ...``);
 also ``python -m lf_sim.experiment`` and ``scripts/experiment.sh``.
@@ -37,8 +38,12 @@ FIG_WIDTHS = (0.21, 0.23, 0.25, 0.30, 0.35, 0.40, 0.45, 0.50, 0.55, 0.60)
 CSV_FIELDS = (
     "run_id", "study", "case", "width", "eta", "seed", "deactivation", "M", "phis", "ell_0",
     "outcome", "steps", "min_fiedler", "min_robot_distance", "min_obstacle_distance",
-    "min_los_clearance", "v_d_c", "v_d_o", "v_d_n", "v_los", "wall_s",
+    "min_los_clearance", "v_d_c", "v_d_o", "v_d_n", "v_los", "wall_s", "sensing",
 )
+
+SENSING_MODES = ("points", "circles")
+"""Obstacle sensing of a run: ``points``, O_i sampled by rays (9), (10) and u_bar_obs over the
+points (44); ``circles``, the detected circles themselves and u_bar_obs of Appendix D."""
 
 
 @dataclass(frozen=True)
@@ -74,9 +79,14 @@ STUDIES: dict[str, tuple[Case, ...]] = {
 }
 
 
-def run_id(case: Case, width: float, seed: int) -> str:
-    """Stable identifier of one sweep run (the resume key)."""
-    return f"{case.study}/{case.name}/w{width:.3f}/s{seed}"
+def run_id(case: Case, width: float, seed: int, sensing: str = "points") -> str:
+    """Stable identifier of one sweep run (the resume key).
+
+    Points mode keeps the short form ``fig7/deact/w0.300/s0``; circles mode inserts the mode:
+    ``fig7/deact/circles/w0.300/s0``.
+    """
+    mode = "" if sensing == "points" else f"/{sensing}"
+    return f"{case.study}/{case.name}{mode}/w{width:.3f}/s{seed}"
 
 
 def case_by_name(study: str, name: str) -> Case:
@@ -89,30 +99,35 @@ def case_by_name(study: str, name: str) -> Case:
 
 
 def case_world(case: Case, width: float, seed: int, count: int = 10,
-               max_steps: int | None = None) -> dict[str, Any]:
+               max_steps: int | None = None, sensing: str = "points") -> dict[str, Any]:
     """The world mapping of one run (Fig. 6 environment, simulation preset)."""
     from lf_sim.model.envgen import Fig6Spec, fig6_world
+    if sensing not in SENSING_MODES:
+        raise ValueError(f"sensing must be one of {', '.join(SENSING_MODES)}, got {sensing!r}")
     spec = Fig6Spec(eta=width / 2.0, phis=case.phis, ells=case.ells, ell_0=case.ell_0)
-    return fig6_world(spec, count=count, seed=seed, max_steps=max_steps)
+    world = fig6_world(spec, count=count, seed=seed, max_steps=max_steps)
+    world["sensing"]["circles"] = sensing == "circles"
+    return world
 
 
-def _sweep_task(task: tuple[Case, float, int, int | None, int | None, int]
+def _sweep_task(task: tuple[Case, float, int, int | None, int | None, int, str]
                 ) -> dict[str, Any]:
     """Worker: build the world, simulate without recording, return the CSV row."""
     from lf_sim.model.batch import simulate
     from lf_sim.model.stuck import StuckRule
     from lf_sim.model.world import world_from_mapping
-    case, width, seed, max_steps, window, count = task
+    case, width, seed, max_steps, window, count, sensing = task
     t0 = time.perf_counter()
-    world = world_from_mapping(case_world(case, width, seed, count=count, max_steps=max_steps),
-                               source=run_id(case, width, seed))
+    rid = run_id(case, width, seed, sensing)
+    world = world_from_mapping(case_world(case, width, seed, count=count, max_steps=max_steps,
+                                          sensing=sensing), source=rid)
     rule = StuckRule.for_params(world.params)
     if window is not None:
         rule = StuckRule(window=window, eps=rule.eps)
     m = simulate(world, deactivation=case.deactivation, record=False, stuck_rule=rule).metrics
     v = m["violations"]
     return {
-        "run_id": run_id(case, width, seed), "study": case.study, "case": case.name,
+        "run_id": rid, "study": case.study, "case": case.name,
         "width": f"{width:.3f}", "eta": f"{width / 2:.4f}", "seed": seed,
         "deactivation": int(case.deactivation), "M": len(case.phis),
         "phis": " ".join(f"{p:.6f}" for p in case.phis), "ell_0": case.ell_0,
@@ -121,7 +136,7 @@ def _sweep_task(task: tuple[Case, float, int, int | None, int | None, int]
            for k in ("min_fiedler", "min_robot_distance", "min_obstacle_distance",
                      "min_los_clearance")},
         "v_d_c": v["d_c"], "v_d_o": v["d_o"], "v_d_n": v["d_n"], "v_los": v["los"],
-        "wall_s": f"{time.perf_counter() - t0:.2f}",
+        "wall_s": f"{time.perf_counter() - t0:.2f}", "sensing": sensing,
     }
 
 
@@ -134,28 +149,61 @@ def read_rows(csv_path: Path) -> list[dict[str, str]]:
         text = text[: text.rfind("\n") + 1]
         csv_path.write_text(text)
     rows = list(csv.DictReader(text.splitlines()))
-    return [r for r in rows if r.get("wall_s") not in (None, "")]
+    rows = [r for r in rows if r.get("wall_s") not in (None, "")]
+    for r in rows:  # CSVs written before the sensing column hold points-mode runs
+        r["sensing"] = r.get("sensing") or "points"
+    return rows
+
+
+def _upgrade_header(csv_path: Path) -> None:
+    """Rewrite a sweep CSV whose header is an older column set as ``CSV_FIELDS``.
+
+    Appending rows under a different header would shift the columns; the old rows keep their
+    values and get the defaults of the new columns (``sensing`` = points).
+    """
+    if not csv_path.exists() or csv_path.stat().st_size == 0:
+        return
+    with open(csv_path, newline="") as f:
+        header = next(csv.reader(f), [])
+    if tuple(header) == CSV_FIELDS:
+        return
+    unknown = set(header) - set(CSV_FIELDS)
+    if unknown:
+        raise ValueError(f"{csv_path}: unknown columns {sorted(unknown)}; not a sweep CSV of "
+                         "this version, use another --out")
+    rows = read_rows(csv_path)
+    tmp = csv_path.with_suffix(".csv.tmp")
+    with open(tmp, "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=CSV_FIELDS, restval="")
+        writer.writeheader()
+        writer.writerows(rows)
+    tmp.replace(csv_path)
 
 
 def sweep(study: str, out: Path, *, seeds: int = 30, jobs: int = 2,
           widths: Sequence[float] = FIG_WIDTHS, cases: Sequence[str] | None = None,
           max_steps: int | None = None, window: int | None = None, count: int = 10,
-          progress: bool = True) -> Path:
+          sensing: str = "points", progress: bool = True) -> Path:
     """Run one study into ``out/<study>.csv``, skipping runs already there (resume).
 
     Each finished run is appended as one CSV line and flushed; on Ctrl-C the workers are
-    stopped and the file holds exactly the finished runs.
+    stopped and the file holds exactly the finished runs. Both sensing modes can share a CSV
+    (the ``sensing`` column tells them apart).
     """
     import multiprocessing as mp
 
     from tqdm import tqdm
 
+    if sensing not in SENSING_MODES:
+        raise ValueError(f"sensing must be one of {', '.join(SENSING_MODES)}, got {sensing!r}")
     out.mkdir(parents=True, exist_ok=True)
     csv_path = out / f"{study}.csv"
+    _upgrade_header(csv_path)
     done = {r["run_id"] for r in read_rows(csv_path)}
     selected = [c for c in STUDIES[study] if cases is None or c.name in cases]
-    tasks = [(c, float(w), s, max_steps, window, count) for c in selected for w in widths
-             for s in range(seeds) if run_id(c, float(w), s) not in done]
+    tasks = [(c, float(w), s, max_steps, window, count, sensing) for c in selected
+             for w in widths for s in range(seeds)
+             if run_id(c, float(w), s, sensing) not in done]
     new_file = not csv_path.exists() or csv_path.stat().st_size == 0
     total = len(selected) * len(widths) * seeds
     with open(csv_path, "a", newline="") as f:
@@ -262,7 +310,7 @@ def plot_sweep_dir(sweep_dir: Path, out: Path) -> list[Path]:
         rows = read_rows(csv_path)
         if not rows:
             continue
-        labels = {c.name: c.label for c in STUDIES[study]}
+        rows, labels = _curves(study, rows)
         png = out / f"{study}.png"
         plots.plot_success_rates(rows, png, title=_TITLES[study], labels=labels)
         written.append(png)
@@ -273,6 +321,22 @@ def plot_sweep_dir(sweep_dir: Path, out: Path) -> list[Path]:
     md.write_text("\n\n".join(summary) + "\n")
     written.append(md)
     return written
+
+
+def _curves(study: str, rows: Sequence[dict[str, str]]
+            ) -> tuple[list[dict[str, str]], dict[str, str]]:
+    """One curve per (case, sensing mode): circles-mode rows get the case key ``<case>+circles``
+    and the label suffix "(circles, App. D)"."""
+    labels: dict[str, str] = {}
+    out = []
+    for c in STUDIES[study]:
+        for mode in SENSING_MODES:
+            key = c.name if mode == "points" else f"{c.name}+{mode}"
+            labels[key] = c.label if mode == "points" else f"{c.label} (circles, App. D)"
+    for r in rows:
+        mode = r.get("sensing") or "points"
+        out.append({**r, "case": r["case"] if mode == "points" else f"{r['case']}+{mode}"})
+    return out, labels
 
 
 _TITLES = {
@@ -400,6 +464,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="stuck rule window [steps] (default 2000)")
     s.add_argument("--count", type=int, default=10, metavar="N",
                    help="robots per run (default 10, Sec. V)")
+    s.add_argument("--sensing", choices=SENSING_MODES, default="points",
+                   help="obstacle sensing: points = 360 rays, O_i sampled, u_bar_obs (44) "
+                        "over the points (default); circles = the detected circles, "
+                        "u_bar_obs of Appendix D (exact for the Fig. 6 worlds)")
     s.add_argument("--quiet", action="store_true", help="no progress bar")
 
     q = sub.add_parser("plot", help="draw Figs. 7-9 from a sweep, or Figs. 10, 12-14 from a run",
@@ -418,6 +486,8 @@ def build_parser() -> argparse.ArgumentParser:
     w.add_argument("--width", required=True, type=float, metavar="W", help="2 eta [m]")
     w.add_argument("--seed", type=int, default=0)
     w.add_argument("--count", type=int, default=10, help="robots (default 10, Sec. V)")
+    w.add_argument("--sensing", choices=SENSING_MODES, default="points",
+                   help="obstacle sensing mode written to the file (default points)")
     w.add_argument("--out", required=True, metavar="FILE")
     return p
 
@@ -445,7 +515,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 path = sweep(st, Path(args.out), seeds=args.seeds, jobs=args.jobs,
                              widths=args.widths, cases=cases, max_steps=args.max_steps,
                              window=args.stuck_window, count=args.count,
-                             progress=not args.quiet)
+                             sensing=args.sensing, progress=not args.quiet)
                 print(f"wrote {path}", file=sys.stderr)
         elif args.command == "plot":
             files = (plot_sweep_dir(Path(args.sweep), Path(args.out)) if args.sweep
@@ -455,8 +525,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         elif args.command == "world":
             from lf_sim.model.world import dump_world
             case = case_by_name(args.study, args.case) if args.case else STUDIES[args.study][0]
-            dump_world(case_world(case, args.width, args.seed, count=args.count),
-                       Path(args.out))
+            dump_world(case_world(case, args.width, args.seed, count=args.count,
+                                  sensing=args.sensing), Path(args.out))
             print(f"wrote {args.out}", file=sys.stderr)
     except WorldError as e:
         print(f"experiment: {e}", file=sys.stderr)
