@@ -299,17 +299,21 @@ def save_run(out: Path, world: Any, res: Any, deactivation: bool) -> None:
 
 
 def plot_sweep_dir(sweep_dir: Path, out: Path) -> list[Path]:
-    """Figs. 7-9 from every ``<study>.csv`` in ``sweep_dir``, plus ``summary.md``."""
+    """Figs. 7-9 from every ``<study>.csv`` in ``sweep_dir``, plus ``summary.md`` (tables) and
+    ``report.md`` (the paper's claims beside ours, `lf_sim.report`)."""
     from lf_sim import plots
+    from lf_sim.report import sweep_report
 
     out.mkdir(parents=True, exist_ok=True)
     written = []
     summary = []
+    raw: dict[str, list[dict[str, str]]] = {}
     for study in STUDIES:
         csv_path = sweep_dir / f"{study}.csv"
         rows = read_rows(csv_path)
         if not rows:
             continue
+        raw[study] = rows
         rows, labels = _curves(study, rows)
         png = out / f"{study}.png"
         plots.plot_success_rates(rows, png, title=_TITLES[study], labels=labels)
@@ -319,7 +323,10 @@ def plot_sweep_dir(sweep_dir: Path, out: Path) -> list[Path]:
         raise FileNotFoundError(f"no sweep CSV (fig7.csv, fig8.csv, fig9.csv) in {sweep_dir}")
     md = out / "summary.md"
     md.write_text("\n\n".join(summary) + "\n")
-    written.append(md)
+    report = out / "report.md"
+    report.write_text(sweep_report(raw, {st: {c.name: c.label for c in STUDIES[st]}
+                                         for st in raw}))
+    written += [md, report]
     return written
 
 
@@ -472,7 +479,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     q = sub.add_parser("plot", help="draw Figs. 7-9 from a sweep, or Figs. 10, 12-14 from a run",
                        description="PNG figures. --sweep DIR: success rate vs 2 eta per "
-                                   "study and summary.md. --run DIR: snapshots and time series.")
+                                   "study (fig7/8/9.png), summary.md and report.md (the "
+                                   "paper's claims beside ours). --run DIR: snapshots and "
+                                   "time series.")
     g = q.add_mutually_exclusive_group(required=True)
     g.add_argument("--sweep", metavar="DIR", help="directory written by 'sweep'")
     g.add_argument("--run", metavar="DIR", help="directory written by 'run'")
