@@ -84,3 +84,25 @@ def test_help_lists_the_sensing_modes(capsys):
         experiment.main(["sweep", "--help"])
     out = capsys.readouterr().out
     assert "--sensing {points,circles}" in out and "Appendix D" in out
+
+
+def test_examples_run_once_and_plot_into_the_report(tmp_path):
+    short = experiment.default_sec6_world().parent / "short_corridor.yaml"
+    (run_dir,) = experiment.run_examples(tmp_path, names=["sec6"], sec6_world=short,
+                                         progress=False)
+    assert run_dir == tmp_path / "runs" / "sec6"
+    stamp = (run_dir / "metrics.json").stat().st_mtime_ns
+    experiment.run_examples(tmp_path, names=["sec6"], sec6_world=short, progress=False)
+    assert (run_dir / "metrics.json").stat().st_mtime_ns == stamp  # resumed, not rerun
+    assert experiment.main(["plot", "--sweep", str(tmp_path), "--out",
+                            str(tmp_path / "plots")]) == 0
+    assert (tmp_path / "plots" / "sec6" / "snapshots.png").exists()
+    assert (tmp_path / "plots" / "sec6" / "time_series.png").exists()
+    report = (tmp_path / "plots" / "report.md").read_text()
+    assert "## Sec. VI world" in report and "| Fiedler value of G_σ always positive" in report
+
+
+def test_examples_need_the_sec6_world(tmp_path):
+    with pytest.raises(FileNotFoundError, match="pass --sec6-world"):
+        experiment.run_examples(tmp_path, names=["sec6"], sec6_world=tmp_path / "none.yaml",
+                                progress=False)

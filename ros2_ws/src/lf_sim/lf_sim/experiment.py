@@ -1,7 +1,7 @@
 """``experiment``: batch runs, the paper's Sec. V parameter studies, and their plots.
 
     experiment run   --world FILE [--seed S] [--no-deactivation] --out DIR
-    experiment sweep --study fig7|fig8|fig9|all --out DIR [--seeds 30] [--jobs 2] [--widths ...]
+    experiment sweep --study fig7|fig8|fig9|examples|all --out DIR [--seeds 30] [--jobs 2] [--widths ...]
                      [--sensing points|circles]
     experiment plot  --sweep DIR --out DIR
     experiment plot  --run DIR --out DIR
@@ -295,6 +295,64 @@ def save_run(out: Path, world: Any, res: Any, deactivation: bool) -> None:
     (out / "metrics.json").write_text(json.dumps(res.metrics, indent=2) + "\n")
 
 
+# ---------------------------------------------------------------------------- examples
+
+EXAMPLES = ("fig10", "sec6")
+"""Single recorded runs that ``sweep --study all`` (or ``examples``) adds to a sweep directory,
+for the paper's snapshot and time-series figures: ``fig10``, the Fig. 9 M = 2 world at
+2 eta = 0.6 m, seed 0 (Fig. 10: "snap shots of the case where M = 2"; the paper does not give
+its width; at 0.5 m seeds 0-2 got stuck at the first corner, at 0.6 m seed 0 passes); ``sec6``,
+the Sec. VI world ``worlds/sec6_l_corridor.yaml`` (Figs. 11-14)."""
+
+
+def _example_world(name: str, sec6_world: Path | None) -> Any:
+    from lf_sim.model.world import load_world, world_from_mapping
+    if name == "fig10":
+        return world_from_mapping(case_world(case_by_name("fig9", "M2"), 0.6, 0),
+                                  source="fig10: fig9/M2/w0.600/s0")
+    if name == "sec6":
+        path = sec6_world or default_sec6_world()
+        if not path.exists():
+            raise FileNotFoundError(f"Sec. VI world {path} not found (pass --sec6-world)")
+        return load_world(str(path))
+    raise ValueError(f"unknown example {name!r} (choices: {', '.join(EXAMPLES)})")
+
+
+def default_sec6_world() -> Path:
+    """``worlds/sec6_l_corridor.yaml`` of the checkout: under ``$LF_ROOT`` (set by
+    scripts/env.sh), else found upwards from this file, else relative to the working
+    directory."""
+    rel = Path("worlds/sec6_l_corridor.yaml")
+    roots = [Path(os.environ["LF_ROOT"])] if os.environ.get("LF_ROOT") else []
+    roots += list(Path(__file__).resolve().parents)
+    for root in roots:
+        if (root / rel).exists():
+            return root / rel
+    return rel
+
+
+def run_examples(out: Path, *, names: Sequence[str] = EXAMPLES, sec6_world: Path | None = None,
+                 progress: bool = True) -> list[Path]:
+    """Run each example into ``out/runs/<name>/`` (skipped when its metrics.json exists)."""
+    from tqdm import tqdm
+
+    from lf_sim.model.batch import simulate
+    dirs = []
+    for name in names:
+        run_dir = out / "runs" / name
+        dirs.append(run_dir)
+        if (run_dir / "metrics.json").exists():
+            continue
+        world = _example_world(name, sec6_world)
+        bar = tqdm(total=world.max_steps, desc=f"example {name}", unit="step",
+                   disable=not progress, dynamic_ncols=True, mininterval=0.5)
+        res = simulate(world, record=True, on_step=lambda k, x: bar.update(1))
+        bar.close()
+        run_dir.mkdir(parents=True, exist_ok=True)
+        save_run(run_dir, world, res, True)
+    return dirs
+
+
 # ---------------------------------------------------------------------------- plot
 
 
@@ -319,13 +377,20 @@ def plot_sweep_dir(sweep_dir: Path, out: Path) -> list[Path]:
         plots.plot_success_rates(rows, png, title=_TITLES[study], labels=labels)
         written.append(png)
         summary.append(summarize(study, rows, labels))
+    examples = {}
+    for name in EXAMPLES:
+        run_dir = sweep_dir / "runs" / name
+        if (run_dir / "trajectory.npz").exists():
+            written += plot_run_dir(run_dir, out / name)
+            examples[name] = json.loads((run_dir / "metrics.json").read_text())
     if not written:
-        raise FileNotFoundError(f"no sweep CSV (fig7.csv, fig8.csv, fig9.csv) in {sweep_dir}")
+        raise FileNotFoundError(f"no sweep CSV (fig7.csv, fig8.csv, fig9.csv) and no example "
+                                f"runs (runs/{{{','.join(EXAMPLES)}}}) in {sweep_dir}")
     md = out / "summary.md"
-    md.write_text("\n\n".join(summary) + "\n")
+    md.write_text("\n\n".join(summary) + "\n" if summary else "no sweep CSV\n")
     report = out / "report.md"
     report.write_text(sweep_report(raw, {st: {c.name: c.label for c in STUDIES[st]}
-                                         for st in raw}))
+                                         for st in raw}, examples=examples))
     written += [md, report]
     return written
 
@@ -453,7 +518,13 @@ def build_parser() -> argparse.ArgumentParser:
                        description="Run the Fig. 7, 8 or 9 study (all: the three) on a "
                                    "process pool. One CSV row per run, appended as it "
                                    "finishes; re-running the same command resumes.")
-    s.add_argument("--study", required=True, choices=(*STUDIES, "all"))
+    s.add_argument("--study", required=True, choices=(*STUDIES, "examples", "all"),
+                   help="fig7, fig8, fig9; examples: the recorded runs behind the Fig. 10 "
+                        "snapshots and the Figs. 12-14 time series (DIR/runs/fig10, "
+                        "DIR/runs/sec6); all: the three studies and the examples")
+    s.add_argument("--sec6-world", metavar="FILE", type=Path,
+                   help="Sec. VI world of the sec6 example (default: "
+                        "worlds/sec6_l_corridor.yaml of the checkout)")
     s.add_argument("--out", required=True, metavar="DIR", help="directory of the CSV files")
     s.add_argument("--seeds", type=int, default=30, metavar="K",
                    help="random initial groups per width: seeds 0..K-1 (default 30)")
@@ -514,7 +585,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             print(f"wrote {Path(args.out) / 'trajectory.npz'} and "
                   f"{Path(args.out) / 'metrics.json'}", file=sys.stderr)
         elif args.command == "sweep":
-            studies: Iterable[str] = STUDIES if args.study == "all" else (args.study,)
+            studies: Iterable[str] = (STUDIES if args.study == "all" else
+                                      () if args.study == "examples" else (args.study,))
             for st in studies:
                 cases = args.cases
                 if cases:
@@ -526,6 +598,10 @@ def main(argv: Sequence[str] | None = None) -> int:
                              window=args.stuck_window, count=args.count,
                              sensing=args.sensing, progress=not args.quiet)
                 print(f"wrote {path}", file=sys.stderr)
+            if args.study in ("all", "examples"):
+                for d in run_examples(Path(args.out), sec6_world=args.sec6_world,
+                                      progress=not args.quiet):
+                    print(f"wrote {d}", file=sys.stderr)
         elif args.command == "plot":
             files = (plot_sweep_dir(Path(args.sweep), Path(args.out)) if args.sweep
                      else plot_run_dir(Path(args.run), Path(args.out)))
