@@ -170,3 +170,50 @@ def test_declared_latency_covers_late_commands(length, angle, period, delay_tick
     traj, cmds, base, _ = run_period(u, 0.0, period, dt, delay_ticks,
                                      latency=delay_ticks * dt)
     check_prefix(u, 0.0, traj, cmds, base)
+
+
+def run_period_zoh(u: np.ndarray, yaw0: float, period: float, dt: float, physics: float,
+                   limits: drive.DriveLimits = LIMITS):
+    """Lockstep with a slower exchange: each command is held for dt, the base ticks at physics."""
+    base = Unicycle(yaw0, limits, 0)
+    n_ticks, substeps = int(round(period / dt)), int(round(dt / physics))
+    state = drive.start(drive.plan_segment(np.zeros(2), yaw0, u, n_ticks * dt), limits)
+    traj, cmds = [(0.0, 0.0)], []
+    for k in range(n_ticks):
+        state, cmd = drive.step(state, np.array([base.x, base.y]), base.yaw, base.v, base.w,
+                                k * dt, dt, limits, lag=drive.lockstep_lag(dt, physics))
+        cmds.append(cmd)
+        for _ in range(substeps):
+            base.tick(cmd.v, cmd.w, physics)
+            traj.append((base.x, base.y))
+    return np.array(traj), cmds, base, state
+
+
+def test_lockstep_lag_is_the_hold_with_margin_plus_one_physics_tick() -> None:
+    assert drive.lockstep_lag(0.1, 0.02) == pytest.approx(0.145)
+    assert drive.free_running_lag(0.02, 0.1) == pytest.approx(0.26)
+
+
+@pytest.mark.parametrize("dt, physics", [(0.02, 0.02), (0.1, 0.02), (0.1, 0.01), (0.05, 0.01)])
+def test_zero_order_hold_drives_most_of_an_aligned_segment(dt: float, physics: float) -> None:
+    """At a 10 Hz exchange the lockstep lag keeps the per-period reach of the 50 Hz exchange."""
+    u = np.array([0.04, 0.0])
+    traj, cmds, base, _ = run_period_zoh(u, 0.0, 0.5, dt, physics)
+    check_prefix(u, 0.0, traj, cmds, base)
+    assert np.hypot(*traj[-1]) > 0.012, "the rest-to-rest reach in T = 0.5 s is ~0.014 m"
+
+
+@settings(max_examples=400, deadline=None)
+@given(length=st.floats(0.0, 0.05), angle=st.floats(-math.pi, math.pi),
+       yaw0=st.floats(-math.pi, math.pi), period=st.sampled_from([0.1, 0.5, 1.0, 3.0]),
+       rates=st.sampled_from([(0.02, 0.02), (0.1, 0.02), (0.1, 0.01), (0.05, 0.01),
+                              (0.05, 0.025), (0.1, 0.05)]),
+       tol=st.sampled_from([0.01, 0.05, 0.2]))
+def test_zero_order_hold_periods_are_prefixes_at_rest(length, angle, yaw0, period, rates,
+                                                      tol) -> None:
+    """Lockstep exchange slower than physics: prefix, never longer, at rest at the period end."""
+    dt, physics = rates
+    limits = drive.DriveLimits(heading_tolerance=tol)
+    u = length * np.array([math.cos(angle), math.sin(angle)])
+    traj, cmds, base, _ = run_period_zoh(u, yaw0, period, dt, physics, limits)
+    check_prefix(u, yaw0, traj, cmds, base, tol)

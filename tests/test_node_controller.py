@@ -359,18 +359,23 @@ def test_ros2_run_refuses_out_of_range_parameter(ros_domain) -> None:
     assert "d_s" in out.stderr + out.stdout and "refusing to start" in out.stderr + out.stdout
 
 
-def test_lockstep_closed_loop_over_many_periods(make_peer) -> None:
+@pytest.mark.parametrize("exchange_ticks", [1, 5])
+def test_lockstep_closed_loop_over_many_periods(make_peer, exchange_ticks: int) -> None:
     """Experiment preset (T = 0.5 s): a fake sensor sees a static neighbour 90 degrees to the
     left; the follower turns over several periods, is at rest at every boundary, never moves
-    more than the planned ||u_i|| in a period, and closes in on d_r."""
-    peer = make_peer(preset="experiment", lockstep=True)
+    more than the planned ||u_i|| in a period, and closes in on d_r. With exchange_ticks = 5
+    the base is the simulator's 10 Hz exchange: odom every 0.1 s, each command held for five
+    50 Hz limiter ticks (the controller plans with lf_nav.drive.lockstep_lag)."""
+    exchange = exchange_ticks * DT
+    peer = make_peer(preset="experiment", lockstep=True, physics_tick=DT,
+                     odom_interval=exchange)
     params = PRESETS["experiment"]
-    period_ticks = int(round(params.T / DT))
+    period_ticks = int(round(params.T / exchange))
     neighbour = np.array([0.0, 0.78])
     base = Base()
     start_xy, planned = base.xy.copy(), None
     for k in range(12 * period_ticks):
-        t = k * DT
+        t = k * exchange
         if k % period_ticks == 0:
             assert abs(base.v) < 1e-9 and abs(base.w) < 1e-9, f"moving at boundary t={t:.2f}"
             if planned is not None:
@@ -386,9 +391,13 @@ def test_lockstep_closed_loop_over_many_periods(make_peer) -> None:
             assert spin_until(peer.executor, lambda: len(peer.of("state")) == n_plans, 5.0)
             state = peer.of("state")[-1]
             planned = math.hypot(state.u.x, state.u.y)
-        base.tick(peer.of("cmd")[-1])
+        for _ in range(exchange_ticks):
+            base.tick(peer.of("cmd")[-1])
     assert len(peer.of("state")) == 12
     gap = float(np.hypot(*(neighbour - base.xy)))
     print(f"closed loop: final distance {gap:.4f} m, yaw {base.yaw:.3f} rad")
-    assert gap < 0.78 - 0.02, f"did not approach the neighbour: distance {gap:.3f}"
+    # The 10 Hz exchange allows less rotation per period (the lag takes a larger share of
+    # T = 0.5 s), so it closes in more slowly: 0.013 m against 0.045 m in 12 periods.
+    closed_in = 0.02 if exchange_ticks == 1 else 0.008
+    assert gap < 0.78 - closed_in, f"did not approach the neighbour: distance {gap:.3f}"
     assert gap > params.d_c

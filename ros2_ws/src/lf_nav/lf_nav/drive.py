@@ -17,7 +17,10 @@ boundary (so the next plan starts from rest). Braking uses only `brake_fraction`
 acceleration limits and plans for a command lag of 3 dt + 2 latency (one odometry tick of
 latency, one tick of discretisation, one tick of the limiter's staircase, and twice any known
 extra latency, which also covers the larger commands still in flight), because the base (or
-simulator) applies its own acceleration limiter to every command.
+simulator) applies its own acceleration limiter to every command. In lockstep the odometry at t_k
+is exact and the command acts from t_k, held (zero-order hold) until the next exchange t_k + dt
+while the base integrates at its own finer physics tick; there `lockstep_lag` (1.25 dt + one
+physics tick) is enough, see its docstring.
 
 All poses are in the odometry frame [m, rad]; times are sim time [s].
 """
@@ -32,7 +35,8 @@ from numpy.typing import NDArray
 
 __all__ = [
     "DriveLimits", "Segment", "DriveCommand", "TrackerState", "ROTATE", "DRIVE", "DONE",
-    "plan_segment", "start", "step", "brake_speed", "wrap_angle",
+    "plan_segment", "start", "step", "brake_speed", "wrap_angle", "free_running_lag",
+    "lockstep_lag",
 ]
 
 #: Tracker phases: rotating in place, driving straight, finished (at rest).
@@ -181,6 +185,40 @@ def brake_speed(remaining: float, decel: float, lag: float) -> float:
     return decel * (math.sqrt(lag * lag + 2.0 * remaining / decel) - lag)
 
 
+def free_running_lag(dt: float, latency: float = 0.0) -> float:
+    """Command lag [s] to plan for when odometry and commands travel freely: 3 dt + 2 latency.
+
+    One odometry tick of latency, one tick of discretisation, one tick of the limiter's
+    staircase, and twice the known extra latency (which also covers the larger commands still
+    in flight while braking; tests/test_drive.py, up to 5 ticks late).
+    """
+    return 3.0 * max(dt, 0.0) + 2.0 * max(latency, 0.0)
+
+
+def lockstep_lag(dt: float, physics_tick: float) -> float:
+    """Command lag [s] to plan for in lockstep with a zero-order hold: 1.25 dt + physics_tick.
+
+    In lockstep the odometry stamped t_k is the exact state at t_k and the command published
+    for it acts from t_k, held (zero-order hold) until the next exchange t_k + dt, while the
+    base's limiter moves the velocity in steps of one physics tick. Compared with
+    `free_running_lag`, the tick of odometry latency is gone, the tick of discretisation is the
+    hold dt, and the limiter's staircase is one physics tick. The hold alone (dt +
+    physics_tick) is not enough: the base's speed lags behind a falling command, and the
+    segment was overrun by up to 0.3 mm in tests; a quarter of dt more gives no overrun on
+    the property tests of tests/test_drive.py (a zero-order-hold base integrating at the
+    physics tick: prefix, never longer, at rest at the period end). This is an empirical
+    margin, not a proof.
+
+    Parameters
+    ----------
+    dt : float
+        Exchange (odometry) interval [s].
+    physics_tick : float
+        The base's integration tick [s], <= dt.
+    """
+    return 1.25 * max(dt, 0.0) + max(physics_tick, 0.0)
+
+
 def plan_segment(start_xy: NDArray[np.float64], yaw: float, u_body: NDArray[np.float64],
                  t_end: float) -> Segment:
     """Turn u_i into the segment to track in the odometry frame.
@@ -249,8 +287,8 @@ def _drive(state: TrackerState, xy: NDArray[np.float64], v: float, t: float, lag
 
 
 def step(state: TrackerState, xy: NDArray[np.float64], yaw: float, v: float, w: float, t: float,
-         dt: float, limits: DriveLimits,
-         latency: float = 0.0) -> tuple[TrackerState, DriveCommand]:
+         dt: float, limits: DriveLimits, latency: float = 0.0, *,
+         lag: float | None = None) -> tuple[TrackerState, DriveCommand]:
     """Advance the tracker by one odometry tick.
 
     Parameters
@@ -266,20 +304,22 @@ def step(state: TrackerState, xy: NDArray[np.float64], yaw: float, v: float, w: 
     t : float
         Current time [s; sim time].
     dt : float
-        Odometry tick interval [s]; the plan allows for a lag of 3 dt + 2 `latency`.
+        Odometry tick interval [s] (the exchange period); by default the plan allows for a
+        lag of 3 dt + 2 `latency` (`free_running_lag`).
     limits : DriveLimits
         Limits and tolerances.
     latency : float
         Extra command latency to plan for [s; sim time], >= 0 (0 in lockstep).
+    lag : float, optional
+        The command lag to plan for [s], replacing the default (e.g. `lockstep_lag`).
 
     Returns
     -------
     tuple of (TrackerState, DriveCommand)
         The next state and the command to publish for [t, t + dt).
     """
-    # In-flight commands issued during the latency are larger than the current one while
-    # braking; allowing twice the latency covers them (tests/test_drive.py, up to 5 ticks).
-    lag = 3.0 * max(dt, 0.0) + 2.0 * max(latency, 0.0)
+    if lag is None:
+        lag = free_running_lag(dt, latency)
     if state.phase == ROTATE:
         out = _rotate(state, yaw, v, w, t, lag, limits)
         if out is not None:

@@ -34,6 +34,7 @@ from lf_msgs.msg import ControlState
 from lf_msgs.msg import LocalObservation as LocalObservationMsg
 from nav_msgs.msg import Odometry
 from rclpy.clock import Clock, ClockType
+from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -54,7 +55,8 @@ QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
                  history=HistoryPolicy.KEEP_LAST)
 #: Two stamps closer than this are the same instant; a stamp this close to k T is boundary k.
 STAMP_TOL_NS = 1000
-#: Odometry interval assumed until two odometry messages have been seen [s].
+#: Odometry interval assumed until two odometry messages have been seen, unless the parameter
+#: ``odom_interval`` gives it [s].
 DEFAULT_DT = 0.05
 #: Seconds between two warnings of the same kind.
 WARN_PERIOD = 2.0
@@ -76,23 +78,22 @@ class Controller(Node):
         self._tracker: drive.TrackerState | None = None
         self._last_index: int | None = None     # period index of the last plan
         self._last_odom_ns: int | None = None
-        self._dt = min(DEFAULT_DT, self._params.T)
+        self._dt = min(self._odom_interval or DEFAULT_DT, self._params.T)
         self._rest_since_ns: int | None = None     # odom stamp since which it is at rest
         self._pending: conv.Pose2D | None = None    # lockstep: odom at a boundary, waiting
         self._pending_since = 0.0
         self.plans = 0
 
-        self._cmd_pub = self.create_publisher(Twist, "cmd_vel", QOS)
-        self._state_pub = self.create_publisher(ControlState, "control_state", QOS)
-        self._marker_pub = self.create_publisher(MarkerArray, "markers", QOS)
-        self._done_pub = self.create_publisher(Header, "tick_done", QOS) if self._lockstep \
-            else None
-        self.create_subscription(LocalObservationMsg, "observation", self._on_observation, QOS)
-        self.create_subscription(Odometry, "odom", self._on_odom, QOS)
+        self._cmd_pub = self._publisher(Twist, "cmd_vel")
+        self._state_pub = self._publisher(ControlState, "control_state")
+        self._marker_pub = self._publisher(MarkerArray, "markers")
+        self._done_pub = self._publisher(Header, "tick_done") if self._lockstep else None
+        self._subscription(LocalObservationMsg, "observation", self._on_observation)
+        self._subscription(Odometry, "odom", self._on_odom)
         self.mocap_topic = ""
         if self._leader:
             self.mocap_topic = self._mocap_topic()
-            self.create_subscription(PoseStamped, self.mocap_topic, self._on_mocap, QOS)
+            self._subscription(PoseStamped, self.mocap_topic, self._on_mocap)
         if self._observation_timeout < self._params.T:
             self.get_logger().warning(
                 f"observation_timeout {self._observation_timeout:g} s < T "
@@ -107,6 +108,22 @@ class Controller(Node):
             f"use_circles={self._use_circles}"
             + (f", mocap {self.mocap_topic}, path of {len(self._path)} points"
                if self._leader else ""))
+
+    def _publisher(self, msg_type, topic: str):
+        """A publisher without rclpy's default QoS-event handlers.
+
+        Each handler is a waitable that the executor adds to its wait set at every spin; at one
+        odometry message per exchange that was a large share of a controller's CPU (and of the
+        composed process's), see docs/ROS_STACK.md "Performance".
+        """
+        return self.create_publisher(msg_type, topic, QOS, event_callbacks=PublisherEventCallbacks(
+            use_default_callbacks=False))
+
+    def _subscription(self, msg_type, topic: str, callback) -> None:
+        """A subscription without rclpy's default QoS-event handlers (see `_publisher`)."""
+        self.create_subscription(msg_type, topic, callback, QOS,
+                                 event_callbacks=SubscriptionEventCallbacks(
+                                     use_default_callbacks=False))
 
     # ---------------------------------------------------------------- parameters
     def _declare_parameters(self) -> None:
@@ -140,6 +157,14 @@ class Controller(Node):
         self._latency = declare(self, "command_latency", 0.1, descriptor(
             "free-running only: extra delay with which the base may apply a cmd_vel; the "
             "braking plan allows for it (lockstep uses 0)", "s; sim time", 0.0, math.inf))
+        self._physics_tick = declare(self, "physics_tick", 0.02, descriptor(
+            "lockstep: the simulator's physics tick (1 / physics_rate); with the odometry "
+            "interval dt the braking plan allows for a command lag of 1.25 dt + physics_tick "
+            "(lf_nav.drive.lockstep_lag)", "s; sim time", 1e-6, math.inf))
+        self._odom_interval = declare(self, "odom_interval", 0.0, descriptor(
+            "the odometry interval (the simulator's exchange period) assumed until two "
+            f"odometry messages have been seen; 0 = {DEFAULT_DT:g} s", "s; sim time", 0.0,
+            math.inf))
         if self._lockstep:
             self._latency = 0.0
         limits = {}
@@ -340,9 +365,11 @@ class Controller(Node):
         if self._tracker is None:
             self._cmd_pub.publish(conv.twist_msg())
             return
+        lag = drive.lockstep_lag(self._dt, min(self._physics_tick, self._dt)) \
+            if self._lockstep else None
         self._tracker, cmd = drive.step(self._tracker, pose.xy, pose.yaw, pose.v, pose.w,
                                         pose.stamp_ns * 1e-9, self._dt, self._limits,
-                                        self._latency)
+                                        self._latency, lag=lag)
         self._cmd_pub.publish(conv.twist_msg(cmd.v, cmd.w))
 
     def _stop(self, reason: str) -> None:
