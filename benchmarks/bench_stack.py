@@ -2,7 +2,7 @@
 """Benchmark of the ROS 2 stack (not a test): real-time factor, latency, CPU and memory.
 
     python benchmarks/bench_stack.py [--n 1 5 10 20] [--duration S] [--out DIR]
-        [--modes lockstep rtf1 lockstep_composed rtf1_composed]
+        [--modes lockstep rtf1 lockstep_composed rtf1_composed] [--spawn-args 'ARGS']
 
 For every N and mode it runs ``scripts/spawn_robots.sh N --no-bag`` (``--lockstep`` or
 ``--rtf 1``; ``*_composed``: with ``--composed``) on an open world with a
@@ -26,6 +26,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import shlex
 import subprocess
 import sys
 import tempfile
@@ -129,13 +130,15 @@ def percentiles(values: list[float]) -> dict[str, float | None]:
         "count": len(values)}
 
 
-def run_one(n: int, mode: str, duration: float, out: Path, domain: int) -> dict:
+def run_one(n: int, mode: str, duration: float, out: Path, domain: int,
+            spawn_args: list[str] | None = None) -> dict:
     run = out / f"n{n}_{mode}"
     world = bench_world(n, out / f"world_{n}.yaml")
     cmd = [str(ROOT / "scripts" / "spawn_robots.sh"), str(n), "--world", str(world), "--no-bag",
            "--out", str(run), "--duration", str(duration), "--timeout", str(60 + 20 * duration)]
     cmd += ["--lockstep"] if mode.startswith("lockstep") else ["--rtf", "1"]
     cmd += ["--composed"] if mode.endswith("_composed") else []
+    cmd += list(spawn_args or [])
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain))
     load0 = os.getloadavg()
     probe = Probe(domain)
@@ -170,7 +173,8 @@ def run_one(n: int, mode: str, duration: float, out: Path, domain: int) -> dict:
                        "rss_mib": round(rss, 1)}
     controllers = [v for k, v in procs.items() if k.startswith("controller_")]
     return {
-        "n": n, "mode": mode, "sim_time": status.get("sim_time"), "rtf": status.get("rtf"),
+        "n": n, "mode": mode, "spawn_args": list(spawn_args or []),
+        "sim_time": status.get("sim_time"), "rtf": status.get("rtf"),
         "wall_time": status.get("wall_time"), "outcome": status.get("outcome"),
         "exit_code": proc.returncode, "loadavg_before": [round(x, 2) for x in load0],
         "loadavg_after": [round(x, 2) for x in os.getloadavg()],
@@ -195,7 +199,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", default=None, help="output folder (default: a temp folder)")
     ap.add_argument("--domain", type=int, default=None,
                     help="ROS domain (default ROS_DOMAIN_ID or 99)")
+    ap.add_argument("--spawn-args", default="", metavar="'ARGS'",
+                    help="more spawn_robots.sh arguments as one string, e.g. "
+                         "--spawn-args='--physics-rate 100 --exchange-rate 20'")
     args = ap.parse_args(argv)
+    args.spawn_args = shlex.split(args.spawn_args)
     out = Path(args.out or tempfile.mkdtemp(prefix="lf_bench_"))
     out.mkdir(parents=True, exist_ok=True)
     domain = args.domain if args.domain is not None else int(os.environ.get("ROS_DOMAIN_ID",
@@ -203,7 +211,7 @@ def main(argv: list[str] | None = None) -> int:
     results = []
     for n in args.n:
         for mode in args.modes:
-            r = run_one(n, mode, args.duration, out, domain)
+            r = run_one(n, mode, args.duration, out, domain, args.spawn_args)
             results.append(r)
             lat = r["latency_ms"]["pose_to_cmd_vel"]
             sim = r["processes"].get("simulator", {})

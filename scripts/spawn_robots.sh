@@ -4,7 +4,7 @@
 #   scripts/spawn_robots.sh N [--world FILE] [--params FILE] [--bag DIR | --no-bag]
 #                             [--duration S] [--rtf X | --lockstep] [--out DIR]
 #                             [--physics-rate HZ] [--mocap-rate HZ] [--timeout S]
-#                             [--composed]
+#                             [--composed] [--exchange-rate HZ]
 #
 #   N             number of robots; must match the world, or the world uses robots: {generate}
 #   --world       world file (default worlds/sec6_l_corridor.yaml)
@@ -18,6 +18,9 @@
 #   --timeout S   wall-clock limit of the whole run (default none)
 #   --composed    simulator, mocap, sensor and the N controllers in one process and one
 #                 executor (the same nodes; the recorder stays apart)
+#   --exchange-rate HZ  rate of /clock, odom, tick_done and cmd_vel latching (default: lockstep
+#                 10 Hz at 50 Hz physics and T = 0.5 s, see docs/ROS_STACK.md; free-running
+#                 the physics rate); physics integrates in between with the held commands
 #
 # Runs until the simulator reports finish, stuck or duration, then stops every process (SIGINT,
 # then SIGTERM, then SIGKILL to each process group) and prints one line:
@@ -27,7 +30,7 @@
 set -euo pipefail
 ROOT=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 
-usage() { sed -n '2,25p' "${BASH_SOURCE[0]}" | sed 's/^# \{0,1\}//'; }
+usage() { sed -n '2,28p' "${BASH_SOURCE[0]}" | sed 's/^# \{0,1\}//'; }
 die() { echo "spawn_robots: $*" >&2; exit 2; }
 
 [ $# -ge 1 ] || { usage >&2; exit 2; }
@@ -36,6 +39,7 @@ N=$1; shift
 [[ "$N" =~ ^[1-9][0-9]*$ ]] || die "N must be a positive integer, got '$N'"
 WORLD="$ROOT/worlds/sec6_l_corridor.yaml"; USER_PARAMS=""; BAG=""; NO_BAG=""; DURATION=0
 RTF=1.0; LOCKSTEP=""; OUT=""; PHYSICS=50.0; MOCAP_RATE=""; TIMEOUT=0; COMPOSED=""
+EXCHANGE_RATE=""
 while [ $# -gt 0 ]; do
   case "$1" in
     --world) WORLD=$2; shift 2 ;;
@@ -50,6 +54,7 @@ while [ $# -gt 0 ]; do
     --mocap-rate) MOCAP_RATE=$2; shift 2 ;;
     --timeout) TIMEOUT=$2; shift 2 ;;
     --composed) COMPOSED=1; shift ;;
+    --exchange-rate) EXCHANGE_RATE=$2; shift 2 ;;
     -h|--help) usage; exit 0 ;;
     *) die "unknown option '$1' (see --help)" ;;
   esac
@@ -85,6 +90,7 @@ PREP=(--world "$WORLD" --n "$N" --out "$RUN" --rtf "$RTF" --physics-rate "$PHYSI
       --duration "$DURATION")
 [ -n "$LOCKSTEP" ] && PREP+=(--lockstep)
 [ -n "$MOCAP_RATE" ] && PREP+=(--mocap-rate "$MOCAP_RATE")
+[ -n "$EXCHANGE_RATE" ] && PREP+=(--exchange-rate "$EXCHANGE_RATE")
 python -m lf_sim.launch_tools prepare "${PREP[@]}" >"$RUN/robots.txt" || exit 2
 
 PARAMS=(--params-file "$RUN/params.yaml")

@@ -11,6 +11,7 @@ import subprocess
 
 import numpy as np
 import pytest
+import yaml
 
 rclpy = pytest.importorskip("rclpy")
 
@@ -60,13 +61,16 @@ def test_stack_bag_opens_in_rosbags_with_only_its_embedded_definitions(stack_run
         types = {c.topic: c.msgtype for c in reader.connections}
     info = read_metadata(bag)
     assert sum(counts.values()) == info["message_count"]
+    sim = yaml.safe_load((stack_run / "params.yaml").read_text())["simulator"]["ros__parameters"]
+    gt_rate = sim["ground_truth_rate"] or sim["exchange_rate"] or sim["physics_rate"]
+    gt_ticks = round(sim["physics_rate"] / gt_rate)       # spawn_robots: the mocap rate
     for robot in status["robots"]:
         assert types[f"/{robot}/ground_truth"] == "nav_msgs/msg/Odometry"
         assert types[f"/{robot}/observation"] == "lf_msgs/msg/LocalObservation"
         assert types[f"/{robot}/control_state"] == "lf_msgs/msg/ControlState"
-        # every physics tick's ground truth is in the bag (lockstep: nothing may be missed):
-        # the states at t_0 .. t_ticks (the simulator publishes the final state too)
-        assert counts[f"/{robot}/ground_truth"] == status["ticks"] + 1
+        # every ground truth the simulator published is in the bag (lockstep: nothing may be
+        # missed): the states at 0, 1, 2, ... ground-truth periods up to the final state
+        assert counts[f"/{robot}/ground_truth"] == status["ticks"] // gt_ticks + 1
     assert counts["/clock"] == counts["/robot_1/ground_truth"]
 
 

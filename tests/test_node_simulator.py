@@ -279,3 +279,63 @@ def test_deterministic_in_lockstep(ros_context, executor, tmp_path):
         fake.destroy_node()
         return out
     assert_allclose(run_once(), run_once(), atol=0)
+
+
+def test_exchange_rate_holds_commands_over_physics_ticks(ros_context, executor, tmp_path):
+    """At a 10 Hz exchange with 50 Hz physics: odom every 0.1 s, the latched command held for
+    five limiter ticks, the same result as the pure kinematics tick by tick."""
+    world = make_world(tmp_path, [('robot_1', 0.0, 0.0, 0.0)])
+    sim, fake = start(ros_context, executor, world, exchange_rate=10.0)
+    ctl = FakeControllers(fake, ['robot_1'], lambda n, t: (0.5, math.sin(3 * t)))
+    gt = []
+    fake.create_subscription(Odometry, '/robot_1/ground_truth', gt.append, DATA_QOS)
+    assert spin_until(executor, lambda: ctl.last_t('robot_1') >= 2.0 and gt and
+                      conv.ns_from_time(gt[-1].header.stamp) >= 2 * 10 ** 9, 30.0)
+    stamps = [conv.ns_from_time(m.header.stamp) for m in ctl.odom['robot_1']]
+    assert stamps[:4] == [0, 100_000_000, 200_000_000, 300_000_000]
+    assert [conv.ns_from_time(m.header.stamp) for m in gt[:3]] == stamps[:3]
+    assert sim.k == 5 * (len(stamps) - 1), 'five physics ticks per exchange'
+    s = UnicycleState.at_rest([[0.0, 0.0, 0.0]])
+    for k in range(20):
+        cmd = (0.5, math.sin(3 * k * 0.1))           # latched at the exchange t = k 0.1 s
+        for _ in range(5):
+            s = step(s, [cmd[0]], [cmd[1]], DT, KobukiLimits())
+    msg = next(m for m in ctl.odom['robot_1'] if conv.ns_from_time(m.header.stamp) == 2 * 10 ** 9)
+    _, x, y, yaw = conv.pose_from_odometry(msg)
+    assert_allclose([x, y, yaw], [s.x[0], s.y[0], s.yaw[0]], atol=1e-9)
+
+
+def test_ground_truth_and_clock_rates_thin_only_their_topics(ros_context, executor, tmp_path):
+    world = make_world(tmp_path, [('robot_1', 0.0, 0.0, 0.0)])
+    sim, fake = start(ros_context, executor, world, ground_truth_rate=10.0, clock_rate=10.0)
+    ctl = FakeControllers(fake, ['robot_1'], lambda n, t: (0.3, 0.0))
+    gt, clocks = [], []
+    fake.create_subscription(Odometry, '/robot_1/ground_truth', gt.append, DATA_QOS)
+    fake.create_subscription(Clock, '/clock', clocks.append, CLOCK_QOS)
+    assert spin_until(executor, lambda: ctl.last_t('robot_1') >= 1.0 and len(gt) >= 10, 30.0)
+    assert [conv.ns_from_time(m.header.stamp) for m in gt[:4]] == [0, 10 ** 8, 2 * 10 ** 8,
+                                                                   3 * 10 ** 8]
+    assert clocks and all(conv.ns_from_time(m.clock) % 10 ** 8 == 0 for m in clocks)
+    odom = [conv.ns_from_time(m.header.stamp) for m in ctl.odom['robot_1'][:3]]
+    assert odom == [0, 20_000_000, 40_000_000], 'odom still every physics tick'
+
+
+def test_max_duration_rounds_up_to_an_exchange(ros_context, executor, tmp_path):
+    world = make_world(tmp_path, [('robot_1', 0.0, 0.0, 0.0)])
+    sim, fake = start(ros_context, executor, world, max_duration=0.45, exchange_rate=10.0)
+    FakeControllers(fake, ['robot_1'], lambda n, t: None)
+    assert spin_until(executor, lambda: sim.finished, 30.0)
+    assert sim.final_status['sim_time'] == pytest.approx(0.5)
+
+
+@pytest.mark.parametrize('name, value', [('exchange_rate', 15.0),     # 0.0667 s: not whole ticks
+                                         ('exchange_rate', 4.0),      # 0.25 s: does not divide T
+                                         ('ground_truth_rate', 20.0),   # faster than the exchange
+                                         ('clock_rate', 20.0)])
+def test_exchange_and_ground_truth_rates_are_checked(ros_context, tmp_path, name, value):
+    world = make_world(tmp_path, [('robot_1', 0.0, 0.0, 0.0)])
+    overrides = [Parameter('world_file', value=world), Parameter(name, value=value)]
+    if name in ('ground_truth_rate', 'clock_rate'):
+        overrides.append(Parameter('exchange_rate', value=10.0))
+    with pytest.raises(NodeConfigError, match=name):
+        Simulator(context=ros_context, parameter_overrides=overrides)

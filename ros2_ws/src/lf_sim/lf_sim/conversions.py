@@ -20,7 +20,7 @@ from rosgraph_msgs.msg import Clock
 __all__ = [
     "time_from_ns", "ns_from_time", "clock_msg", "yaw_to_quaternion", "quaternion_to_yaw",
     "twist_to_command", "odometry_msg", "pose_stamped_msg", "pose_from_pose_stamped",
-    "pose_from_odometry", "observation_msg",
+    "pose_from_odometry", "observation_msg", "fill_odometry",
 ]
 
 _NS = 1_000_000_000
@@ -69,6 +69,21 @@ def odometry_msg(ns: int, frame_id: str, child_frame_id: str, x: float, y: float
     msg.twist.twist.linear.x = float(v)
     msg.twist.twist.angular.z = float(w)
     return msg
+
+
+def fill_odometry(msg: Odometry, stamp: Time, x: float, y: float, yaw: float, v: float,
+                  w: float) -> None:
+    """Refill an Odometry made by `odometry_msg` (frames kept) with a new stamp, pose, twist."""
+    msg.header.stamp = stamp
+    p = msg.pose.pose
+    p.position.x = float(x)
+    p.position.y = float(y)
+    q = p.orientation
+    q.z = math.sin(0.5 * float(yaw))
+    q.w = math.cos(0.5 * float(yaw))
+    t = msg.twist.twist
+    t.linear.x = float(v)
+    t.angular.z = float(w)
 
 
 def pose_stamped_msg(ns: int, frame_id: str, x: float, y: float, yaw: float) -> PoseStamped:

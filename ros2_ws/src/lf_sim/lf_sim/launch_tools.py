@@ -23,7 +23,8 @@ from typing import Any, Sequence
 
 import yaml
 
-__all__ = ["resolve_world", "mocap_rate_for", "node_parameters", "leader_arguments",
+__all__ = ["resolve_world", "mocap_rate_for", "exchange_rate_for", "ground_truth_rate_for",
+           "node_parameters", "leader_arguments",
            "write_params", "main"]
 
 
@@ -87,18 +88,63 @@ def mocap_rate_for(physics_rate: float, T: float, max_rate: float = 20.0) -> flo
     return 1.0 / T
 
 
+def exchange_rate_for(physics_rate: float, T: float, *, lockstep: bool,
+                      max_period: float = 0.1, min_per_period: int = 5) -> float:
+    """Return the default exchange rate [Hz] of the simulator with the controllers.
+
+    Free-running: the physics rate (the controller's free-running braking plan allows for three
+    odometry intervals of lag, so it wants them short). Lockstep: the slowest rate whose period
+    is a whole number of physics ticks, divides T, is at most ``max_period`` (real Kobuki drivers
+    take cmd_vel at 10-20 Hz) and leaves at least ``min_per_period`` exchanges per period T:
+    10 Hz for 50 Hz physics and T = 0.5 s, the physics rate for T = 0.1 s.
+    """
+    if not lockstep:
+        return float(physics_rate)
+    dt = Fraction(1, 1) / Fraction(physics_rate).limit_denominator(10 ** 6)
+    n_ticks = Fraction(T).limit_denominator(10 ** 6) / dt
+    if n_ticks.denominator != 1:
+        raise ValueError(f"T = {T} s is not a whole number of physics ticks at {physics_rate} Hz")
+    ticks = int(n_ticks)
+    best = 1
+    for k in range(1, ticks + 1):
+        if ticks % k == 0 and float(k * dt) <= max_period + 1e-12 \
+                and ticks // k >= min_per_period:
+            best = k
+    return float(1 / (best * dt))
+
+
+def ground_truth_rate_for(exchange_rate: float, mocap_rate: float) -> float:
+    """Return the simulator's ``ground_truth_rate``: the mocap rate when its period is a whole
+    number of exchanges, else 0 (every exchange)."""
+    ratio = Fraction(exchange_rate).limit_denominator(10 ** 6) / \
+        Fraction(mocap_rate).limit_denominator(10 ** 6)
+    return float(mocap_rate) if ratio.denominator == 1 else 0.0
+
+
 def _core_values(params: Any) -> dict[str, float]:
     return {f.name: float(getattr(params, f.name)) for f in dataclasses.fields(params)}
 
 
 def node_parameters(world_path: str, world: Any, *, lockstep: bool, physics_rate: float,
                     real_time_factor: float, mocap_rate: float | None, run_dir: str,
-                    max_duration: float = 0.0, bag_dir: str = "") -> dict[str, dict]:
-    """Return the params-file mapping {node: {"ros__parameters": {...}}} for one run."""
+                    max_duration: float = 0.0, bag_dir: str = "",
+                    exchange_rate: float | None = None) -> dict[str, dict]:
+    """Return the params-file mapping {node: {"ros__parameters": {...}}} for one run.
+
+    ``exchange_rate`` None picks `exchange_rate_for`; the simulator's ground truth and /clock
+    go out at the mocap rate (`ground_truth_rate_for`), and each controller is told the exchange
+    period and the physics tick (its lockstep braking plan, ``lf_nav.drive.lockstep_lag``).
+    """
     from lf_nav.core.params import PRESETS
     core = _core_values(world.params)
     rate = mocap_rate or mocap_rate_for(physics_rate, world.params.T)
+    exchange = exchange_rate or exchange_rate_for(physics_rate, world.params.T,
+                                                  lockstep=lockstep)
     sim = {"world_file": world_path, "physics_rate": float(physics_rate),
+           "exchange_rate": float(exchange),
+           "ground_truth_rate": ground_truth_rate_for(exchange, rate),
+           # /clock with the ground truth: no lf node reads ROS time (they use the stamps).
+           "clock_rate": ground_truth_rate_for(exchange, rate),
            "real_time_factor": float(real_time_factor), "lockstep": bool(lockstep),
            "max_duration": float(max_duration),
            "status_file": str(Path(run_dir) / "status.json"),
@@ -108,6 +154,7 @@ def node_parameters(world_path: str, world: Any, *, lockstep: bool, physics_rate
     sensor = {"use_sim_time": True, "world_file": world_path, "lockstep": bool(lockstep),
               "n_rays": int(world.n_rays), "circles": bool(world.circles_mode), **core}
     controller = {"use_sim_time": True, "lockstep": bool(lockstep), "role": "follower",
+                  "physics_tick": 1.0 / float(physics_rate), "odom_interval": 1.0 / exchange,
                   "use_circles": bool(world.circles_mode), **core}
     if world.params_source in PRESETS:
         controller["preset"] = world.params_source
@@ -142,6 +189,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--rtf", type=float, default=1.0)
     p.add_argument("--physics-rate", type=float, default=50.0)
     p.add_argument("--mocap-rate", type=float)
+    p.add_argument("--exchange-rate", type=float)
     p.add_argument("--duration", type=float, default=0.0)
     s = sub.add_parser("summary", help="one-line outcome from DIR/status.json")
     s.add_argument("status")
@@ -156,7 +204,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         mapping = node_parameters(path, world, lockstep=args.lockstep,
                                   physics_rate=args.physics_rate, real_time_factor=args.rtf,
                                   mocap_rate=args.mocap_rate, run_dir=args.out,
-                                  max_duration=args.duration)
+                                  max_duration=args.duration,
+                                  exchange_rate=args.exchange_rate)
     except (ValueError, WorldError) as e:
         print(f"spawn_robots: {e}", file=sys.stderr)
         return 2

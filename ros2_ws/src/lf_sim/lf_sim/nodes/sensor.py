@@ -68,6 +68,9 @@ class Sensor(Node):
         for i, r in enumerate(self.names):
             make_subscription(self, PoseStamped, f'/mocap/{r}/pose',
                                      lambda m, i=i: self._on_pose(i, m), DATA_QOS)
+        # Warm up the compiled core (numba loads or compiles on first call) before t = 0.
+        observe(world.positions, world.yaws, 0, self.obstacles, self.params, self.n_rays,
+                circles=self.circles)
         self.get_logger().info(f'{self.n} robots, {len(self.obstacles.segments)} obstacle '
                                f'edges + {len(self.obstacles.circles)} circles, {self.n_rays} '
                                f'rays, circles mode {self.circles}, d_s = {self.params.d_s:g} m,'

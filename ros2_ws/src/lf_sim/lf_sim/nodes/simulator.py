@@ -1,10 +1,13 @@
 """``lf_sim simulator``: N Kobuki-like unicycles, the owner of sim time (/clock).
 
 Reads the world file (``lf_sim.model.world.load_world``), integrates each robot's
-``/<robot>/cmd_vel`` with ``lf_sim.kinematics.step`` at ``physics_rate`` Hz and publishes
-``/clock``, ``/<robot>/odom`` (frame ``<robot>/odom``, origin = initial pose) and
-``/<robot>/ground_truth`` (frame ``world``). Lockstep and free-running modes follow the lockstep
-protocol of docs/ARCHITECTURE.md.
+``/<robot>/cmd_vel`` with ``lf_sim.kinematics.step`` at ``physics_rate`` Hz and, every exchange
+(``exchange_rate`` Hz, a whole number of physics ticks; default: every tick), publishes
+``/<robot>/odom`` (frame ``<robot>/odom``, origin = initial pose), at ``clock_rate`` ``/clock``
+and at ``ground_truth_rate`` ``/<robot>/ground_truth`` (frame ``world``). Between two exchanges the
+commands latched at the exchange are held (zero-order hold) through the acceleration limiter,
+tick by tick. Lockstep and free-running modes follow the lockstep protocol of
+docs/ARCHITECTURE.md, with the exchange period as its step.
 
 Every tick it detects physical contacts (robot-robot centre distance < ``contact_distance``;
 robot-obstacle: centre inside an obstacle or closer than ``robot_radius`` to its boundary) and
@@ -43,6 +46,19 @@ from lf_sim.nodes._common import (CLOCK_QOS, DATA_QOS, STATUS_QOS, NodeConfigErr
 _NS = 1_000_000_000
 
 
+def _period_ns(name: str, rate: float, default_ns: int, unit_ns: int, unit: str,
+               divides_ns: int | None = None) -> int:
+    """Period [ns] of a rate parameter (0 = ``default_ns``), a multiple of ``unit_ns`` that
+    divides ``divides_ns`` (T) when given; `NodeConfigError` naming the parameter otherwise."""
+    period = int(round(_NS / rate)) if rate > 0 else default_ns
+    if period % unit_ns or (divides_ns is not None and divides_ns % period):
+        raise NodeConfigError(
+            f"parameter {name!r} = {rate:g} Hz: its period must be a whole number of {unit} "
+            f'({unit_ns / _NS:g} s)'
+            + (f' and divide T = {divides_ns / _NS:g} s' if divides_ns is not None else ''))
+    return period
+
+
 class Simulator(Node):
     """The kinematic simulator node (see the module docstring)."""
 
@@ -66,7 +82,7 @@ class Simulator(Node):
         self.cmd = np.zeros((self.n, 2))
         self.cmd_ns = np.full(self.n, -1, dtype=np.int64)   # sim time of the last cmd_vel
         self.tick_done = np.zeros(self.n, dtype=bool)
-        self.k = 0                       # physics tick index; sim time t_k = k dt
+        self.k = 0                       # physics tick index; sim time t = k dt
         self.started = False
         self.finished = False
         self.exit_code = 0
@@ -84,10 +100,22 @@ class Simulator(Node):
             cols = ','.join(f'{r}_x,{r}_y,{r}_yaw' for r in self.names)
             self.traj.write(f't,{cols}\n')
 
+        # Warm up the compiled core (numba loads or compiles on first call) before t = 0.
+        x0 = self.state.positions
+        neighbor_graph(x0, sensing_graph(x0, self.obstacles, self.params), self.params)
+        if self.has_obstacles:
+            point_obstacle_distance(x0, self.obstacles)
+
         self.clock_pub = make_publisher(self, Clock, '/clock', CLOCK_QOS)
         self.status_pub = make_publisher(self, String, '/sim/status', STATUS_QOS)
         self.odom_pubs = [make_publisher(self, Odometry, f'/{r}/odom', DATA_QOS)
                           for r in self.names]
+        # One message object per robot and topic, refilled at each exchange (publish()
+        # serializes at once, so reusing them is safe and saves building ~10 sub-messages).
+        self.odom_msgs = [conv.odometry_msg(0, f'{r}/odom', f'{r}/base_link', 0, 0, 0, 0, 0)
+                          for r in self.names]
+        self.gt_msgs = [conv.odometry_msg(0, 'world', f'{r}/base_link', 0, 0, 0, 0, 0)
+                        for r in self.names]
         self.gt_pubs = [make_publisher(self, Odometry, f'/{r}/ground_truth', DATA_QOS)
                         for r in self.names]
         # cmd_vel subscriptions are created before tick_done ones: the executor serves ready
@@ -112,7 +140,8 @@ class Simulator(Node):
         self.tick_timer = None
         self.watch_timer = self.create_timer(0.05, self._watch)
         self.get_logger().info(
-            f'world {w.name!r}: {self.n} robots, physics {self.physics_rate:g} Hz, '
+            f'world {w.name!r}: {self.n} robots, physics {self.physics_rate:g} Hz, exchange '
+            f'{_NS / self.exchange_ns:g} Hz, ground truth {_NS / self.gt_ns:g} Hz, '
             + ('lockstep' if self.lockstep else f'real_time_factor {self.rtf:g}')
             + f', T = {self.params.T:g} s, max {self.max_ticks * self.dt_ns / _NS:g} s sim')
 
@@ -175,6 +204,19 @@ class Simulator(Node):
         self.status_file = d(self, 'status_file', '', 'write the final status JSON here')
         self.trajectory_file = d(self, 'trajectory_file', '',
                                  'append ground truth every control period T to this CSV')
+        exchange_rate = d(self, 'exchange_rate', 0.0,
+                          'rate of the exchange with the controllers: /clock, odom, (lockstep) '
+                          'tick_done and the latching of cmd_vel; a whole number of physics '
+                          'ticks that divides T; 0 = physics_rate', lo=0.0, hi=10000.0,
+                          unit='Hz')
+        gt_rate = d(self, 'ground_truth_rate', 0.0,
+                    'rate of /<robot>/ground_truth (what mocap needs); a whole number of '
+                    'exchanges that divides T; 0 = every exchange', lo=0.0, hi=10000.0,
+                    unit='Hz')
+        clock_rate = d(self, 'clock_rate', 0.0,
+                       'rate of /clock; a whole number of exchanges; 0 = every exchange (the '
+                       'lf nodes take time from message stamps, so a slower /clock only '
+                       'coarsens the other nodes\' ROS time)', lo=0.0, hi=10000.0, unit='Hz')
         self.dt_ns = int(round(_NS / self.physics_rate))
         self.T_ns = int(round(_NS * self.params.T))
         if self.T_ns % self.dt_ns:
@@ -182,8 +224,17 @@ class Simulator(Node):
                 f"parameter 'physics_rate' = {self.physics_rate:g} Hz: the control period "
                 f'T = {self.params.T:g} s must be a whole number of physics ticks')
         self.ticks_per_T = self.T_ns // self.dt_ns
+        self.exchange_ns = _period_ns('exchange_rate', exchange_rate, self.dt_ns, self.dt_ns,
+                                      'physics ticks', self.T_ns)
+        self.substeps = self.exchange_ns // self.dt_ns
+        self.gt_ns = _period_ns('ground_truth_rate', gt_rate, self.exchange_ns,
+                                self.exchange_ns, 'exchanges', self.T_ns)
+        self.clock_ns = _period_ns('clock_rate', clock_rate, self.exchange_ns, self.exchange_ns,
+                                   'exchanges')
         if max_duration > 0.0:
-            self.max_ticks = int(math.ceil(max_duration * _NS / self.dt_ns - 1e-9))
+            # Rounded up to a whole number of exchanges: the run ends on an exchange.
+            exchanges = int(math.ceil(max_duration * _NS / self.exchange_ns - 1e-9))
+            self.max_ticks = exchanges * self.substeps
             self.duration_given = True
         else:
             self.max_ticks = self.world.max_steps * self.ticks_per_T
@@ -278,10 +329,11 @@ class Simulator(Node):
         self.wall_start = now
         self.last_warn = now
         self.get_logger().info('starting at t = 0')
+        self._check_contacts()           # the initial state counts too
         self._evaluate_period()
         self._publish_state()
         if not self.lockstep:
-            period = self.dt_ns / _NS / self.rtf
+            period = self.exchange_ns / _NS / self.rtf
             self.tick_timer = self.create_timer(period, self._free_tick)
 
     # ---------------------------------------------------------------- the tick
@@ -291,16 +343,22 @@ class Simulator(Node):
         return self.k * self.dt_ns
 
     def _advance(self) -> None:
-        """Integrate [t_k, t_k + dt) with the current commands, then publish t_{k+1}."""
-        stale = (self.cmd_ns < 0) | (self.t_ns - self.cmd_ns > self.cmd_timeout_ns)
-        cmd = np.where(stale[:, None], 0.0, self.cmd)
-        self.state = step(self.state, cmd[:, 0], cmd[:, 1], self.dt_ns / _NS, self.limits)
-        self.k += 1
+        """Integrate one exchange [t, t + exchange) with the latched commands, publish its end.
+
+        The exchange is ``substeps`` physics ticks; the commands latched at t are held for all
+        of them (each through the acceleration limiter), and contacts are checked every tick.
+        """
+        dt = self.dt_ns / _NS
+        for _ in range(self.substeps):
+            stale = (self.cmd_ns < 0) | (self.t_ns - self.cmd_ns > self.cmd_timeout_ns)
+            cmd = np.where(stale[:, None], 0.0, self.cmd)
+            self.state = step(self.state, cmd[:, 0], cmd[:, 1], dt, self.limits)
+            self.k += 1
+            self._check_contacts()
         self.tick_done[:] = False
-        # The state at t_{k+1} goes out first, so the last state of a run (the one that ends
-        # it) is in the recorded ground truth too.
+        # The state at the exchange goes out first, so the last state of a run (the one that
+        # ends it) is in the recorded ground truth too.
         self._publish_state()
-        self._check_contacts()
         if self.k % self.ticks_per_T == 0:
             self._evaluate_period()
         if not self.finished and self.k >= self.max_ticks:
@@ -309,14 +367,20 @@ class Simulator(Node):
 
     def _publish_state(self) -> None:
         ns = self.t_ns
-        self.clock_pub.publish(conv.clock_msg(ns))
+        if ns % self.clock_ns == 0:
+            self.clock_pub.publish(conv.clock_msg(ns))
         s = self.state
         ox, oy, oyaw = world_to_odom(s, self.origin)
-        for i, r in enumerate(self.names):
-            self.odom_pubs[i].publish(conv.odometry_msg(
-                ns, f'{r}/odom', f'{r}/base_link', ox[i], oy[i], oyaw[i], s.v[i], s.w[i]))
-            self.gt_pubs[i].publish(conv.odometry_msg(
-                ns, 'world', f'{r}/base_link', s.x[i], s.y[i], s.yaw[i], s.v[i], s.w[i]))
+        stamp = conv.time_from_ns(ns)
+        for i in range(self.n):
+            msg = self.odom_msgs[i]
+            conv.fill_odometry(msg, stamp, ox[i], oy[i], oyaw[i], s.v[i], s.w[i])
+            self.odom_pubs[i].publish(msg)
+        if ns % self.gt_ns == 0:
+            for i in range(self.n):
+                msg = self.gt_msgs[i]
+                conv.fill_odometry(msg, stamp, s.x[i], s.y[i], s.yaw[i], s.v[i], s.w[i])
+                self.gt_pubs[i].publish(msg)
         now = time.monotonic()
         self.wait_since = now
         self.last_republish = now
