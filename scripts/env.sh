@@ -29,6 +29,8 @@ source "$_lf_root/ros2_ws/install/local_setup.bash"
 export RMW_IMPLEMENTATION=${RMW_IMPLEMENTATION:-rmw_fastrtps_cpp}
 export ROS_AUTOMATIC_DISCOVERY_RANGE=${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}
 export LF_ROOT="$_lf_root"
+# numba's on-disk cache of the core's compiled kernels (filled by setup.sh, lf_nav.core.warmup)
+export NUMBA_CACHE_DIR=${NUMBA_CACHE_DIR:-$_lf_root/.venv/numba_cache}
 export MPLBACKEND=${MPLBACKEND:-Agg}
 unset _lf_root
 if [ -n "$_lf_nounset" ]; then set -u; fi

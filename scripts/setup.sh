@@ -101,4 +101,16 @@ if ! stamp_ok colcon "$BUILD_HASH" || [ ! -f "$ROOT/ros2_ws/install/local_setup.
   )
   stamp_set colcon "$BUILD_HASH"
 fi
+
+# 6. Compile the core's numba kernels once into numba's cache (.venv/numba_cache, the
+#    NUMBA_CACHE_DIR of env.sh), so tests and nodes do not compile at first use. numba itself
+#    recompiles a kernel whose source changed; the stamp only skips this step on a second run.
+export NUMBA_CACHE_DIR=${NUMBA_CACHE_DIR:-$VENV/numba_cache}
+WARM_HASH=$(hash_files "$ROOT"/ros2_ws/src/lf_nav/lf_nav/core/*.py)"$REQ_HASH"
+if ! stamp_ok numba "$WARM_HASH" || [ ! -d "$NUMBA_CACHE_DIR" ]; then
+  log "compiling the numba kernels (about 10 s)"
+  PYTHONPATH="$ROOT/ros2_ws/build/lf_nav${PYTHONPATH:+:$PYTHONPATH}" \
+    "$VENV/bin/python" -m lf_nav.core.warmup
+  stamp_set numba "$WARM_HASH"
+fi
 log "ready: source scripts/env.sh"

@@ -15,8 +15,8 @@ bound is a length [m]; an empty set gives +inf for that bound.
 - (49) u_bar = min of all and u_max (u_max_leader for the leader, Remark 3).
 - (50) u = u_bar v / ||v|| if ||v|| > u_bar else v (u = 0 when v = 0).
 
-Bounds are clamped at 0 from below (a negative value means the constraint is already broken;
-the robot then does not move in that direction).
+(36)-(48) run compiled (`_kernels`). Bounds are clamped at 0 from below (a negative value
+means the constraint is already broken; the robot then does not move in that direction).
 """
 
 from __future__ import annotations
@@ -26,6 +26,7 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
+from . import _kernels
 from .geometry import cross2
 
 __all__ = [
@@ -37,52 +38,31 @@ F = NDArray[np.float64]
 INF = math.inf
 
 
-def _con1(proj: F, r2: F, d_n: float) -> float:
-    behind = proj <= 0.0                                    # (38)
-    if not behind.any():
-        return INF
-    return max(0.5 * (d_n - math.sqrt(float(r2[behind].max()))), 0.0)
+def _rows(a: F) -> F:
+    """Points as a C-contiguous float64 (n, 2) array (the kernels' layout)."""
+    return np.ascontiguousarray(a, dtype=np.float64).reshape(-1, 2)
 
 
-def _con2(proj: F, nv: float) -> float:
-    front = proj > 0.0                                      # (39)
-    if not front.any():
-        return INF
-    return float(proj[front].min()) / nv
-
-
-def _col(proj: F, r2: F, d_c: float) -> float:
-    front = proj > 0.0                                      # (42)
-    if not front.any():
-        return INF
-    return max(0.5 * (math.sqrt(float(r2[front].min())) - d_c), 0.0)
-
-
-def _obs_points(points: F, d2: F, e: F, d_o: float, resolution: float) -> float:
-    b = points @ e
-    l2 = d2 - b * b
-    hit = (b > 0.0) & (l2 < d_o * d_o)
-    if not hit.any():
-        return INF
-    t = max(float((b[hit] - np.sqrt(d_o * d_o - l2[hit])).min()), 0.0)
-    if resolution > 0.0:
-        t = math.floor(t / resolution) * resolution
-    return t
+def _vec(v: F) -> F:
+    return np.ascontiguousarray(v, dtype=np.float64).reshape(2)
 
 
 def u_bar_con1(x_js: F, v: F, d_n: float) -> float:
     """Return (36) over N_ib (38) for preserved neighbours x_js (k,2) [m]."""
-    return _con1(x_js @ v, (x_js * x_js).sum(axis=1), d_n)
+    x = _rows(x_js)
+    return _kernels.con_col_bounds(x, np.ones(x.shape[0], dtype=bool), _vec(v), d_n, 0.0)[0]
 
 
 def u_bar_con2(x_js: F, v: F) -> float:
     """Return (40) over N_if (39) for preserved neighbours x_js (k,2) [m]."""
-    return _con2(x_js @ v, math.hypot(float(v[0]), float(v[1])))
+    x = _rows(x_js)
+    return _kernels.con_col_bounds(x, np.ones(x.shape[0], dtype=bool), _vec(v), 0.0, 0.0)[1]
 
 
 def u_bar_col(robots: F, v: F, d_c: float) -> float:
     """Return (43) over S_if (42), all sensed robots (n,2) [m]."""
-    return _col(robots @ v, (robots * robots).sum(axis=1), d_c)
+    x = _rows(robots)
+    return _kernels.con_col_bounds(x, np.zeros(x.shape[0], dtype=bool), _vec(v), 0.0, d_c)[2]
 
 
 def u_bar_obs_points(points: F, v: F, d_o: float, resolution: float = 0.0) -> float:
@@ -97,10 +77,7 @@ def u_bar_obs_points(points: F, v: F, d_o: float, resolution: float = 0.0) -> fl
     floor(exact / h) h. This is never larger than the exact value (conservative), and is
     exact up to h.
     """
-    nv = math.hypot(float(v[0]), float(v[1]))
-    if points.shape[0] == 0 or nv == 0.0:
-        return INF
-    return _obs_points(points, (points * points).sum(axis=1), v / nv, d_o, resolution)
+    return _kernels.obs_points_bound(_rows(points), _vec(v), d_o, resolution)
 
 
 def u_bar_obs_circles(circles: F, v: F, d_o: float) -> float:
@@ -132,23 +109,10 @@ def u_bar_los(x_js: F, points: F, v: F, d_l: float,
     clearance beyond d_l by sin theta_ij = |cross(x_ji, v)| / (||x_ji|| ||v||). theta = 0
     (moving along L_ij) leaves O_ijf empty, so u_bar_ij = inf.
 
-    `los` is the optional precomputed `potentials.los_geometry(x_js, points)`.
+    `los` is accepted for compatibility and not needed: the compiled kernel
+    (`_kernels.los_bound`) evaluates the geometry of `potentials.los_geometry` itself.
     """
-    nv2 = float(v @ v)
-    if x_js.shape[0] == 0 or points.shape[0] == 0 or nv2 == 0.0:
-        return INF
-    if los is None:
-        from .potentials import los_geometry
-        los = los_geometry(x_js, points)
-    in_d, g, dist = los
-    s = x_js[:, 0] * v[1] - x_js[:, 1] * v[0]              # v^T H x_ji = cross(x_ji, v)
-    front = in_d & (g * s[None, :] > 0.0)                   # (45)
-    dmin = np.where(front, dist, INF).min(axis=0)           # (46)
-    ok = np.isfinite(dmin)
-    if not ok.any():
-        return INF
-    sin_t = np.abs(s[ok]) / (np.sqrt((x_js[ok] ** 2).sum(axis=1)) * math.sqrt(nv2))
-    return float((np.maximum(dmin[ok] - d_l, 0.0) / sin_t).min())   # (48), (47)
+    return _kernels.los_bound(_rows(x_js), _rows(points), _vec(v), d_l)
 
 
 def input_from_bound(v: F, u_bar: float) -> F:

@@ -15,14 +15,14 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from .bounds import (_col, _con1, _con2, _obs_points, input_from_bound, u_bar_los,
-                     u_bar_obs_circles, u_bar_obs_points)
+from . import _kernels
+from .bounds import input_from_bound, u_bar_obs_circles, u_bar_obs_points
 from .deactivation import preserved_neighbors
 from .geometry import within_d_n
 from .leader import leader_direction
 from .observation import LocalObservation
 from .params import Params
-from .potentials import follower_direction, los_geometry
+from .potentials import follower_direction
 
 __all__ = ["ControlResult", "compute_input", "BOUND_KEYS"]
 
@@ -58,13 +58,14 @@ class ControlResult:
 
 def _checked(value: object, cols: int, name: str, min_rows: int = 0) -> NDArray[np.float64]:
     if (type(value) is np.ndarray and value.dtype == np.float64 and value.ndim == 2
-            and value.shape[1] == cols and value.shape[0] >= min_rows):
+            and value.shape[1] == cols and value.shape[0] >= min_rows
+            and value.flags.c_contiguous):                # the kernels' layout
         # fast path: NaN/inf propagate through the sum; a huge finite sum re-checks exactly
         if value.size == 0 or math.isfinite(float(value.sum())) or np.isfinite(value).all():
             return value
         raise ValueError(f"{name} contains NaN or inf")
     try:
-        arr = np.asarray(value, dtype=np.float64)
+        arr = np.ascontiguousarray(value, dtype=np.float64)
     except (TypeError, ValueError):
         raise ValueError(f"{name} must be a numeric array of shape (n, {cols})") from None
     if arr.size == 0 and min_rows == 0:
@@ -119,29 +120,20 @@ def compute_input(obs: LocalObservation, params: Params, *, path_body: NDArray[n
         sigma = preserved_neighbors(robots, points, p, neighbors)     # (24)
     else:
         sigma = neighbors.copy()
-    xs = robots[sigma]
-    los = los_geometry(xs, points) if xs.shape[0] and points.shape[0] else None
 
     if path_body is not None:
         path = _checked(path_body, 2, "path_body", min_rows=1)
         v = leader_direction(path, p)
         limit = p.u_max_leader
     else:
-        v = follower_direction(robots, r, sigma, points, p, los)      # (25)-(31)
+        v = follower_direction(robots, r, sigma, points, p)           # (25)-(31)
         limit = p.u_max
     if not np.isfinite(v).all():
         raise FloatingPointError(f"direction v is not finite: {v}")
 
-    nv = math.hypot(float(v[0]), float(v[1]))
-    if nv > 0.0:
-        proj = robots @ v                                             # v^T x_ji
-        proj_s, r2_s = proj[sigma], r2[sigma]
-        b_con1 = _con1(proj_s, r2_s, p.d_n)                           # (36), (38)
-        b_con2 = _con2(proj_s, nv)                                    # (40), (39)
-        b_col = _col(proj, r2, p.d_c)                                 # (43), (42)
-    else:                                                             # u = 0 anyway
-        b_con1 = _con1(np.zeros(xs.shape[0]), r2[sigma], p.d_n)
-        b_con2 = b_col = math.inf
+    # (36), (38); (40), (39); (43), (42). With v = 0 every neighbour is "behind" (v^T x_ji =
+    # 0), as (38) reads, and N_if, S_if are empty.
+    b_con1, b_con2, b_col = _kernels.con_col_bounds(robots, sigma, v, p.d_n, p.d_c)
     if use_circles:
         circles = _checked(obs.obstacle_circles, 3, "obs.obstacle_circles")
         if circles.shape[0] and np.any(circles[:, 2] <= 0.0):
@@ -153,12 +145,9 @@ def compute_input(obs: LocalObservation, params: Params, *, path_body: NDArray[n
                          - circles[None, :, 2])
             rest = points[~np.any(gap <= _ON_CIRCLE_TOL, axis=1)]
         b_obs = min(b_obs, u_bar_obs_points(rest, v, p.d_o, p.u_obs_resolution))
-    elif points.shape[0] and nv > 0.0:                                # (44)
-        d2 = (points * points).sum(axis=1)
-        b_obs = _obs_points(points, d2, v / nv, p.d_o, p.u_obs_resolution)
-    else:
-        b_obs = math.inf
-    b_los = u_bar_los(xs, points, v, p.d_l, los)                      # (45)-(48)
+    else:                                                             # (44)
+        b_obs = _kernels.obs_points_bound(points, v, p.d_o, p.u_obs_resolution)
+    b_los = _kernels.los_bound(robots[sigma], points, v, p.d_l)       # (45)-(48)
     u_bar = min(b_con1, b_con2, b_col, b_obs, b_los, limit)           # (49)
     u = input_from_bound(v, u_bar)                                    # (50)
     if not (math.isfinite(u[0]) and math.isfinite(u[1])):

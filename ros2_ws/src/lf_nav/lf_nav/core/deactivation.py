@@ -28,7 +28,8 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from .geometry import ROUNDOFF, cross2, point_segment_distance, within_d_n
+from . import _kernels
+from .geometry import ROUNDOFF, cross2, within_d_n
 from .params import Params
 
 __all__ = ["preserved_neighbors", "in_T", "in_T_bar", "triple_geometry"]
@@ -124,37 +125,9 @@ def preserved_neighbors(robots: NDArray[np.float64], obstacle_points: NDArray[np
     if idx.size < 2:
         return sigma
     p = params
-    xn = robots[idx]
-    r2 = (xn * xn).sum(axis=1)
-    rj2 = r2[:, None]                                   # row a: j, column b: m
-    dot = xn @ xn.T                                     # x_ji . x_mi
-    cr = np.multiply.outer(xn[:, 0], xn[:, 1]) - np.multiply.outer(xn[:, 1], xn[:, 0])
-    d2_jm = (rj2 + r2[None, :]) - 2.0 * dot
-    # (18) for (i, j, m) or (j, i, m): both orientations, i.e. cr != 0 (diagonal: cr = 0)
-    cand = (cr * cr <= (p.d_del * p.d_del) * rj2) & (dot > 0.0) & (dot < rj2) & (cr != 0.0)
-    lo_n2, hi_c2 = (p.d_n - p.eps_n) ** 2, (p.d_c + p.eps_c) ** 2
-    d_n2, d_c2 = (p.d_n + ROUNDOFF) ** 2, p.d_c * p.d_c   # (19) with the N_i allowance
-    long_ = r2 >= lo_n2                                 # ||x_ij|| in [d_n - eps_n, d_n]
-    if long_.any():                                     # Remark 2's (22), both triples
-        short_m = (r2 > d_c2) & (r2 < hi_c2)
-        long_jm = d2_jm >= lo_n2
-        short_jm = (d2_jm > d_c2) & (d2_jm < hi_c2)
-        tbar = long_[:, None] & (((cr > 0.0) & long_jm & short_m[None, :])
-                                 | ((cr < 0.0) & long_[None, :] & short_jm))
-        cand |= tbar
-    cand &= d2_jm <= d_n2                               # (19): (j, m) within d_n
-    if not cand.any():
-        return sigma
-    a, b = np.nonzero(cand)
-    if obstacle_points.shape[0]:
-        # (19): (j, m) in E_n needs L_jm clear of i's detected points by d_l. Only points in
-        # the bounding box of the candidate segments, grown by d_l, can be closer than d_l.
-        ends = np.concatenate([xn[a], xn[b]])
-        lo, hi = ends.min(axis=0) - p.d_l, ends.max(axis=0) + p.d_l
-        o = obstacle_points
-        o = o[(o[:, 0] >= lo[0]) & (o[:, 0] <= hi[0]) & (o[:, 1] >= lo[1]) & (o[:, 1] <= hi[1])]
-        if o.shape[0]:
-            clear = point_segment_distance(o, xn[a], xn[b]).min(axis=0) >= p.d_l
-            a = a[clear]
-    sigma[idx[a]] = False
+    xn = np.ascontiguousarray(robots[idx], dtype=np.float64)
+    pts = np.ascontiguousarray(obstacle_points, dtype=np.float64).reshape(-1, 2)
+    drop = _kernels.deactivated(xn, pts, p.d_n, p.d_c, p.d_l, p.d_del, p.eps_n, p.eps_c,
+                                ROUNDOFF)                      # (18), (19), (21)-(24)
+    sigma[idx[drop]] = False
     return sigma

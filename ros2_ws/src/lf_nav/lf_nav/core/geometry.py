@@ -8,13 +8,16 @@ the projection of p on the line orthogonal to q, so ||phi(x_mi, x_ji)|| = |x_mi^
 ||x_ji|| is the distance of x_m from the line through x_i and x_j. Note
 p^T H q = q_x p_y - q_y p_x = cross(q, p).
 
-All functions are frame-agnostic (any one Cartesian frame, [m]) and vectorized.
+All functions are frame-agnostic (any one Cartesian frame, [m]) and vectorized; the distance
+loops are compiled (`_kernels`, scalar forms `point_segment_dist` & co.).
 """
 
 from __future__ import annotations
 
 import numpy as np
 from numpy.typing import NDArray
+
+from . import _kernels
 
 __all__ = [
     "H", "cross2", "phi", "phi_norm", "rotation", "point_segment_distance",
@@ -61,17 +64,15 @@ def rotation(yaw: float) -> NDArray[np.float64]:
     return np.array([[c, -s], [s, c]])
 
 
+def _pts(a: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Points as a C-contiguous float64 (n, 2) array (the kernels' layout)."""
+    return np.ascontiguousarray(a, dtype=np.float64).reshape(-1, 2)
+
+
 def point_segment_distance(points: NDArray[np.float64], a: NDArray[np.float64],
                            b: NDArray[np.float64]) -> NDArray[np.float64]:
     """Return the distances of points (n,2) to segments L(a_k, b_k), a, b (m,2): shape (n, m)."""
-    ab = b - a                                           # (m,2)
-    ap = points[:, None, :] - a[None, :, :]              # (n,m,2)
-    den = np.sum(ab * ab, axis=-1)                       # (m,)
-    safe = np.where(den > 0.0, den, 1.0)
-    t = np.clip(np.sum(ap * ab[None], axis=-1) / safe, 0.0, 1.0)
-    t = np.where(den > 0.0, t, 0.0)
-    d = ap - t[..., None] * ab[None]
-    return np.sqrt(np.sum(d * d, axis=-1))
+    return _kernels.point_segment_distances(_pts(points), _pts(a), _pts(b))
 
 
 def segment_points_distance(p: NDArray[np.float64], q: NDArray[np.float64],
@@ -87,15 +88,7 @@ def segments_segments_distance(p: NDArray[np.float64], q: NDArray[np.float64],
 
     0 where two segments cross; otherwise the smallest endpoint-to-segment distance.
     """
-    d = np.minimum(point_segment_distance(p, a, b), point_segment_distance(q, a, b))
-    d = np.minimum(d, np.minimum(point_segment_distance(a, p, q),
-                                 point_segment_distance(b, p, q)).T)
-    pq = (q - p)[:, None, :]
-    o1, o2 = cross2(pq, a[None] - p[:, None]), cross2(pq, b[None] - p[:, None])
-    ba = (b - a)[None, :, :]
-    o3, o4 = cross2(ba, p[:, None] - a[None]), cross2(ba, q[:, None] - a[None])
-    crossing = (o1 * o2 < 0.0) & (o3 * o4 < 0.0)
-    return np.where(crossing, 0.0, d)
+    return _kernels.segments_segments_distances(_pts(p), _pts(q), _pts(a), _pts(b))
 
 
 def segments_circles_distance(p: NDArray[np.float64], q: NDArray[np.float64],
@@ -107,11 +100,8 @@ def segments_circles_distance(p: NDArray[np.float64], q: NDArray[np.float64],
     inside the disc has distance r - (largest distance from the centre, attained at an
     endpoint); a segment meeting the boundary has distance 0.
     """
-    c, r = circles[:, :2], circles[None, :, 2]
-    dmin = point_segment_distance(c, p, q).T                       # (K, C)
-    dmax = np.maximum(np.linalg.norm(c[None] - p[:, None], axis=-1),
-                      np.linalg.norm(c[None] - q[:, None], axis=-1))
-    return np.where(dmin >= r, dmin - r, np.where(dmax <= r, r - dmax, 0.0))
+    c = np.ascontiguousarray(circles, dtype=np.float64).reshape(-1, 3)
+    return _kernels.segments_circles_distances(_pts(p), _pts(q), c)
 
 
 def segment_segment_distance(p: NDArray[np.float64], q: NDArray[np.float64],

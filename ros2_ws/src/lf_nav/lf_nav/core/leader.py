@@ -15,11 +15,12 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
+from . import _kernels
 from .geometry import rotation
 from .params import Params
 
-__all__ = ["path_to_body", "arc_length_of", "project_on_path", "point_at_arc_length",
-           "leader_direction"]
+__all__ = ["path_to_body", "arc_length_of", "arc_lengths_of", "project_on_path",
+           "point_at_arc_length", "leader_direction"]
 
 F = NDArray[np.float64]
 _TIE = 1e-12
@@ -41,19 +42,6 @@ def _segments(path: F) -> tuple[F, F, F, F]:
     return a, seg, length, s0
 
 
-def _project(point: F, a: F, seg: F, length: F, s0: F) -> tuple[float, float]:
-    l2 = length * length
-    pos = l2 > 0.0
-    t = ((point - a) * seg).sum(axis=1) / np.where(pos, l2, 1.0)
-    t = np.where(pos, np.minimum(np.maximum(t, 0.0), 1.0), 0.0)
-    diff = a + t[:, None] * seg - point
-    d = np.sqrt((diff * diff).sum(axis=1))
-    arc = s0[:-1] + t * length
-    best = np.flatnonzero(d <= d.min() + _TIE)
-    k = best[arc[best].argmax()]
-    return float(arc[k]), float(d[k])
-
-
 def project_on_path(point: F, path: F) -> tuple[float, float]:
     """Return (arc length, distance) of the closest point of the polyline to `point`.
 
@@ -63,12 +51,22 @@ def project_on_path(point: F, path: F) -> tuple[float, float]:
     point = np.asarray(point, dtype=np.float64).reshape(2)
     if path.shape[0] == 1:
         return 0.0, float(np.linalg.norm(point - path[0]))
-    return _project(point, *_segments(path))
+    arc, dist = _kernels.project_on_polyline(point.reshape(1, 2), path, _TIE)
+    return float(arc[0]), float(dist[0])
 
 
 def arc_length_of(point: F, path: F) -> float:
     """Return the arc length [m] of the projection of `point` on the polyline `path`."""
     return project_on_path(point, path)[0]
+
+
+def arc_lengths_of(points: F, path: F) -> F:
+    """Return `arc_length_of` for each of the points (n,2) at once: (n,) [m]."""
+    pts = np.ascontiguousarray(points, dtype=np.float64).reshape(-1, 2)
+    path = np.ascontiguousarray(path, dtype=np.float64).reshape(-1, 2)
+    if path.shape[0] == 1:
+        return np.zeros(pts.shape[0])
+    return _kernels.project_on_polyline(pts, path, _TIE)[0]
 
 
 def _point_at(a: F, seg: F, length: F, s0: F, s: float) -> F:
@@ -137,7 +135,7 @@ def leader_direction(path_body: F, params: Params) -> F:
         tx, ty = tgt
     else:
         geo = _segments(path)
-        s_star, _ = _project(np.zeros(2), *geo)
+        s_star = arc_length_of(np.zeros(2), path)
         if s_star >= float(geo[3][-1]) - _TIE:
             return np.zeros(2)
         tx, ty = (float(c) for c in _point_at(*geo, s_star + params.leader_lookahead))

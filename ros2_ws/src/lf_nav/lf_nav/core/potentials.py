@@ -13,7 +13,8 @@
 - Psi_coh = sum_{j in S_i} Phi_coh(||x_i - x_j||), Phi_coh = (z - d_n)^2 / 2 for z > d_n, only
   when O_i is empty (31).
 
-All gradients are analytic. Functions take x_i explicitly (the controller passes x_i = 0 in
+All gradients are analytic; the hot path (`follower_direction`, the gradients of (28), (29))
+runs compiled (`_kernels`). Functions take x_i explicitly (the controller passes x_i = 0 in
 robot i's body frame) so they can be checked against finite differences.
 
 Domain: Phi_col is the paper's rational function on [d_c, d_n]; outside it (states excluded by
@@ -23,11 +24,10 @@ Phi_obs and Phi_los are clamped the same way below d_o and d_l; the push away st
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 from numpy.typing import NDArray
 
+from . import _kernels
 from .geometry import cross2
 from .params import Params
 
@@ -57,19 +57,6 @@ def _col_terms(z: F, p: Params) -> tuple[F, F]:
     return val, der
 
 
-def _dphi_col_fast(z: F, p: Params) -> F:
-    """dPhi_col/dz of (27) for z already in [d_c, d_n] (hot path of the controller)."""
-    a = (p.d_n - p.d_c) ** 2
-    b = (p.d_r - p.d_c) ** 2 / p.kappa1
-    e = (p.d_n - p.d_r) ** 2 / p.kappa2
-    zr, zc, nz = z - p.d_r, z - p.d_c, p.d_n - z
-    zr2 = zr * zr
-    d1 = a * zc + b * nz
-    d2 = a * nz + e * zc
-    return (((2.0 * zr * nz - zr2) * d1 - zr2 * nz * (a - b)) / (d1 * d1)
-            + ((zr2 + 2.0 * zc * zr) * d2 - zc * zr2 * (e - a)) / (d2 * d2))
-
-
 def phi_col(z: F, params: Params) -> F:
     """Return Phi_col(z) of (27): kappa1 at d_c, 0 at d_r, kappa2 at d_n. z [m]."""
     return _col_terms(z, params)[0]
@@ -88,14 +75,6 @@ def _barrier(z: F, d0: float, dr: float, delta: float) -> tuple[F, F]:
     val = np.where(inside, 0.5 * h * h, 0.0)
     der = np.where(inside, -h / (w * w * (dr - d0)), 0.0)
     return val, der
-
-
-def _dbarrier_scalar(z: float, d0: float, dr: float, delta: float) -> float:
-    """Scalar dPhi/dz of the Phi_obs / Phi_los barrier (same clamping as `_barrier`)."""
-    if z >= dr:
-        return 0.0
-    w = (max(z, d0) - d0) / (dr - d0) + delta
-    return -(1.0 / w - 1.0 / (1.0 + delta)) / (w * w * (dr - d0))
 
 
 def phi_obs(z: F, params: Params) -> F:
@@ -161,10 +140,9 @@ def psi_obs(x_i: F, o_obs: F, params: Params) -> float:
 
 def grad_psi_obs(x_i: F, o_obs: F, params: Params) -> F:
     """Return grad_{x_i} Psi_obs with o_obs (28) fixed [1/m]."""
-    dx, dy = float(x_i[0] - o_obs[0]), float(x_i[1] - o_obs[1])
-    z = math.hypot(dx, dy)
-    k = _dbarrier_scalar(z, params.d_o, params.d_or, params.delta) / z
-    return np.array([k * dx, k * dy])
+    return np.array(_kernels.grad_psi_obs(float(x_i[0]), float(x_i[1]), float(o_obs[0]),
+                                          float(o_obs[1]), params.d_o, params.d_or,
+                                          params.delta))
 
 
 def psi_los(x_i: F, x_j: F, o: F, params: Params) -> float:
@@ -179,15 +157,9 @@ def grad_psi_los(x_i: F, x_j: F, o: F, params: Params) -> F:
     With p = x_i - o, q = x_i - x_j, g = p^T H q: grad g = H (o - x_j) and
     grad ||phi(p, q)|| = sign(g) H (o - x_j) / ||q|| - |g| q / ||q||^3.
     """
-    px, py = float(x_i[0] - o[0]), float(x_i[1] - o[1])
-    qx, qy = float(x_i[0] - x_j[0]), float(x_i[1] - x_j[1])
-    g = qx * py - qy * px                                   # p^T H q
-    nq = math.hypot(qx, qy)
-    wx, wy = qx - px, qy - py                               # o - x_j
-    sg = (g > 0.0) - (g < 0.0)
-    k = _dbarrier_scalar(abs(g) / nq, params.d_l, params.d_lr, params.delta)
-    c1, c2 = k * sg / nq, k * abs(g) / nq ** 3
-    return np.array([-c1 * wy - c2 * qx, c1 * wx - c2 * qy])
+    return np.array(_kernels.grad_psi_los(float(x_i[0]), float(x_i[1]), float(x_j[0]),
+                                          float(x_j[1]), float(o[0]), float(o[1]), params.d_l,
+                                          params.d_lr, params.delta))
 
 
 def psi_coh(x_i: F, x_js: F, params: Params, obstacles_detected: bool) -> float:
@@ -204,29 +176,27 @@ def grad_psi_coh(x_i: F, x_js: F, params: Params, obstacles_detected: bool) -> F
     return _radial_sum(x_i, x_js, dphi_coh(z, params))
 
 
+def _rows(a: F) -> F:
+    """Points as a C-contiguous float64 (n, 2) array (the kernels' layout)."""
+    return np.ascontiguousarray(a, dtype=np.float64).reshape(-1, 2)
+
+
 def los_geometry(x_js: F, points: F) -> tuple[NDArray[np.bool_], F, F]:
     """Return, for each detected point o and preserved neighbour j (body frame, x_i = 0),
 
     in_D (p,k): x_o in D_ij (16); g (p,k): x_oi^T H x_ji (signed); dist (p,k):
     ||phi(x_oi, x_ji)|| = |g| / ||x_ji|| (17), the distance of x_o from the line of L_ij [m].
     """
-    proj = points @ x_js.T                                   # x_oi . x_ji
-    r2 = (x_js * x_js).sum(axis=1)
-    in_d = (proj > 0.0) & (proj < r2)
-    g = points @ np.array([-x_js[:, 1], x_js[:, 0]])          # x_oi^T H x_ji
-    return in_d, g, np.abs(g) / np.sqrt(r2)
+    return _kernels.los_matrices(_rows(x_js), _rows(points))
 
 
 def los_target(in_d: NDArray[np.bool_], dist: F) -> tuple[int, int] | None:
     """Return (j*, o index) of (29)-(30) (intent of (30), see module docstring) or None."""
     if in_d.size == 0:
         return None
-    masked = np.where(in_d, dist, np.inf)
-    flat = int(masked.argmin())
-    o_idx, j = divmod(flat, masked.shape[1])
-    if not np.isfinite(masked[o_idx, j]):
-        return None
-    return j, o_idx
+    o_idx, j, _ = _kernels.masked_argmin(np.ascontiguousarray(in_d, dtype=bool),
+                                         np.ascontiguousarray(dist, dtype=np.float64))
+    return None if j < 0 else (j, o_idx)
 
 
 def follower_direction(robots: F, r: F, sigma: NDArray[np.bool_], points: F,
@@ -238,28 +208,11 @@ def follower_direction(robots: F, r: F, sigma: NDArray[np.bool_], points: F,
     ----------
     robots : (n,2) x_ji of S_i; r : (n,) their norms; sigma : (n,) N_i^sigma mask;
     points : (p,2) O_i; all [m; body frame of robot i].
-    los : optional precomputed `los_geometry(robots[sigma], points)`.
+    los : accepted for compatibility and not needed: the compiled kernel
+        (`_kernels.follower_direction`) evaluates `los_geometry` itself.
     """
     p = params
-    x0 = np.zeros(2)
-    xs, rs = robots[sigma], r[sigma]
-    grad = np.zeros(2)
-    if xs.shape[0]:                                                     # (27)
-        zc = np.minimum(np.maximum(rs, p.d_c), p.d_n)
-        grad -= p.c1 * ((_dphi_col_fast(zc, p) / rs) @ xs)
-    if points.shape[0]:
-        d2 = (points * points).sum(axis=1)
-        k = int(d2.argmin())                                            # (28)
-        if d2[k] < p.d_or * p.d_or:
-            grad += p.c2 * grad_psi_obs(x0, points[k], p)
-        if xs.shape[0]:
-            in_d, _, dist = los if los is not None else los_geometry(xs, points)
-            tgt = los_target(in_d, dist)                                # (29), (30)
-            if tgt is not None and dist[tgt[1], tgt[0]] < p.d_lr:
-                grad += p.c3 * grad_psi_los(x0, xs[tgt[0]], points[tgt[1]], p)
-    elif robots.shape[0]:                                               # (31), O_i empty
-        far = r > p.d_n
-        if far.any():
-            rf = r[far]
-            grad -= p.c4 * (((rf - p.d_n) / rf) @ robots[far])
-    return -grad
+    return _kernels.follower_direction(
+        _rows(robots), np.ascontiguousarray(r, dtype=np.float64),
+        np.ascontiguousarray(sigma, dtype=bool), _rows(points), p.c1, p.c2, p.c3, p.c4,
+        p.d_c, p.d_n, p.d_r, p.kappa1, p.kappa2, p.d_o, p.d_or, p.d_l, p.d_lr, p.delta)

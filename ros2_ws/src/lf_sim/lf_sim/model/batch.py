@@ -32,7 +32,7 @@ from numpy.typing import NDArray
 
 from lf_nav.core.controller import compute_input
 from lf_nav.core.geometry import rotation
-from lf_nav.core.leader import arc_length_of, path_to_body
+from lf_nav.core.leader import arc_lengths_of, path_to_body
 from lf_nav.core.observation import LocalObservation
 from lf_nav.core.sensing import Obstacles, observe_from, point_obstacle_distance, sensing_graph
 from lf_sim.model.metrics import MetricsAccumulator
@@ -141,7 +141,7 @@ def step(world: World, x: NDArray[np.float64], yaws: NDArray[np.float64], *,
 
 def arc_lengths(x: NDArray[np.float64], path: NDArray[np.float64]) -> NDArray[np.float64]:
     """Arc-length projection [m] of each robot onto the path (``lf_nav.core.leader``)."""
-    return np.array([arc_length_of(p, path) for p in x])
+    return arc_lengths_of(x, path)
 
 
 def simulate(world: World, *, deactivation: bool = True, record: bool = True,

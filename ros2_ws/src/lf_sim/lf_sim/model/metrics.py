@@ -238,9 +238,9 @@ def compute_metrics(positions: NDArray[np.float64], names: Sequence[str], leader
         if path is None or finish is None:
             raise ValueError("outcome, or path and finish, must be given")
         from lf_sim.model.stuck import StuckRule, outcome_of
-        from lf_nav.core.leader import arc_length_of
+        from lf_nav.core.leader import arc_lengths_of
         rule = stuck_rule or StuckRule.for_params(params)
-        arcs = np.array([[arc_length_of(p, path) for p in xk] for xk in x])
+        arcs = np.array([arc_lengths_of(xk, path) for xk in x])
         outcome, _ = outcome_of(arcs, finish, rule)
     acc = MetricsAccumulator(obstacles, params)
     for xk, sk in zip(x, sigma):

@@ -1,0 +1,61 @@
+"""Compile the core's numba kernels once and fill numba's on-disk cache.
+
+``python -m lf_nav.core.warmup`` (run by ``scripts/setup.sh`` after the build) calls every
+public entry point that reaches a kernel on a tiny scene with circles and segments, leader and
+follower, points and circles mode, with the argument types the simulator and the nodes use, so
+that tests and ROS nodes load compiled code instead of compiling at first use. The cache lives
+in ``NUMBA_CACHE_DIR`` (``scripts/env.sh`` sets ``.venv/numba_cache``).
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+
+import numpy as np
+
+from .controller import compute_input
+from .geometry import (point_segment_distance, segments_circles_distance,
+                       segments_segments_distance)
+from .leader import arc_lengths_of, leader_direction, project_on_path
+from .params import PRESETS
+from .potentials import grad_psi_los, grad_psi_obs, los_geometry, los_target
+from .sensing import (Obstacles, observe_indexed, point_obstacle_distance, ray_cast,
+                      segment_obstacle_distance, sensing_graph)
+
+
+def warm() -> float:
+    """Run every kernel once on a tiny case; return the time taken [s]."""
+    t0 = time.perf_counter()
+    p = PRESETS["simulation"]
+    obstacles = Obstacles(circles=[[1.0, 0.6, 0.3]], segments=[[[-1.0, -0.4], [2.0, -0.4]]])
+    x = np.array([[0.0, 0.0], [0.45, 0.1], [-0.4, 0.2], [0.2, -0.1]])
+    yaws = np.array([0.1, -0.2, 0.0, 1.0])
+    path = np.array([[0.0, 0.0], [3.0, 0.0]])
+    long_path = np.column_stack([np.linspace(0.0, 3.0, 40), np.zeros(40)])
+    for circles in (False, True):
+        for i in range(x.shape[0]):
+            obs, _ = observe_indexed(x, yaws, i, obstacles, p, 36, circles=circles)
+            for path_body in (None, path - x[i]):
+                for deactivation in (True, False):
+                    compute_input(obs, p, path_body=path_body, deactivation=deactivation,
+                                  use_circles=circles)
+    leader_direction(long_path, p)
+    project_on_path(x[0], path)
+    arc_lengths_of(x, path)
+    ray_cast(x[0], obstacles, p.d_s, 36, targeted=True, partners=x[1:], reach=0.3)
+    sensing_graph(x, obstacles, p)
+    point_obstacle_distance(x, obstacles)
+    segment_obstacle_distance(x[0], x[1], obstacles)
+    point_segment_distance(x, x[:2], x[2:])
+    segments_segments_distance(x[:2], x[2:], x[:1], x[3:])
+    segments_circles_distance(x[:2], x[2:], obstacles.circles)
+    in_d, _, dist = los_geometry(x[1:], x)
+    los_target(in_d, dist)
+    grad_psi_obs(x[0], x[1], p)
+    grad_psi_los(x[0], x[1], x[2], p)
+    return time.perf_counter() - t0
+
+
+if __name__ == "__main__":
+    print(f"numba kernels ready ({warm():.1f} s)", file=sys.stderr)
