@@ -45,6 +45,7 @@ from lf_nav import conversions as conv
 from lf_nav import drive
 from lf_nav.core.controller import compute_input
 from lf_nav.core.leader import path_to_body
+from lf_nav.core.observation import LocalObservation
 from lf_nav.core.params import ParameterError
 from lf_nav.ros_params import declare, declare_path, descriptor, load_params
 
@@ -102,12 +103,25 @@ class Controller(Node):
         if self._lockstep:
             self.create_timer(0.25, self._check_wait,
                               clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self._warm_up()
         self.get_logger().info(
             f"{self._role} controller for {self._robot or '/'}: T={self._params.T:g} s, "
             f"lockstep={self._lockstep}, deactivation={self._deactivation}, "
             f"use_circles={self._use_circles}"
             + (f", mocap {self.mocap_topic}, path of {len(self._path)} points"
                if self._leader else ""))
+
+    def _warm_up(self) -> None:
+        """Call the control law once on a made-up view, so that its compiled parts (numba)
+        are loaded before the first real plan, not during the run."""
+        obs = LocalObservation(robots=np.array([[0.6, 0.1]]),
+                               obstacle_points=np.array([[0.8, -0.5], [0.9, 0.6]]))
+        path = path_to_body(self._path, np.zeros(2), 0.0) if self._leader else None
+        try:
+            compute_input(obs, self._params, path_body=path, deactivation=self._deactivation,
+                          use_circles=False)
+        except (ValueError, FloatingPointError):
+            pass                       # only the loading matters
 
     def _publisher(self, msg_type, topic: str):
         """A publisher without rclpy's default QoS-event handlers.
