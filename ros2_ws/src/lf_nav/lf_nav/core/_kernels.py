@@ -9,7 +9,8 @@ numbers beside the code. ``tests/test_core_kernels.py`` checks them against brut
 computations written in the test.
 
 Frames: the sensing kernels work in the world frame [m], the controller kernels in robot i's
-body frame (x_i = 0) [m].
+body frame (x_i = 0) [m]. ``error_model="numpy"``: a division by zero gives inf/nan as in the
+numpy code (the callers check finiteness), not an exception.
 """
 
 from __future__ import annotations
@@ -29,7 +30,7 @@ _INF = math.inf
 # ---------------------------------------------------------------------------------------------
 # planar distances (2), (3), (4): the scalar forms of `geometry.point_segment_distance` & co.
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def point_segment_dist(px: float, py: float, ax: float, ay: float, bx: float, by: float
                        ) -> float:
     """Distance of the point p to the segment L(a, b) [m] (as `point_segment_distance`)."""
@@ -43,7 +44,7 @@ def point_segment_dist(px: float, py: float, ax: float, ay: float, bx: float, by
     return math.sqrt(dx * dx + dy * dy)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def segment_segment_dist(px: float, py: float, qx: float, qy: float, ax: float, ay: float,
                          bx: float, by: float) -> float:
     """Exact distance of L(p, q) and L(a, b) [m] (as `segments_segments_distance`)."""
@@ -61,7 +62,7 @@ def segment_segment_dist(px: float, py: float, qx: float, qy: float, ax: float, 
     return d
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def segment_circle_dist(px: float, py: float, qx: float, qy: float, cx: float, cy: float,
                         r: float) -> float:
     """Exact distance of L(p, q) and the boundary of the circle (c, r) [m]: outside the disc
@@ -76,7 +77,7 @@ def segment_circle_dist(px: float, py: float, qx: float, qy: float, cx: float, c
     return 0.0
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def point_segment_distances(points: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Distances (n, m) of points (n, 2) to the segments L(a_k, b_k), a, b (m, 2)."""
     out = np.empty((points.shape[0], a.shape[0]))
@@ -87,7 +88,7 @@ def point_segment_distances(points: np.ndarray, a: np.ndarray, b: np.ndarray) ->
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def segments_segments_distances(p: np.ndarray, q: np.ndarray, a: np.ndarray, b: np.ndarray
                                 ) -> np.ndarray:
     """Exact distances (K, S) of the segments L(p_k, q_k) and L(a_l, b_l)."""
@@ -99,7 +100,7 @@ def segments_segments_distances(p: np.ndarray, q: np.ndarray, a: np.ndarray, b: 
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def segments_circles_distances(p: np.ndarray, q: np.ndarray, circles: np.ndarray
                                ) -> np.ndarray:
     """Exact distances (K, C) of the segments L(p_k, q_k) and the circle boundaries."""
@@ -111,7 +112,7 @@ def segments_circles_distances(p: np.ndarray, q: np.ndarray, circles: np.ndarray
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def points_clearance(points: np.ndarray, circles: np.ndarray, segs: np.ndarray) -> np.ndarray:
     """Distance (n,) of each point to the nearest obstacle boundary, (3) (inf: none)."""
     out = np.full(points.shape[0], _INF)
@@ -128,7 +129,7 @@ def points_clearance(points: np.ndarray, circles: np.ndarray, segs: np.ndarray) 
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def segments_clearance(p: np.ndarray, q: np.ndarray, circles: np.ndarray, segs: np.ndarray
                        ) -> np.ndarray:
     """Distance (K,) of each segment L(p_k, q_k) to the nearest obstacle boundary, (8)."""
@@ -149,7 +150,7 @@ def segments_clearance(p: np.ndarray, q: np.ndarray, circles: np.ndarray, segs: 
 # ---------------------------------------------------------------------------------------------
 # sensing: the ray cast of (9)-(10)
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def _circle_root(b: float, cc: float) -> float:
     """First boundary hit t >= 0 of a unit ray with b = d.(o - c), cc = ||o - c||^2 - r^2."""
     disc = b * b - cc
@@ -165,7 +166,7 @@ def _circle_root(b: float, cc: float) -> float:
     return _INF
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def _ray_segment_root(ox: float, oy: float, dx: float, dy: float, ax: float, ay: float,
                       ex: float, ey: float) -> float:
     """Ray o + t d meets the segment a + s e, s in [0, 1], at t >= 0 (inf if not)."""
@@ -180,7 +181,7 @@ def _ray_segment_root(ox: float, oy: float, dx: float, dy: float, ax: float, ay:
     return _INF
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def ray_hits(ox: float, oy: float, circles: np.ndarray, segs: np.ndarray, d_s: float,
              n_rays: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """First hit of each of the n_rays rays at world angles 2 pi k / n_rays, (9)-(10).
@@ -244,7 +245,7 @@ def ray_hits(ox: float, oy: float, circles: np.ndarray, segs: np.ndarray, d_s: f
     return t, which, d
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def targeted_hits(ox: float, oy: float, circles: np.ndarray, segs: np.ndarray, d_s: float,
                   targets: np.ndarray, target_ids: np.ndarray
                   ) -> tuple[np.ndarray, np.ndarray]:
@@ -298,7 +299,7 @@ def targeted_hits(ox: float, oy: float, circles: np.ndarray, segs: np.ndarray, d
     return hits[:n], ids[:n]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def targeted_points(ox: float, oy: float, circles: np.ndarray, segs: np.ndarray, d_s: float,
                     partners: np.ndarray, reach: float) -> tuple[np.ndarray, np.ndarray]:
     """The boundary points the critical points (28), (29), (46) can be; see
@@ -455,10 +456,85 @@ def targeted_points(ox: float, oy: float, circles: np.ndarray, segs: np.ndarray,
     return pts[:n], ids[:n]
 
 
+@njit(cache=True, error_model="numpy")
+def sense(ox: float, oy: float, circles: np.ndarray, segs: np.ndarray, d_s: float,
+          n_rays: int, targeted: bool, partners: np.ndarray, reach: float
+          ) -> tuple[np.ndarray, np.ndarray]:
+    """Detected points O_i (P, 2) [m; world frame] and their circle ids (P,) (-1 = segment),
+    (9)-(10): the evenly spaced rays in ray order (`ray_hits`), then, with ``targeted``, one
+    ray at each of the `targeted_points` (`targeted_hits`)."""
+    if n_rays > 0:
+        t, which, d = ray_hits(ox, oy, circles, segs, d_s, n_rays)
+    else:
+        t, which, d = np.zeros(0), np.zeros(0, dtype=np.int64), np.zeros((0, 2))
+    if targeted and circles.shape[0] + segs.shape[0] > 0:
+        tp, tid = targeted_points(ox, oy, circles, segs, d_s, partners, reach)
+        hp, hw = targeted_hits(ox, oy, circles, segs, d_s, tp, tid)
+    else:
+        hp, hw = np.zeros((0, 2)), np.zeros(0, dtype=np.int64)
+    n_hit = 0
+    for k in range(t.shape[0]):
+        n_hit += t[k] < _INF
+    pts = np.empty((n_hit + hp.shape[0], 2))
+    ids = np.empty(n_hit + hp.shape[0], dtype=np.int64)
+    n = 0
+    for k in range(t.shape[0]):
+        if t[k] < _INF:
+            pts[n, 0], pts[n, 1] = ox + t[k] * d[k, 0], oy + t[k] * d[k, 1]
+            ids[n] = which[k]
+            n += 1
+    for k in range(hp.shape[0]):
+        pts[n, 0], pts[n, 1] = hp[k, 0], hp[k, 1]
+        ids[n] = hw[k]
+        n += 1
+    return pts, ids
+
+
+@njit(cache=True, error_model="numpy")
+def observe(x: np.ndarray, i: int, sensed: np.ndarray, yaw: float, circles: np.ndarray,
+            segs: np.ndarray, d_s: float, d_n: float, n_rays: int, with_circles: bool,
+            targeted: bool, reach: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Robot i's local view (Remark 1) given S_i = ``sensed``: x_ji (n, 2), O_i (P, 2) and the
+    circles hit by any ray (c, 3) (with ``with_circles``), all [m; body frame of robot i];
+    see `sensing.observe_from`. Body = R(-yaw) (world - x_i)."""
+    c, s = math.cos(yaw), math.sin(yaw)
+    xi, yi = x[i, 0], x[i, 1]
+    n = sensed.shape[0]
+    robots = np.empty((n, 2))
+    # a hair beyond d_n, so round-off in the body-frame norm cannot drop a neighbour
+    lim = d_n * (1.0 + 1e-9)
+    near = np.zeros(n, dtype=np.bool_)
+    for k in range(n):
+        rx, ry = x[sensed[k], 0] - xi, x[sensed[k], 1] - yi
+        robots[k, 0], robots[k, 1] = rx * c + ry * s, rx * -s + ry * c
+        near[k] = rx * rx + ry * ry <= lim * lim
+    partners = np.empty((0, 2))
+    if targeted and n:
+        partners = x[sensed[near]]
+    pts_w, which = sense(xi, yi, circles, segs, d_s, n_rays, targeted, partners, reach)
+    pts = np.empty(pts_w.shape)
+    for k in range(pts_w.shape[0]):
+        rx, ry = pts_w[k, 0] - xi, pts_w[k, 1] - yi
+        pts[k, 0], pts[k, 1] = rx * c + ry * s, rx * -s + ry * c
+    hit = np.zeros(circles.shape[0], dtype=np.bool_)
+    if with_circles:
+        for k in range(which.shape[0]):
+            if which[k] >= 0:
+                hit[which[k]] = True
+    circ = np.empty((hit.sum(), 3))
+    m = 0
+    for k in range(circles.shape[0]):                     # ascending circle index
+        if hit[k]:
+            rx, ry = circles[k, 0] - xi, circles[k, 1] - yi
+            circ[m, 0], circ[m, 1], circ[m, 2] = rx * c + ry * s, rx * -s + ry * c, circles[k, 2]
+            m += 1
+    return robots, pts, circ
+
+
 # ---------------------------------------------------------------------------------------------
 # link deactivation (16)-(24), Remark 2; robot i's body frame
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def deactivated(xn: np.ndarray, points: np.ndarray, d_n: float, d_c: float, d_l: float,
                 d_del: float, eps_n: float, eps_c: float, roundoff: float) -> np.ndarray:
     """For the neighbours xn (k, 2) of N_i, True where sigma_ij = 0 by (21), (23), (24).
@@ -502,7 +578,7 @@ def deactivated(xn: np.ndarray, points: np.ndarray, d_n: float, d_c: float, d_l:
 # ---------------------------------------------------------------------------------------------
 # potentials (25)-(31); robot i's body frame (x_i = 0)
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def los_pair(ox: float, oy: float, jx: float, jy: float) -> tuple[bool, float, float]:
     """For a detected point x_oi and a neighbour x_ji: x_o in D_ij (16), g = x_oi^T H x_ji
     (signed) and ||phi(x_oi, x_ji)|| = |g| / ||x_ji|| (17), its distance from the line."""
@@ -512,7 +588,7 @@ def los_pair(ox: float, oy: float, jx: float, jy: float) -> tuple[bool, float, f
     return proj > 0.0 and proj < r2, g, abs(g) / math.sqrt(r2)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def los_matrices(x_js: np.ndarray, points: np.ndarray
                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """`los_pair` for every (point, neighbour): in_D, g, dist, each (p, k)."""
@@ -527,7 +603,7 @@ def los_matrices(x_js: np.ndarray, points: np.ndarray
     return in_d, g, dist
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def masked_argmin(in_d: np.ndarray, dist: np.ndarray) -> tuple[int, int, float]:
     """(o index, j, dist) of the smallest dist (p, k) where in_d, first in row-major order;
     (-1, -1, inf) if in_d is nowhere true. The choice of (29)-(30)."""
@@ -539,7 +615,7 @@ def masked_argmin(in_d: np.ndarray, dist: np.ndarray) -> tuple[int, int, float]:
     return ob, jb, best
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def dphi_col(z: float, d_c: float, d_n: float, d_r: float, kappa1: float, kappa2: float
              ) -> float:
     """dPhi_col/dz of (27) for z in [d_c, d_n] [1/m]."""
@@ -554,7 +630,7 @@ def dphi_col(z: float, d_c: float, d_n: float, d_r: float, kappa1: float, kappa2
             + ((zr2 + 2.0 * zc * zr) * d2 - zc * zr2 * (e - a)) / (d2 * d2))
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def dbarrier(z: float, d0: float, dr: float, delta: float) -> float:
     """dPhi/dz of the Phi_obs / Phi_los barrier, z clamped below at d0 [1/m]."""
     if z >= dr:
@@ -563,7 +639,7 @@ def dbarrier(z: float, d0: float, dr: float, delta: float) -> float:
     return -(1.0 / w - 1.0 / (1.0 + delta)) / (w * w * (dr - d0))
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def grad_psi_obs(xx: float, xy: float, ox: float, oy: float, d_o: float, d_or: float,
                  delta: float) -> tuple[float, float]:
     """grad_{x_i} Psi_obs (28) with o_obs fixed [1/m]."""
@@ -573,7 +649,7 @@ def grad_psi_obs(xx: float, xy: float, ox: float, oy: float, d_o: float, d_or: f
     return k * dx, k * dy
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def grad_psi_los(xx: float, xy: float, jx: float, jy: float, ox: float, oy: float,
                  d_l: float, d_lr: float, delta: float) -> tuple[float, float]:
     """grad_{x_i} Psi_los (29) with x_j* and o fixed [1/m]; see `potentials.grad_psi_los`."""
@@ -588,7 +664,7 @@ def grad_psi_los(xx: float, xy: float, jx: float, jy: float, ox: float, oy: floa
     return -c1 * wy - c2 * qx, c1 * wx - c2 * qy
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def follower_direction(robots: np.ndarray, r: np.ndarray, sigma: np.ndarray,
                        points: np.ndarray, c1: float, c2: float, c3: float, c4: float,
                        d_c: float, d_n: float, d_r: float, kappa1: float, kappa2: float,
@@ -647,7 +723,7 @@ def follower_direction(robots: np.ndarray, r: np.ndarray, sigma: np.ndarray,
 # ---------------------------------------------------------------------------------------------
 # bounds (36)-(48); robot i's body frame
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def con_col_bounds(robots: np.ndarray, sigma: np.ndarray, v: np.ndarray, d_n: float,
                    d_c: float) -> tuple[float, float, float]:
     """(u_bar_con1 (36), u_bar_con2 (40), u_bar_col (43)) [m]; N_ib (38) and N_if (39) over
@@ -669,7 +745,7 @@ def con_col_bounds(robots: np.ndarray, sigma: np.ndarray, v: np.ndarray, d_n: fl
     return con1, con2, col
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def obs_points_bound(points: np.ndarray, v: np.ndarray, d_o: float, resolution: float
                      ) -> float:
     """u_bar_obs of (44) for detected points (first contact; Appendix D with r = 0) [m]."""
@@ -691,7 +767,7 @@ def obs_points_bound(points: np.ndarray, v: np.ndarray, d_o: float, resolution: 
     return t
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def los_bound(x_js: np.ndarray, points: np.ndarray, v: np.ndarray, d_l: float) -> float:
     """u_bar_los of (45)-(48) over the neighbours x_js (k, 2) and detected points (p, 2) [m]."""
     nv2 = v[0] * v[0] + v[1] * v[1]
@@ -711,10 +787,107 @@ def los_bound(x_js: np.ndarray, points: np.ndarray, v: np.ndarray, d_l: float) -
     return out
 
 
+@njit(cache=True, error_model="numpy")
+def obs_circles_bound(circles: np.ndarray, v: np.ndarray, d_o: float) -> float:
+    """u_bar_obs of (104)-(108) for circles (c, 3) rows [x, y, r] [m]."""
+    nv2 = v[0] * v[0] + v[1] * v[1]
+    if circles.shape[0] == 0 or nv2 == 0.0:
+        return _INF
+    nv = math.sqrt(nv2)
+    ex, ey = v[0] / nv, v[1] / nv
+    out = _INF
+    for c in range(circles.shape[0]):
+        xx, xy, rc = circles[c, 0], circles[c, 1], circles[c, 2]
+        lv = xx * ex + xy * ey                                        # (x_C - x_i)^T v / ||v||
+        lc = abs(ex * xy - ey * xx)                                   # (106)
+        if lv > 0.0 and lc - rc < d_o:                                # (107)
+            out = min(out, lv - math.sqrt((d_o + rc) ** 2 - lc ** 2))  # (108)
+    return max(out, 0.0) if out < _INF else _INF
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def input_from_bound(vx: float, vy: float, u_bar: float) -> tuple[float, float]:
+    """u of (50): u_bar v / ||v|| if ||v|| > u_bar, else v [m] (0 for v = 0)."""
+    nv = math.sqrt(vx * vx + vy * vy)
+    if nv == 0.0:
+        return 0.0, 0.0
+    if nv > u_bar:
+        k = u_bar / nv
+        return k * vx, k * vy
+    return vx, vy
+
+
+@njit(cache=True, error_model="numpy")
+def control_step(robots: np.ndarray, points: np.ndarray, circles: np.ndarray,
+                 use_circles: bool, deactivation: bool, v_leader: np.ndarray, limit: float,
+                 on_circle_tol: float, roundoff: float, d_n: float, d_c: float, d_o: float,
+                 d_l: float, d_del: float, eps_n: float, eps_c: float, c1: float, c2: float,
+                 c3: float, c4: float, d_r: float, kappa1: float, kappa2: float, d_or: float,
+                 d_lr: float, delta: float, resolution: float):
+    """One robot's step (Sec. IV) from its body-frame view; see `controller.compute_input`.
+
+    ``v_leader`` (2,) is the leader's direction, or empty (0,) for a follower. Returns
+    (status, u (2,), v (2,), neighbors (n,), sigma (n,), bounds (6,)); status 0 = ok,
+    1 = a robot at the origin, 2 = v not finite, 3 = u not finite (the caller raises).
+    """
+    n = robots.shape[0]
+    r2 = np.empty(n)
+    r = np.empty(n)
+    neighbors = np.empty(n, dtype=np.bool_)
+    u = np.zeros(2)
+    v = np.zeros(2)
+    bounds = np.full(6, _INF)
+    for j in range(n):
+        r2[j] = robots[j, 0] * robots[j, 0] + robots[j, 1] * robots[j, 1]
+        if r2[j] == 0.0:
+            return 1, u, v, neighbors, neighbors.copy(), bounds
+        r[j] = math.sqrt(r2[j])
+        neighbors[j] = r2[j] <= (d_n + roundoff) ** 2                # (11), (12)
+    sigma = neighbors.copy()
+    n_nb = 0
+    for j in range(n):
+        n_nb += neighbors[j]
+    if deactivation and n_nb >= 2:                                    # (24)
+        idx = np.flatnonzero(neighbors)
+        drop = deactivated(robots[idx], points, d_n, d_c, d_l, d_del, eps_n, eps_c, roundoff)
+        for a in range(idx.size):
+            if drop[a]:
+                sigma[idx[a]] = False
+    if v_leader.shape[0] == 2:
+        v[0], v[1] = v_leader[0], v_leader[1]
+    else:                                                             # (25)-(31)
+        v = follower_direction(robots, r, sigma, points, c1, c2, c3, c4, d_c, d_n, d_r,
+                               kappa1, kappa2, d_o, d_or, d_l, d_lr, delta)
+    if not (math.isfinite(v[0]) and math.isfinite(v[1])):
+        return 2, u, v, neighbors, sigma, bounds
+    con1, con2, col = con_col_bounds(robots, sigma, v, d_n, d_c)     # (36), (40), (43)
+    if use_circles:                                                   # (104)-(108), (44)
+        b_obs = obs_circles_bound(circles, v, d_o)
+        keep = np.ones(points.shape[0], dtype=np.bool_)
+        for o in range(points.shape[0]):
+            for c in range(circles.shape[0]):
+                gap = abs(math.sqrt((points[o, 0] - circles[c, 0]) ** 2
+                                    + (points[o, 1] - circles[c, 1]) ** 2) - circles[c, 2])
+                if gap <= on_circle_tol:
+                    keep[o] = False
+                    break
+        b_obs = min(b_obs, obs_points_bound(points[keep], v, d_o, resolution))
+    else:                                                             # (44)
+        b_obs = obs_points_bound(points, v, d_o, resolution)
+    b_los = los_bound(robots[sigma], points, v, d_l)                  # (45)-(48)
+    u_bar = min(con1, con2, col, b_obs, b_los, limit)                 # (49)
+    u[0], u[1] = input_from_bound(v[0], v[1], u_bar)                  # (50)
+    bounds[0], bounds[1], bounds[2], bounds[3], bounds[4], bounds[5] = (con1, con2, col,
+                                                                        b_obs, b_los, u_bar)
+    if not (math.isfinite(u[0]) and math.isfinite(u[1])):
+        return 3, u, v, neighbors, sigma, bounds
+    return 0, u, v, neighbors, sigma, bounds
+
+
 # ---------------------------------------------------------------------------------------------
 # leader path (Sec. IV-B): projection on a polyline
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def project_on_polyline(points: np.ndarray, path: np.ndarray, tie: float
                         ) -> tuple[np.ndarray, np.ndarray]:
     """(arc length, distance) (n,) each of the closest point of the polyline path (K >= 2,

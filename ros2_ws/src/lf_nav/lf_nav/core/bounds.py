@@ -27,7 +27,6 @@ import numpy as np
 from numpy.typing import NDArray
 
 from . import _kernels
-from .geometry import cross2
 
 __all__ = [
     "u_bar_con1", "u_bar_con2", "u_bar_col", "u_bar_obs_points", "u_bar_obs_circles",
@@ -86,18 +85,8 @@ def u_bar_obs_circles(circles: F, v: F, d_o: float) -> float:
     l_c = ||phi(x_C - x_i, v)|| (106); finite iff (x_C - x_i)^T v > 0 and l_c - r < d_o (107);
     then l_v - sqrt((d_o + r)^2 - l_c^2) with l_v = (x_C - x_i)^T v / ||v|| (108).
     """
-    nv2 = float(v @ v)
-    if circles.shape[0] == 0 or nv2 == 0.0:
-        return INF
-    e = v / math.sqrt(nv2)
-    xc, rc = circles[:, :2], circles[:, 2]
-    lv = xc @ e
-    lc = np.abs(cross2(e[None, :], xc))
-    hit = (lv > 0.0) & (lc - rc < d_o)                                     # (107)
-    if not hit.any():
-        return INF
-    val = lv[hit] - np.sqrt((d_o + rc[hit]) ** 2 - lc[hit] ** 2)           # (108)
-    return max(float(val.min()), 0.0)
+    c = np.ascontiguousarray(circles, dtype=np.float64).reshape(-1, 3)
+    return _kernels.obs_circles_bound(c, _vec(v), d_o)
 
 
 def u_bar_los(x_js: F, points: F, v: F, d_l: float,
@@ -117,9 +106,4 @@ def u_bar_los(x_js: F, points: F, v: F, d_l: float,
 
 def input_from_bound(v: F, u_bar: float) -> F:
     """Return u of (50): u_bar v / ||v|| if ||v|| > u_bar, else v [m]."""
-    nv = math.sqrt(float(v @ v))
-    if nv == 0.0:
-        return np.zeros(2)
-    if nv > u_bar:
-        return (u_bar / nv) * v
-    return np.array(v, dtype=np.float64, copy=True)
+    return np.array(_kernels.input_from_bound(float(v[0]), float(v[1]), float(u_bar)))

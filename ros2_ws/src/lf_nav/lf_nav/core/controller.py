@@ -4,7 +4,8 @@ Step 1: sigma_ij by (24) (`deactivation.preserved_neighbors`). Step 2: v_i by (2
 follower (`potentials.follower_direction`) or along the target path for the leader
 (`leader.leader_direction`). Step 3: ||u_i|| by (36)-(50) (`bounds`), identical for leader and
 followers (Sec. IV-C) except u_max_leader in (49) (Remark 3). Everything is computed from the
-local observation in robot i's body frame (Remark 1).
+local observation in robot i's body frame (Remark 1). The three steps run in one compiled call,
+`_kernels.control_step`, built from the kernels behind those public functions.
 """
 
 from __future__ import annotations
@@ -16,13 +17,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 from . import _kernels
-from .bounds import input_from_bound, u_bar_obs_circles, u_bar_obs_points
-from .deactivation import preserved_neighbors
-from .geometry import within_d_n
+from .geometry import ROUNDOFF
 from .leader import leader_direction
 from .observation import LocalObservation
 from .params import Params
-from .potentials import follower_direction
 
 __all__ = ["ControlResult", "compute_input", "BOUND_KEYS"]
 
@@ -111,47 +109,27 @@ def compute_input(obs: LocalObservation, params: Params, *, path_body: NDArray[n
     robots = _checked(obs.robots, 2, "obs.robots")
     points = _checked(obs.obstacle_points, 2, "obs.obstacle_points")
     p = params
-    r2 = np.einsum("ij,ij->i", robots, robots)
-    if r2.size and r2.min() == 0.0:
-        raise ValueError("obs.robots contains a robot at the origin (x_ji = 0)")
-    r = np.sqrt(r2)
-    neighbors = within_d_n(r2, p.d_n)                                 # (11), (12)
-    if deactivation:
-        sigma = preserved_neighbors(robots, points, p, neighbors)     # (24)
-    else:
-        sigma = neighbors.copy()
-
     if path_body is not None:
         path = _checked(path_body, 2, "path_body", min_rows=1)
-        v = leader_direction(path, p)
-        limit = p.u_max_leader
+        v_leader, limit = leader_direction(path, p), p.u_max_leader
     else:
-        v = follower_direction(robots, r, sigma, points, p)           # (25)-(31)
-        limit = p.u_max
-    if not np.isfinite(v).all():
-        raise FloatingPointError(f"direction v is not finite: {v}")
-
-    # (36), (38); (40), (39); (43), (42). With v = 0 every neighbour is "behind" (v^T x_ji =
-    # 0), as (38) reads, and N_if, S_if are empty.
-    b_con1, b_con2, b_col = _kernels.con_col_bounds(robots, sigma, v, p.d_n, p.d_c)
+        v_leader, limit = np.zeros(0), p.u_max
     if use_circles:
         circles = _checked(obs.obstacle_circles, 3, "obs.obstacle_circles")
         if circles.shape[0] and np.any(circles[:, 2] <= 0.0):
             raise ValueError("obs.obstacle_circles radii must be > 0")
-        b_obs = u_bar_obs_circles(circles, v, p.d_o)                  # (104)-(108)
-        rest = points
-        if circles.shape[0] and points.shape[0]:
-            gap = np.abs(np.linalg.norm(points[:, None, :] - circles[None, :, :2], axis=-1)
-                         - circles[None, :, 2])
-            rest = points[~np.any(gap <= _ON_CIRCLE_TOL, axis=1)]
-        b_obs = min(b_obs, u_bar_obs_points(rest, v, p.d_o, p.u_obs_resolution))
-    else:                                                             # (44)
-        b_obs = _kernels.obs_points_bound(points, v, p.d_o, p.u_obs_resolution)
-    b_los = _kernels.los_bound(robots[sigma], points, v, p.d_l)       # (45)-(48)
-    u_bar = min(b_con1, b_con2, b_col, b_obs, b_los, limit)           # (49)
-    u = input_from_bound(v, u_bar)                                    # (50)
-    if not (math.isfinite(u[0]) and math.isfinite(u[1])):
+    else:
+        circles = np.zeros((0, 3))
+    # (11), (12) N_i; (24) sigma; (25)-(31) v (follower); (36)-(48) bounds; (49), (50) u
+    status, u, v, neighbors, sigma, b = _kernels.control_step(
+        robots, points, circles, use_circles, deactivation, v_leader, limit, _ON_CIRCLE_TOL,
+        ROUNDOFF, p.d_n, p.d_c, p.d_o, p.d_l, p.d_del, p.eps_n, p.eps_c, p.c1, p.c2, p.c3,
+        p.c4, p.d_r, p.kappa1, p.kappa2, p.d_or, p.d_lr, p.delta, p.u_obs_resolution)
+    if status == 1:
+        raise ValueError("obs.robots contains a robot at the origin (x_ji = 0)")
+    if status == 2:
+        raise FloatingPointError(f"direction v is not finite: {v}")
+    if status == 3:
         raise FloatingPointError(f"input u is not finite: {u}")
-    bounds = {"u_bar_con1": b_con1, "u_bar_con2": b_con2, "u_bar_col": b_col,
-              "u_bar_obs": b_obs, "u_bar_los": b_los, "u_bar": u_bar}
-    return ControlResult(u=u, v=v, neighbors=neighbors, sigma=sigma, bounds=bounds)
+    return ControlResult(u=u, v=v, neighbors=neighbors, sigma=sigma,
+                         bounds=dict(zip(BOUND_KEYS, b.tolist())))

@@ -22,7 +22,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from . import _kernels
-from .geometry import ROUNDOFF, rotation, within_d_n
+from .geometry import ROUNDOFF, within_d_n
 from .observation import LocalObservation
 from .params import Params
 
@@ -125,7 +125,7 @@ def sensing_graph(positions: NDArray[np.float64], obstacles: Obstacles,
     """
     x = np.asarray(positions, dtype=np.float64).reshape(-1, 2)
     n = x.shape[0]
-    iu, ju = np.triu_indices(n, 1)
+    iu, ju = np.nonzero(~np.tri(n, dtype=bool))          # the pairs i < j, row-major
     near = np.linalg.norm(x[ju] - x[iu], axis=1) <= params.d_s            # (7)
     iu, ju = iu[near], ju[near]
     clear = (_segments_clearance(x[iu], x[ju], obstacles)
@@ -181,24 +181,12 @@ def _sense(origin: NDArray[np.float64], obstacles: Obstacles, d_s: float, n_rays
            targeted: bool, partners: NDArray[np.float64] | None, reach: float
            ) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
     """Detected points (world frame) and their circle ids (-1 = segment): the evenly spaced
-    rays in ray order (`_kernels.ray_hits`), then the targeted rays (`_kernels.targeted_hits`
-    aimed at `targeted_points`)."""
-    ox, oy = float(origin[0]), float(origin[1])
-    circles, segs = obstacles.circles, obstacles.segments
-    if n_rays > 0:
-        t, which, d = _kernels.ray_hits(ox, oy, circles, segs, d_s, n_rays)
-        hit = t < np.inf
-        pts = origin[None, :] + t[hit, None] * d[hit]
-        which = which[hit]
-    else:
-        pts, which = np.zeros((0, 2)), np.zeros(0, dtype=np.int64)
-    if targeted and not obstacles.empty:
-        tp, tid = targeted_points(origin, obstacles, d_s, partners, reach)
-        if tp.shape[0]:
-            hp, hw = _kernels.targeted_hits(ox, oy, circles, segs, d_s, tp, tid)
-            pts = np.concatenate([pts, hp])
-            which = np.concatenate([which, hw])
-    return pts, which
+    rays in ray order, then the targeted rays (`_kernels.sense`)."""
+    xj = (np.zeros((0, 2)) if partners is None
+          else np.ascontiguousarray(partners, dtype=np.float64).reshape(-1, 2))
+    return _kernels.sense(float(origin[0]), float(origin[1]), obstacles.circles,
+                          obstacles.segments, float(d_s), int(n_rays), bool(targeted), xj,
+                          float(reach))
 
 
 def ray_cast(origin: NDArray[np.float64], obstacles: Obstacles, d_s: float,
@@ -268,26 +256,13 @@ def observe_from(positions: NDArray[np.float64], yaws: NDArray[np.float64], i: i
     targeted rays aim at `targeted_points` with partners = the sensed robots within d_n
     (the candidates of N_i; only N_i links can be preserved) and reach = `los_reach`.
     """
-    x = np.asarray(positions, dtype=np.float64).reshape(-1, 2)
+    x = np.ascontiguousarray(positions, dtype=np.float64).reshape(-1, 2)
     yaw = float(np.asarray(yaws, dtype=np.float64).reshape(-1)[i])
-    rot_t = rotation(yaw)            # body -> world; row vectors times R give world -> body
-    idx = np.asarray(sensed, dtype=np.int64)
-    rel = x[idx] - x[i]
-    robots = rel @ rot_t                                                   # x_ji, body frame
-    partners = None
-    if targeted and idx.size:
-        # a hair beyond d_n, so round-off in the body-frame norm cannot drop a neighbour
-        lim = params.d_n * (1.0 + 1e-9)
-        partners = x[idx[(rel * rel).sum(axis=1) <= lim * lim]]
-    pts_w, which = _sense(x[i], obstacles, params.d_s, int(n_rays), targeted, partners,
-                          los_reach(params))
-    pts = (pts_w - x[i]) @ rot_t
-    if circles and obstacles.circles.shape[0]:
-        ids = np.unique(which[which >= 0])
-        c = obstacles.circles[ids]
-        circ = np.column_stack([(c[:, :2] - x[i]) @ rot_t, c[:, 2]])
-    else:
-        circ = np.zeros((0, 3))
+    idx = np.ascontiguousarray(sensed, dtype=np.int64).reshape(-1)
+    robots, pts, circ = _kernels.observe(x, int(i), idx, yaw, obstacles.circles,
+                                         obstacles.segments, params.d_s, params.d_n,
+                                         int(n_rays), bool(circles), bool(targeted),
+                                         los_reach(params))
     return LocalObservation(robots=robots, obstacle_points=pts, obstacle_circles=circ)
 
 

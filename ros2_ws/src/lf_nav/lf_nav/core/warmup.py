@@ -14,12 +14,16 @@ import time
 
 import numpy as np
 
+from .bounds import (input_from_bound, u_bar_col, u_bar_con1, u_bar_con2, u_bar_los,
+                     u_bar_obs_circles, u_bar_obs_points)
 from .controller import compute_input
+from .deactivation import preserved_neighbors
 from .geometry import (point_segment_distance, segments_circles_distance,
                        segments_segments_distance)
 from .leader import arc_lengths_of, leader_direction, project_on_path
 from .params import PRESETS
-from .potentials import grad_psi_los, grad_psi_obs, los_geometry, los_target
+from .potentials import (follower_direction, grad_psi_los, grad_psi_obs, los_geometry,
+                         los_target)
 from .sensing import (Obstacles, observe_indexed, point_obstacle_distance, ray_cast,
                       segment_obstacle_distance, sensing_graph)
 
@@ -54,6 +58,16 @@ def warm() -> float:
     los_target(in_d, dist)
     grad_psi_obs(x[0], x[1], p)
     grad_psi_los(x[0], x[1], x[2], p)
+    body, pts, v = x[1:] - x[0], x + 0.05, np.array([0.01, 0.002])
+    sigma = preserved_neighbors(body, pts, p)
+    follower_direction(body, np.hypot(body[:, 0], body[:, 1]), sigma, pts, p)
+    for f in (u_bar_con1, u_bar_col):
+        f(body, v, 0.5)
+    u_bar_con2(body, v)
+    u_bar_obs_points(x, v, 0.2)
+    u_bar_obs_circles(obstacles.circles, v, 0.2)
+    u_bar_los(body, x, v, 0.05)
+    input_from_bound(v, 0.005)
     return time.perf_counter() - t0
 
 

@@ -31,7 +31,6 @@ import numpy as np
 from numpy.typing import NDArray
 
 from lf_nav.core.controller import compute_input
-from lf_nav.core.geometry import rotation
 from lf_nav.core.leader import arc_lengths_of, path_to_body
 from lf_nav.core.observation import LocalObservation
 from lf_nav.core.sensing import Obstacles, observe_from, point_obstacle_distance, sensing_graph
@@ -127,15 +126,18 @@ def step(world: World, x: NDArray[np.float64], yaws: NDArray[np.float64], *,
     """
     n = len(x)
     params = world.params
-    u = np.zeros((n, 2))
+    u_body = np.zeros((n, 2))
     keep = np.zeros((n, n), dtype=bool)
     for i, (obs, idx) in enumerate(observations(world, x, yaws)):
         path_body = (path_to_body(world.path, x[i], float(yaws[i])) if i == world.leader
                      else None)
         res = compute_input(obs, params, path_body=path_body, deactivation=deactivation,
                             use_circles=world.circles_mode)
-        u[i] = rotation(float(yaws[i])) @ np.asarray(res.u, dtype=np.float64)
-        keep[i, idx[np.asarray(res.sigma, dtype=bool)]] = True
+        u_body[i] = res.u
+        keep[i, idx[res.sigma]] = True
+    c, s = np.cos(yaws), np.sin(yaws)                                 # u_i = R(yaw_i) ^i u_i
+    u = np.column_stack([c * u_body[:, 0] - s * u_body[:, 1],
+                         s * u_body[:, 0] + c * u_body[:, 1]])
     return u, keep & keep.T
 
 

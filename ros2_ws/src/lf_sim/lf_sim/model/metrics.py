@@ -103,8 +103,7 @@ def step_metrics(x: NDArray[np.float64], sigma: NDArray[np.bool_], obstacles: Ob
     viol = dict.fromkeys(VIOLATION_KEYS, 0)
     if n >= 2:
         out["fiedler"] = float(fiedler_value(np.asarray(sigma, dtype=float)))
-        iu = np.triu_indices(n, k=1)
-        d = np.linalg.norm(x[:, None, :] - x[None, :, :], axis=-1)[iu]
+        d = np.linalg.norm(x[:, None, :] - x[None, :, :], axis=-1)[~np.tri(n, dtype=bool)]
         out["min_robot_distance"] = float(d.min())
         viol["d_c"] = int(np.count_nonzero(d < params.d_c - TOL))
     kept = np.asarray(sigma, dtype=bool)
