@@ -2,10 +2,12 @@
 
     python benchmarks/bench_batch.py [--steps 600] [--profile 25] [--csv SWEEP.csv]
 
-Reports
+Run it after ``source scripts/env.sh`` (numba's kernel cache, ``NUMBA_CACHE_DIR``, is then
+warm; a cold cache compiles the kernels first, outside the timed runs). Reports
 
 * robot-steps per second on a Fig. 7 world (10 robots, 2 eta = 0.3 m, seed 0), for the first
-  ``--steps`` steps, single process;
+  ``--steps`` steps, single process, best of 3, with the load average at the time (the machine
+  is shared: a load above the core count slows every number);
 * where the time goes: cProfile, top entries by cumulative and by internal time;
 * an estimate of the full Fig. 7 sweep (10 widths x 30 seeds x 2 modes) on 2 cores: from the
   measured rate and the mean steps per run of a sweep CSV (``--csv``, e.g. a reduced sweep), or
@@ -25,7 +27,10 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path[:0] = [str(ROOT / "ros2_ws/src/lf_nav"), str(ROOT / "ros2_ws/src/lf_sim")]
+try:                          # the built workspace (scripts/env.sh), whose kernels setup.sh cached
+    import lf_nav.core  # noqa: F401
+except ImportError:           # or straight from the sources
+    sys.path[:0] = [str(ROOT / "ros2_ws/src/lf_nav"), str(ROOT / "ros2_ws/src/lf_sim")]
 
 from lf_sim.model.batch import simulate  # noqa: E402
 from lf_sim.model.envgen import Fig6Spec, fig6_world  # noqa: E402
@@ -39,16 +44,18 @@ def bench_world(width: float = 0.3, seed: int = 0):
     return world_from_mapping(fig6_world(Fig6Spec(eta=width / 2), count=10, seed=seed))
 
 
-def rate(steps: int, repeat: int = 3) -> tuple[float, float]:
-    """Best-of-``repeat`` robot-steps per second and seconds per robot-step."""
+def rate(steps: int, repeat: int = 3) -> tuple[float, float, float]:
+    """Best-of-``repeat`` robot-steps per second (wall), seconds per robot-step (wall) and
+    robot-steps per CPU-second of this process (less sensitive to a loaded machine)."""
     world = bench_world()
-    best = float("inf")
+    best, best_cpu = float("inf"), float("inf")
     for _ in range(repeat):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         res = simulate(world, record=False, max_steps=steps)
         best = min(best, time.perf_counter() - t0)
+        best_cpu = min(best_cpu, time.process_time() - c0)
     robot_steps = (res.steps + 1) * len(world.robots)
-    return robot_steps / best, best / robot_steps
+    return robot_steps / best, best / robot_steps, robot_steps / best_cpu
 
 
 def profile(steps: int, top: int) -> str:
@@ -77,9 +84,13 @@ def main() -> int:
     ap.add_argument("--cores", type=int, default=2)
     args = ap.parse_args()
 
-    rs, per = rate(args.steps)
+    t0 = time.perf_counter()
+    simulate(bench_world(), record=False, max_steps=1)          # load / compile the kernels
+    print(f"first step (kernel load or compile): {time.perf_counter() - t0:.2f} s")
+    rs, per, rs_cpu = rate(args.steps)
     print(f"robot-steps per second (1 process, {args.steps} steps, 10 robots): {rs:.0f} "
-          f"({per * 1e3:.3f} ms per robot-step)")
+          f"({per * 1e3:.3f} ms per robot-step; {rs_cpu:.0f} per CPU-second); load average "
+          f"{' '.join(f'{v:.2f}' for v in os.getloadavg())}")
     mean_steps, source = args.mean_steps, "--mean-steps"
     if args.csv:
         rows = list(csv.DictReader(open(args.csv)))
