@@ -73,10 +73,11 @@ def test_ray_hits_match_brute_force(seed: int) -> None:
     """(9)-(10): every evenly spaced ray's first hit is the nearest brute-force hit."""
     o, circles, segs = random_scene(seed)
     d_s, n_rays = 2.5, 72
-    t, which, d = K.ray_hits(float(o[0]), float(o[1]), circles, segs, d_s, n_rays)
-    assert_allclose(d, np.column_stack([np.cos(np.arange(n_rays) * 2 * np.pi / n_rays),
-                                        np.sin(np.arange(n_rays) * 2 * np.pi / n_rays)]),
-                    atol=1e-15)
+    t, which, d_hit = K.ray_hits(float(o[0]), float(o[1]), circles, segs, d_s, n_rays)
+    ang = np.arange(n_rays) * 2 * np.pi / n_rays
+    d = np.column_stack([np.cos(ang), np.sin(ang)])
+    hit = np.isfinite(t)
+    assert_allclose(d_hit[hit], d[hit], atol=1e-15)       # rows of rays that hit something
     for k in range(n_rays):
         if min_grazing_margin(o, d[k], circles) < 1e-4:
             continue                                   # grazing: sampling cannot decide

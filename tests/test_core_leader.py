@@ -10,7 +10,7 @@ from numpy.testing import assert_allclose
 
 from core_helpers import SIM, with_
 from lf_nav.core.controller import compute_input
-from lf_nav.core.leader import (arc_length_of, leader_direction, path_to_body,
+from lf_nav.core.leader import (arc_length_of, arc_lengths_of, leader_direction, path_to_body,
                                 point_at_arc_length, project_on_path)
 from lf_nav.core.observation import LocalObservation
 
@@ -84,3 +84,23 @@ def test_small_path_fast_branch_equals_the_numpy_rule(seed: int, k: int) -> None
         return
     t = point_at_arc_length(path, s + SIM.leader_lookahead)
     assert_allclose(v, SIM.u_max_leader * t / np.linalg.norm(t), atol=1e-12)
+
+
+@settings(max_examples=100, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), k=st.integers(1, 12))
+def test_arc_lengths_of_is_arc_length_of_per_point_and_brute_force(seed: int, k: int) -> None:
+    """The vectorized projection equals the one-point one, and a dense sampling of the path."""
+    rng = np.random.default_rng(seed)
+    path = np.cumsum(rng.uniform(-0.5, 0.5, (k, 2)), axis=0)
+    pts = rng.uniform(-1.5, 1.5, (7, 2))
+    arcs = arc_lengths_of(pts, path)
+    assert arcs.tolist() == [arc_length_of(p, path) for p in pts]
+    if k < 2:
+        return
+    seg = np.linalg.norm(np.diff(path, axis=0), axis=1)
+    s = np.linspace(0.0, seg.sum(), 20001)
+    dense = np.column_stack([np.interp(s, np.r_[0.0, np.cumsum(seg)], path[:, c])
+                             for c in (0, 1)])
+    for p, a in zip(pts, arcs):                             # the point at arc a is closest
+        d_min = np.linalg.norm(dense - p, axis=1).min()
+        assert abs(np.linalg.norm(point_at_arc_length(path, a) - p) - d_min) < 1e-3, (seed, p)

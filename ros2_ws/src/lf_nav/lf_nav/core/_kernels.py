@@ -181,25 +181,32 @@ def _ray_segment_root(ox: float, oy: float, dx: float, dy: float, ax: float, ay:
     return _INF
 
 
+@njit(cache=True, inline="always", error_model="numpy")
+def _ray_dir(d: np.ndarray, have: np.ndarray, k: int, step: float) -> None:
+    """Fill row k of d with the unit direction at world angle k step (once)."""
+    if not have[k]:
+        ang = k * step
+        d[k, 0] = math.cos(ang)
+        d[k, 1] = math.sin(ang)
+        have[k] = True
+
+
 @njit(cache=True, error_model="numpy")
 def ray_hits(ox: float, oy: float, circles: np.ndarray, segs: np.ndarray, d_s: float,
              n_rays: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """First hit of each of the n_rays rays at world angles 2 pi k / n_rays, (9)-(10).
 
     Returns t (R,) (inf = no boundary within d_s), the circle index hit (R,) (-1 = segment or
-    none) and the unit directions (R, 2). Circles whose boundary is within d_s: from outside,
-    only the rays within asin(r / dist) of the centre direction (plus one ray of margin);
-    from inside, every ray. Then the segments within d_s. A later primitive replaces the hit
-    only if strictly nearer.
+    none) and the unit directions (R, 2), valid (computed) for every ray with a finite t.
+    Circles whose boundary is within d_s: from outside, only the rays within asin(r / dist)
+    of the centre direction (plus one ray of margin); from inside, every ray. Then the
+    segments within d_s. A later primitive replaces the hit only if strictly nearer.
     """
     step = 2.0 * np.pi / n_rays
     d = np.empty((n_rays, 2))
+    have = np.zeros(n_rays, dtype=np.bool_)           # cos/sin only for rays that can hit
     t = np.full(n_rays, _INF)
     which = np.full(n_rays, -1, dtype=np.int64)
-    for k in range(n_rays):
-        ang = k * step
-        d[k, 0] = math.cos(ang)
-        d[k, 1] = math.sin(ang)
     n_c = circles.shape[0]
     for pass_inside in range(2):                    # outside circles first, then inside ones
         for c in range(n_c):
@@ -219,12 +226,14 @@ def ray_hits(ox: float, oy: float, circles: np.ndarray, segs: np.ndarray, d_s: f
                 count = min(k_hi - k_lo + 1, n_rays)
                 for j in range(count):
                     k = (k_lo + j) % n_rays
+                    _ray_dir(d, have, k, step)
                     tk = _circle_root(d[k, 0] * ocx + d[k, 1] * ocy, cc)
                     if tk < t[k]:
                         t[k] = tk
                         which[k] = c
             elif pass_inside:
                 for k in range(n_rays):
+                    _ray_dir(d, have, k, step)
                     tk = _circle_root(d[k, 0] * ocx + d[k, 1] * ocy, cc)
                     if tk < t[k]:
                         t[k] = tk
@@ -235,6 +244,7 @@ def ray_hits(ox: float, oy: float, circles: np.ndarray, segs: np.ndarray, d_s: f
             continue
         ex, ey = bx - ax, by - ay
         for k in range(n_rays):
+            _ray_dir(d, have, k, step)
             ts = _ray_segment_root(ox, oy, d[k, 0], d[k, 1], ax, ay, ex, ey)
             if ts < t[k]:
                 t[k] = ts
