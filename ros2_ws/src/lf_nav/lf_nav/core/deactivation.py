@@ -21,6 +21,9 @@ x_i = 0, x_ji = robots[j]).
   i detects every obstacle point near L_jm; otherwise i may believe (j, m) in E_n when an
   obstacle it cannot see blocks it.
 - (23)/(24): sigma_ij = 0 if (i, j, m) or (j, i, m) is in T or in T-bar for some m.
+
+`preserved_neighbors` runs compiled (`_kernels.deactivated`); `triple_geometry`, `in_T`,
+`in_T_bar` are the vectorized statements of the same sets, for tests and analysis.
 """
 
 from __future__ import annotations

@@ -12,6 +12,9 @@
 Obstacles are circles and segments (polygon edges are passed as segments) in the world frame;
 the obstacle set O of (3) is their boundary, so distances are to the boundary (a point inside
 a circle is at distance r - ||p - c|| from it).
+
+The loops run compiled: the distances, the ray cast (`_kernels.sense`: `ray_hits`,
+`targeted_points`, `targeted_hits`) and the body-frame view (`_kernels.observe`).
 """
 
 from __future__ import annotations
