@@ -1,12 +1,12 @@
 #!/usr/bin/env python3
 """Benchmark of the ROS 2 stack (not a test): real-time factor, latency, CPU and memory.
 
-    python benchmarks/bench_stack.py [--n 1 5 10 20] [--duration S] [--out DIR]
+    python benchmarks/bench_stack.py [--n 1 5 10 20] [--duration S] [--out DIR] [--bag]
         [--modes lockstep rtf1 lockstep_composed rtf1_composed] [--spawn-args 'ARGS']
 
-For every N and mode it runs ``scripts/spawn_robots.sh N --no-bag`` (``--lockstep`` or
-``--rtf 1``; ``*_composed``: with ``--composed``) on an open world with a
-generated group (Sec. VI parameters, a straight 30 m path, no obstacles: the load is the stack
+For every N and mode it runs ``scripts/spawn_robots.sh N --no-bag`` (``--bag``: with a bag;
+``--lockstep`` or ``--rtf 1``; ``*_composed``: with ``--composed``; plus ``--spawn-args``) on an
+open world with a generated group (Sec. VI parameters, a straight 30 m path, no obstacles: the load is the stack
 itself) for ``--duration`` seconds of sim time, and measures:
 
 * achieved real-time factor: sim time / wall time from t = 0 to the end (the simulator's
@@ -131,11 +131,12 @@ def percentiles(values: list[float]) -> dict[str, float | None]:
 
 
 def run_one(n: int, mode: str, duration: float, out: Path, domain: int,
-            spawn_args: list[str] | None = None) -> dict:
+            spawn_args: list[str] | None = None, bag: bool = False) -> dict:
     run = out / f"n{n}_{mode}"
     world = bench_world(n, out / f"world_{n}.yaml")
-    cmd = [str(ROOT / "scripts" / "spawn_robots.sh"), str(n), "--world", str(world), "--no-bag",
+    cmd = [str(ROOT / "scripts" / "spawn_robots.sh"), str(n), "--world", str(world),
            "--out", str(run), "--duration", str(duration), "--timeout", str(60 + 20 * duration)]
+    cmd += [] if bag else ["--no-bag"]
     cmd += ["--lockstep"] if mode.startswith("lockstep") else ["--rtf", "1"]
     cmd += ["--composed"] if mode.endswith("_composed") else []
     cmd += list(spawn_args or [])
@@ -173,7 +174,7 @@ def run_one(n: int, mode: str, duration: float, out: Path, domain: int,
                        "rss_mib": round(rss, 1)}
     controllers = [v for k, v in procs.items() if k.startswith("controller_")]
     return {
-        "n": n, "mode": mode, "spawn_args": list(spawn_args or []),
+        "n": n, "mode": mode, "spawn_args": list(spawn_args or []), "bag": bag,
         "sim_time": status.get("sim_time"), "rtf": status.get("rtf"),
         "wall_time": status.get("wall_time"), "outcome": status.get("outcome"),
         "exit_code": proc.returncode, "loadavg_before": [round(x, 2) for x in load0],
@@ -202,6 +203,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--spawn-args", default="", metavar="'ARGS'",
                     help="more spawn_robots.sh arguments as one string, e.g. "
                          "--spawn-args='--physics-rate 100 --exchange-rate 20'")
+    ap.add_argument("--bag", action="store_true",
+                    help="record a bag (the recorder's CPU is then measured too)")
     args = ap.parse_args(argv)
     args.spawn_args = shlex.split(args.spawn_args)
     out = Path(args.out or tempfile.mkdtemp(prefix="lf_bench_"))
@@ -211,7 +214,7 @@ def main(argv: list[str] | None = None) -> int:
     results = []
     for n in args.n:
         for mode in args.modes:
-            r = run_one(n, mode, args.duration, out, domain, args.spawn_args)
+            r = run_one(n, mode, args.duration, out, domain, args.spawn_args, args.bag)
             results.append(r)
             lat = r["latency_ms"]["pose_to_cmd_vel"]
             sim = r["processes"].get("simulator", {})
