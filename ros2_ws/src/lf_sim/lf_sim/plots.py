@@ -53,7 +53,7 @@ def plot_success_rates(rows: Sequence[Mapping[str, Any]], out: str | Path, *, ti
     ax.set_ylabel("cases without deadlock [%]")
     ax.set_ylim(-3, 103)
     ax.grid(True, alpha=0.3)
-    ax.legend(loc="lower right", fontsize=8)
+    ax.legend(loc="best", framealpha=0.9, fontsize=8)
     ax.set_title(title, fontsize=10)
     return save_figure(fig, out)
 

@@ -85,7 +85,7 @@ def _safety_claims(rows: Rows) -> list[str]:
                      "the paper's minimum |")
     if dist:
         lines.append(f"| no inter-robot collision; min distance \"almost the same as\" "
-                     f"d_c = {_SIM.d_c:g} m | min {min(dist):.6g} m; d_c violations "
+                     f"d_c = {_SIM.d_c:g} m | min {min(dist):.8g} m; d_c violations "
                      f"{v['v_d_c']} | {_verdict(v['v_d_c'] == 0)} |")
     if obst:
         m = min(obst)
