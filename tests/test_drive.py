@@ -217,3 +217,58 @@ def test_zero_order_hold_periods_are_prefixes_at_rest(length, angle, yaw0, perio
     u = length * np.array([math.cos(angle), math.sin(angle)])
     traj, cmds, base, _ = run_period_zoh(u, yaw0, period, dt, physics, limits)
     check_prefix(u, yaw0, traj, cmds, base, tol)
+
+
+def run_period_catch_up(u: np.ndarray, yaw0: float, period: float, dt: float, gaps,
+                        delay_ticks: int = 0, latency: float = 0.0,
+                        limits: drive.DriveLimits = LIMITS):
+    """Free-running with a simulator that catches up: odometry comes only at the end of each
+    callback, ``gaps`` ticks apart (cycled; 1 = on time), the command in effect is held over
+    the caught-up ticks and reaches the base ``delay_ticks`` late. The tracker is told the
+    measured odometry interval, as the controller does."""
+    base = Unicycle(yaw0, limits, delay_ticks)
+    n_ticks = int(round(period / dt))
+    state = drive.start(drive.plan_segment(np.zeros(2), yaw0, u, n_ticks * dt), limits)
+    traj, cmds = [(0.0, 0.0)], []
+    last, next_odom, cmd = None, 0, None
+    for k in range(n_ticks):
+        if k == next_odom:
+            interval = (k - last) * dt if last is not None else dt
+            state, cmd = drive.step(state, np.array([base.x, base.y]), base.yaw, base.v, base.w,
+                                    k * dt, interval, limits, latency)
+            cmds.append(cmd)
+            last, next_odom = k, k + gaps[len(cmds) % len(gaps)]
+        base.tick(cmd.v, cmd.w, dt)
+        traj.append((base.x, base.y))
+    return np.array(traj), cmds, base, state
+
+
+def test_catch_up_without_latency_overruns_the_segment() -> None:
+    """The negative control: catch-ups of 5 ticks at every other odometry, planned for no extra
+    latency, overrun u_i (1.4 mm); planned for 5 ticks of latency, they do not."""
+    u = np.array([0.04, 0.0])
+    traj, *_ = run_period_catch_up(u, 0.0, 1.0, 0.02, [1, 5])
+    assert traj[:, 0].max() > 0.04 + 1e-3
+    traj, cmds, base, _ = run_period_catch_up(u, 0.0, 1.0, 0.02, [1, 5], latency=0.1)
+    check_prefix(u, 0.0, traj, cmds, base)
+
+
+@settings(max_examples=300, deadline=None)
+@given(length=st.floats(0.0, 0.05), angle=st.floats(-math.pi, math.pi),
+       yaw0=st.floats(-math.pi, math.pi), period=st.sampled_from([0.5, 1.0, 3.0]),
+       delay_ticks=st.sampled_from([0, 1, 2]), max_gap=st.sampled_from([2, 3, 5]),
+       gaps=st.lists(st.integers(1, 5), min_size=1, max_size=30),
+       tol=st.sampled_from([0.01, 0.05]))
+def test_catch_ups_within_the_declared_latency_keep_the_prefix(length, angle, yaw0, period,
+                                                               delay_ticks, max_gap, gaps,
+                                                               tol) -> None:
+    """Free-running catch-ups of up to ``max_gap`` ticks (the simulator's max_catch_up) with
+    commands ``delay_ticks`` late: prefix and rest hold when command_latency covers both,
+    (delay_ticks + max_gap) dt, e.g. the defaults 0.1 s = 2 ticks + max_catch_up 0.06 s."""
+    dt = 0.02
+    limits = drive.DriveLimits(heading_tolerance=tol)
+    u = length * np.array([math.cos(angle), math.sin(angle)])
+    gaps = [min(g, max_gap) for g in gaps]
+    traj, cmds, base, _ = run_period_catch_up(u, yaw0, period, dt, gaps, delay_ticks,
+                                              (delay_ticks + max_gap) * dt, limits)
+    check_prefix(u, yaw0, traj, cmds, base, tol)

@@ -21,7 +21,7 @@ from lf_sim import conversions as conv  # noqa: E402
 from lf_sim.kinematics import KobukiLimits, UnicycleState, step  # noqa: E402
 from lf_sim.model.world import dump_world  # noqa: E402
 from lf_sim.nodes._common import CLOCK_QOS, DATA_QOS, NodeConfigError  # noqa: E402
-from lf_sim.nodes.simulator import Simulator  # noqa: E402
+from lf_sim.nodes.simulator import Simulator, catch_up_plan  # noqa: E402
 from ros_helpers import spin_until  # noqa: E402
 
 DT = 0.02
@@ -247,6 +247,7 @@ def test_max_duration_ends_the_run(ros_context, executor, tmp_path):
     ('physics_rate', 30.0, 'physics_rate'),       # T = 0.1 s is not a whole number of ticks
     ('cmd_vel_timeout', -1.0, 'cmd_vel_timeout'),
     ('d_c', 5.0, 'd_c'),                           # breaks d_c < d_n
+    ('max_catch_up', -0.1, 'max_catch_up'),
 ])
 def test_invalid_parameters_refuse_to_start(ros_context, tmp_path, name, value, match):
     world = make_world(tmp_path, [('robot_1', 0.0, 0.0, 0.0)])
@@ -339,3 +340,142 @@ def test_exchange_and_ground_truth_rates_are_checked(ros_context, tmp_path, name
         overrides.append(Parameter('exchange_rate', value=10.0))
     with pytest.raises(NodeConfigError, match=name):
         Simulator(context=ros_context, parameter_overrides=overrides)
+
+
+# ------------------------------------------------------------------ free-running catch-up
+class FakeWallClock:
+    """A wall clock [s] the test moves by hand (the simulator's ``wall_clock`` seam)."""
+
+    def __init__(self, t: float = 1000.0) -> None:
+        self.t = t
+
+    def __call__(self) -> float:
+        return self.t
+
+
+def start_free(ros_context, executor, world_file, wall_clock=None, **params):
+    """A free-running simulator (optionally on a fake wall clock) and a fake peer node."""
+    overrides = [Parameter('world_file', value=world_file), Parameter('lockstep', value=False),
+                 Parameter('wait_for_graph', value=False), Parameter('exit_on_end', value=False)]
+    overrides += [Parameter(k, value=v) for k, v in params.items()]
+    kwargs = {'wall_clock': wall_clock} if wall_clock is not None else {}
+    sim = Simulator(context=ros_context, parameter_overrides=overrides, **kwargs)
+    fake = rclpy.create_node('fake_controllers', context=ros_context)
+    executor.add_node(sim)
+    executor.add_node(fake)
+    return sim, fake
+
+
+@pytest.mark.parametrize('elapsed, done, cap, expected', [
+    (0.0, 0, 5, (0, 0)),
+    (0.02, 0, 5, (1, 0)),
+    (0.0199999999, 0, 5, (1, 0)),       # a timer firing on the due instant (float rounding)
+    (0.019, 0, 5, (0, 0)),
+    (0.1, 2, 5, (3, 0)),
+    (0.2, 2, 5, (5, 3)),
+    (0.2, 12, 5, (0, 0)),               # ahead (after a drop shifted nothing): wait
+])
+def test_catch_up_plan(elapsed, done, cap, expected):
+    assert catch_up_plan(elapsed, 1.0, 20_000_000, done, cap) == expected
+    assert catch_up_plan(elapsed / 2.0, 2.0, 20_000_000, done, cap) == expected, 'rtf 2'
+
+
+def test_free_running_catches_up_missed_ticks(ros_context, executor, tmp_path):
+    """Wall-clock jumps of n exchanges give one callback of n ticks (at most max_catch_up):
+    the pure kinematics tick by tick with the command in effect and the cmd_vel timeout per
+    tick (1e-9), odometry only at the newest tick, ground truth at every 0.1 s stamp, the
+    excess beyond the bound dropped and counted."""
+    clock = FakeWallClock()
+    world = make_world(tmp_path, [('robot_1', 0.0, 0.0, 0.0)])
+    sim, fake = start_free(ros_context, executor, world, clock, max_catch_up=0.1,
+                           ground_truth_rate=10.0, cmd_vel_timeout=0.05)
+    cmd_of = lambda t: (0.5, math.sin(3.0 * t))         # noqa: E731
+    ctl = FakeControllers(fake, ['robot_1'], lambda n, t: cmd_of(t))
+    gt = []
+    fake.create_subscription(Odometry, '/robot_1/ground_truth', gt.append, DATA_QOS)
+    schedule = [1, 3, 1, 5, 2, 7, 1, 4, 6]       # exchanges the wall clock moves at a time
+    dt_ns, cap, timeout_ns = 20_000_000, 5, 50_000_000
+    s = UnicycleState.at_rest([[0.0, 0.0, 0.0]])
+    states, k, ends, dropped = {0: s}, 0, [0], 0
+    for n_wall in schedule:
+        # The controller's answer to the odometry of the last batch is in before the next one.
+        assert spin_until(executor, lambda: sim.started and sim.cmd_ns[0] == sim.t_ns
+                          and ctl.last_t('robot_1') == pytest.approx(sim.t_ns / 1e9), 10.0)
+        cmd_ns = k * dt_ns
+        n = min(n_wall, cap)
+        dropped += n_wall - n
+        for _ in range(n):
+            stale = k * dt_ns - cmd_ns > timeout_ns
+            v, w = (0.0, 0.0) if stale else cmd_of(cmd_ns / 1e9)
+            s = step(s, [v], [w], DT, KobukiLimits())
+            k += 1
+            states[k] = s
+        ends.append(k)
+        clock.t += n_wall * DT
+        assert spin_until(executor, lambda: sim.k == k and ctl.last_t('robot_1')
+                          == pytest.approx(k * DT), 10.0), f'{n_wall} exchanges due'
+    gt_ticks = list(range(0, k + 1, 5))
+    assert spin_until(executor, lambda: len(gt) >= len(gt_ticks), 10.0)
+    assert sim.k == k, 'nothing beyond what the wall clock made due'
+    odom_ticks = [conv.ns_from_time(m.header.stamp) // dt_ns for m in ctl.odom['robot_1']]
+    assert odom_ticks == ends, 'odometry for the newest tick of each callback only'
+    assert [conv.ns_from_time(m.header.stamp) // dt_ns for m in gt] == gt_ticks
+    for m in gt:
+        want = states[conv.ns_from_time(m.header.stamp) // dt_ns]
+        _, x, y, yaw = conv.pose_from_odometry(m)
+        assert_allclose([x, y, yaw, m.twist.twist.linear.x, m.twist.twist.angular.z],
+                        [want.x[0], want.y[0], want.yaw[0], want.v[0], want.w[0]], atol=1e-9)
+    _, x, y, yaw = conv.pose_from_odometry(ctl.odom['robot_1'][-1])
+    assert_allclose([x, y, yaw], [s.x[0], s.y[0], s.yaw[0]], atol=1e-9)
+    st = sim.status('running')
+    batches = [min(n, cap) for n in schedule]
+    assert st['caught_up_ticks'] == sum(n - 1 for n in batches) == 18
+    assert st['catch_ups'] == sum(n > 1 for n in batches)
+    assert st['longest_catch_up'] == pytest.approx((cap - 1) * DT)
+    assert st['drops'] == 2 and st['dropped_time'] == pytest.approx(dropped * DT)
+    assert st['sim_time'] == pytest.approx(k * DT)
+
+
+def stall_once(node, seconds, after):
+    """Block the (shared) executor for ``seconds`` once, ``after`` s from now: a busy CPU."""
+    state = {'stalled_at': None}
+
+    def stall():
+        if state['stalled_at'] is None:
+            state['stalled_at'] = time.monotonic()
+            time.sleep(seconds)      # the point: a callback that holds the executor
+    node.create_timer(after, stall)
+    return state
+
+
+@pytest.mark.parametrize('max_catch_up', [0.4, 0.06])
+def test_free_running_sim_time_keeps_with_a_stalled_wall_clock(ros_context, executor,
+                                                               tmp_path, max_catch_up):
+    """A 0.25 s stall of the executor: with max_catch_up 0.4 s the simulator integrates the
+    missed ticks at the next callback and sim time stays with wall time; with 0.06 s at most
+    three exchanges are integrated at once and the rest is dropped and counted."""
+    world = make_world(tmp_path, [('robot_1', 0.0, 0.0, 0.0)])
+    sim, fake = start_free(ros_context, executor, world, max_catch_up=max_catch_up)
+    lags = []          # (wall, wall-clock sim time minus odom stamp) [s], per odom
+
+    def on_odom(m):
+        lags.append((time.monotonic(), (time.monotonic() - sim.free_wall0) * sim.rtf
+                     - conv.ns_from_time(m.header.stamp) / 1e9))
+    fake.create_subscription(Odometry, '/robot_1/odom', on_odom, DATA_QOS)
+    assert spin_until(executor, lambda: sim.started, 10.0)
+    stall = stall_once(fake, 0.25, 0.3)
+    assert spin_until(executor, lambda: stall['stalled_at'] is not None
+                      and sim.t_ns >= 1.0e9, 20.0)
+    st = sim.status('running')
+    after = [lag for wall, lag in lags if wall > stall['stalled_at'] + 0.25]
+    if max_catch_up >= 0.25:
+        assert st['caught_up_ticks'] >= 9, st
+        assert st['longest_catch_up'] >= 0.18, 'the stall was caught up in one callback'
+        assert float(np.median(after)) < 0.06, 'sim time keeps with the wall clock'
+    else:
+        assert st['longest_catch_up'] <= 2 * DT + 1e-9, 'at most 3 exchanges per callback'
+        assert st['drops'] >= 1 and st['dropped_time'] >= 0.12, st
+        assert float(np.median(after)) < 0.06, 'after dropping, on time again'
+    # Whatever was dropped, sim time is wall time since t = 0 minus the dropped time.
+    wall_sim = (time.monotonic() - sim.free_wall0) * sim.rtf
+    assert wall_sim - sim.t_ns / 1e9 < 0.1 + DT

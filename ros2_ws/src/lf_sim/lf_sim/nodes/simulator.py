@@ -9,6 +9,13 @@ commands latched at the exchange are held (zero-order hold) through the accelera
 tick by tick. Lockstep and free-running modes follow the lockstep protocol of
 docs/ARCHITECTURE.md, with the exchange period as its step.
 
+Free-running, sim time keeps with the wall clock: each timer callback integrates every exchange
+that is due, (wall - wall at t = 0) * ``real_time_factor``, not just one, so a simulator that
+waited for a CPU catches up (each tick at the fixed physics dt, with the commands in effect).
+One callback integrates at most ``max_catch_up`` of sim time; a longer backlog is dropped
+(counted and warned about), so an overloaded machine runs slower instead of jumping. Odometry and
+/clock go out for the newest exchange only, ground truth for every exchange its rate schedules.
+
 Every tick it detects physical contacts (robot-robot centre distance < ``contact_distance``;
 robot-obstacle: centre inside an obstacle or closer than ``robot_radius`` to its boundary) and
 the paper's constraint violations (2) d_c and (3) d_o; each new one is logged (contacts as
@@ -23,7 +30,7 @@ from __future__ import annotations
 import json
 import math
 import time
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
 from geometry_msgs.msg import Twist
@@ -59,13 +66,45 @@ def _period_ns(name: str, rate: float, default_ns: int, unit_ns: int, unit: str,
     return period
 
 
+def catch_up_plan(elapsed: float, rtf: float, exchange_ns: int, done: int,
+                  max_exchanges: int) -> tuple[int, int]:
+    """How many exchanges a free-running timer callback integrates, and how many it drops.
+
+    Parameters
+    ----------
+    elapsed : float
+        Wall time since t = 0 (shifted by the time dropped so far) [s].
+    rtf : float
+        Sim seconds per wall second.
+    exchange_ns : int
+        Exchange period [ns; sim time].
+    done : int
+        Exchanges integrated so far.
+    max_exchanges : int
+        Most exchanges one callback integrates (>= 1).
+
+    Returns
+    -------
+    tuple of (int, int)
+        (to integrate now, to drop): the due exchanges are floor(elapsed rtf / exchange), with a
+        tolerance of 1e-6 exchange for a timer that fires on the due instant; the backlog beyond
+        ``max_exchanges`` is dropped.
+    """
+    due = int(math.floor(elapsed * rtf * _NS / exchange_ns + 1e-6))
+    backlog = max(0, due - done)
+    return min(backlog, max_exchanges), max(0, backlog - max_exchanges)
+
+
 class Simulator(Node):
     """The kinematic simulator node (see the module docstring)."""
 
     NODE_NAME = 'simulator'
 
-    def __init__(self, **kwargs: Any) -> None:
+    def __init__(self, *, wall_clock: Callable[[], float] = time.monotonic,
+                 **kwargs: Any) -> None:
+        """Create the node; ``wall_clock`` [s] paces free-running mode (a seam for tests)."""
         super().__init__(self.NODE_NAME, **kwargs)
+        self._wall_clock = wall_clock
         if self.get_parameter('use_sim_time').value:
             raise NodeConfigError("parameter 'use_sim_time' must be false for the simulator: "
                                   'it owns /clock')
@@ -89,6 +128,14 @@ class Simulator(Node):
         self.counts = {'robot_contacts': 0, 'obstacle_contacts': 0,
                        'd_c_violations': 0, 'd_o_violations': 0, 'gn_disconnected_steps': 0,
                        'd_c_violation_steps': 0, 'd_o_violation_steps': 0}
+        # Free-running catch-up: exchanges integrated beyond one per timer callback, and the
+        # sim time dropped when a backlog exceeded max_catch_up.
+        self.catch = {'catch_ups': 0, 'caught_up_ticks': 0, 'longest_catch_up': 0.0,
+                      'drops': 0, 'dropped_time': 0.0}
+        self.free_wall0 = 0.0            # wall_clock() at t = 0 (shifted by dropped time)
+        self.free_done = 0               # exchanges integrated since t = 0
+        self.clock_due_ns: int | None = None   # newest /clock stamp not yet published
+        self.last_drop_warn = -math.inf
         self.in_contact: set = set()
         self.in_violation: set = set()
         self.minima = {'min_robot_distance': math.inf, 'min_obstacle_distance': math.inf}
@@ -154,6 +201,13 @@ class Simulator(Node):
                      'sim seconds per wall second in free-running mode', lo=1e-3, hi=1e4)
         self.lockstep = d(self, 'lockstep', False,
                           'advance only when every controller has published tick_done')
+        # 0.06 s: with the controllers' default command_latency of 0.1 s this leaves 0.04 s
+        # for their own response (tests/test_drive.py, docs/ROS_STACK.md "Free-running").
+        self.max_catch_up = d(self, 'max_catch_up', 0.06,
+                              'free-running: most sim time one timer callback integrates to '
+                              'catch up with the wall clock (at least one exchange); a longer '
+                              'backlog is dropped. Each caught-up tick is a tick of command '
+                              'latency for the controllers', lo=0.0, hi=10.0, unit='s')
         self.limits = KobukiLimits(
             v_max=d(self, 'v_max', 0.7, 'linear speed limit', lo=1e-6, hi=100.0, unit='m/s'),
             w_max=d(self, 'w_max', math.pi, 'angular speed limit', lo=1e-6, hi=100.0,
@@ -231,6 +285,7 @@ class Simulator(Node):
                                 self.exchange_ns, 'exchanges', self.T_ns)
         self.clock_ns = _period_ns('clock_rate', clock_rate, self.exchange_ns, self.exchange_ns,
                                    'exchanges')
+        self.max_catch_exchanges = max(1, int(self.max_catch_up * _NS / self.exchange_ns + 1e-9))
         if max_duration > 0.0:
             # Rounded up to a whole number of exchanges: the run ends on an exchange.
             exchanges = int(math.ceil(max_duration * _NS / self.exchange_ns - 1e-9))
@@ -266,8 +321,38 @@ class Simulator(Node):
         self._advance()
 
     def _free_tick(self) -> None:
-        if not self.finished:
-            self._advance()
+        """Free-running: integrate every exchange due by the wall clock, up to the bound."""
+        if self.finished:
+            return
+        n, dropped = catch_up_plan(self._wall_clock() - self.free_wall0, self.rtf,
+                                   self.exchange_ns, self.free_done, self.max_catch_exchanges)
+        if dropped:
+            self._drop(dropped)
+        for j in range(n):
+            self._advance(last=j == n - 1)
+            self.free_done += 1
+            if self.finished:
+                break
+        if n > 1:
+            ticks = (n - 1) * self.substeps
+            self.catch['catch_ups'] += 1
+            self.catch['caught_up_ticks'] += ticks
+            self.catch['longest_catch_up'] = max(self.catch['longest_catch_up'],
+                                                 ticks * self.dt_ns / _NS)
+
+    def _drop(self, exchanges: int) -> None:
+        """Give up a backlog of ``exchanges``: shift the wall origin, count, warn (throttled)."""
+        lost = exchanges * self.exchange_ns / _NS
+        self.free_wall0 += lost / self.rtf
+        self.catch['drops'] += 1
+        self.catch['dropped_time'] += lost
+        now = time.monotonic()
+        if now - self.last_drop_warn >= 5.0:
+            self.last_drop_warn = now
+            self.get_logger().warning(
+                f't = {self.t_ns / _NS:.2f} s: {lost:.3f} s behind the wall clock beyond '
+                f'max_catch_up = {self.max_catch_up:g} s; dropped (sim time runs slow; '
+                f"{self.catch['dropped_time']:.3f} s dropped so far)")
 
     def _watch(self) -> None:
         now = time.monotonic()
@@ -334,6 +419,7 @@ class Simulator(Node):
         self._publish_state()
         if not self.lockstep:
             period = self.exchange_ns / _NS / self.rtf
+            self.free_wall0 = self._wall_clock()
             self.tick_timer = self.create_timer(period, self._free_tick)
 
     # ---------------------------------------------------------------- the tick
@@ -342,11 +428,13 @@ class Simulator(Node):
         """Sim time of the current tick [ns]."""
         return self.k * self.dt_ns
 
-    def _advance(self) -> None:
+    def _advance(self, last: bool = True) -> None:
         """Integrate one exchange [t, t + exchange) with the latched commands, publish its end.
 
         The exchange is ``substeps`` physics ticks; the commands latched at t are held for all
         of them (each through the acceleration limiter), and contacts are checked every tick.
+        ``last`` False (inside a free-running catch-up) publishes only the ground truth of that
+        exchange; odometry and a /clock stamp due here go out with the newest exchange.
         """
         dt = self.dt_ns / _NS
         for _ in range(self.substeps):
@@ -358,25 +446,34 @@ class Simulator(Node):
         self.tick_done[:] = False
         # The state at the exchange goes out first, so the last state of a run (the one that
         # ends it) is in the recorded ground truth too.
-        self._publish_state()
+        final = last or self.k >= self.max_ticks
+        self._publish_state(exchange=final)
         if self.k % self.ticks_per_T == 0:
             self._evaluate_period()
+            if self.finished and not final:      # a catch-up ended the run: its state too
+                self._publish_state(exchange=True, ground_truth=False)
         if not self.finished and self.k >= self.max_ticks:
             self._finish('duration' if self.duration_given else 'stuck',
                          reason='max_duration' if self.duration_given else 'max_steps')
 
-    def _publish_state(self) -> None:
+    def _publish_state(self, exchange: bool = True, ground_truth: bool = True) -> None:
+        """Publish the current tick: /clock and odometry when ``exchange`` (else only note a
+        due /clock, sent with the next exchange), ground truth when its period is due."""
         ns = self.t_ns
         if ns % self.clock_ns == 0:
-            self.clock_pub.publish(conv.clock_msg(ns))
+            self.clock_due_ns = ns
         s = self.state
-        ox, oy, oyaw = world_to_odom(s, self.origin)
         stamp = conv.time_from_ns(ns)
-        for i in range(self.n):
-            msg = self.odom_msgs[i]
-            conv.fill_odometry(msg, stamp, ox[i], oy[i], oyaw[i], s.v[i], s.w[i])
-            self.odom_pubs[i].publish(msg)
-        if ns % self.gt_ns == 0:
+        if exchange:
+            if self.clock_due_ns is not None:
+                self.clock_pub.publish(conv.clock_msg(self.clock_due_ns))
+                self.clock_due_ns = None
+            ox, oy, oyaw = world_to_odom(s, self.origin)
+            for i in range(self.n):
+                msg = self.odom_msgs[i]
+                conv.fill_odometry(msg, stamp, ox[i], oy[i], oyaw[i], s.v[i], s.w[i])
+                self.odom_pubs[i].publish(msg)
+        if ground_truth and ns % self.gt_ns == 0:
             for i in range(self.n):
                 msg = self.gt_msgs[i]
                 conv.fill_odometry(msg, stamp, s.x[i], s.y[i], s.yaw[i], s.v[i], s.w[i])
@@ -475,7 +572,9 @@ class Simulator(Node):
             'steps': self.k // self.ticks_per_T, 'wall_time': round(wall, 3),
             'rtf': round(sim / wall, 3) if wall > 0 else None, 'lockstep': self.lockstep,
             'robots': self.names, 'leader': self.names[self.world.leader],
-            **self.counts, 'violations': self.counts['d_c_violations']
+            **self.counts, **{k: round(v, 6) if isinstance(v, float) else v
+                              for k, v in self.catch.items()},
+            'violations': self.counts['d_c_violations']
             + self.counts['d_o_violations'],
             'contacts': self.counts['robot_contacts'] + self.counts['obstacle_contacts'],
             **{k: num(v) for k, v in self.minima.items()},
