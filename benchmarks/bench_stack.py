@@ -14,7 +14,10 @@ itself) for ``--duration`` seconds of sim time, and measures:
 * pose -> observation -> cmd_vel latency of robot_1, from a probe node on the run's domain:
   the DDS source timestamps (publication times) of ``/mocap/robot_1/pose`` stamped t, of
   ``/robot_1/observation`` stamped t, and of the first ``/robot_1/cmd_vel`` published after
-  that observation (percentiles 50/90/99);
+  that observation (percentiles 50/90/99); and the controller's response, from each
+  ``/robot_1/odom`` to the first ``/robot_1/cmd_vel`` published after it;
+* the simulator's free-running catch-up from its status (``caught_up_ticks``,
+  ``longest_catch_up``, ``drops``, ``dropped_time``);
 * CPU [% of one core] and resident memory [MiB] of every process, from /proc/<pid>/stat and
   /proc/<pid>/status (no psutil), over the run (utime + stime deltas / wall).
 
@@ -65,12 +68,14 @@ def proc_sample(pid: int) -> tuple[float, float] | None:
 
 
 class Probe:
-    """Subscribes robot_1's pose, observation and cmd_vel; records wall receipt times."""
+    """Subscribes robot_1's pose, observation, odom and cmd_vel; records their DDS source
+    timestamps."""
 
     def __init__(self, domain: int) -> None:
         import rclpy
         from geometry_msgs.msg import PoseStamped, Twist
         from lf_msgs.msg import LocalObservation
+        from nav_msgs.msg import Odometry
         from rclpy.executors import SingleThreadedExecutor
         from rclpy.qos import QoSProfile, ReliabilityPolicy
         self.rclpy = rclpy
@@ -81,6 +86,7 @@ class Probe:
         self.pose: dict[int, float] = {}
         self.obs: dict[int, float] = {}
         self.cmd: list[float] = []
+        self.odom: list[float] = []
         ns = lambda s: s.sec * 1_000_000_000 + s.nanosec  # noqa: E731
         # The publishers' DDS source timestamps (system clock) [s]: exact, whatever the
         # probe's own scheduling delay.
@@ -93,6 +99,8 @@ class Probe:
             lambda m, info: self.obs.setdefault(ns(m.header.stamp), src(info)), qos)
         self.node.create_subscription(Twist, "/robot_1/cmd_vel",
                                       lambda m, info: self.cmd.append(src(info)), qos)
+        self.node.create_subscription(Odometry, "/robot_1/odom",
+                                      lambda m, info: self.odom.append(src(info)), qos)
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         self.stop = threading.Event()
@@ -117,8 +125,12 @@ class Probe:
                 k = np.searchsorted(cmd, t_obs)
                 if k < len(cmd):
                     obs_cmd.append(cmd[k] - t_obs)
+        odom = np.array(sorted(self.odom))
+        k = np.searchsorted(cmd, odom)
+        odom_cmd = [float(cmd[j] - t) for j, t in zip(k, odom) if j < len(cmd)]
         return {"pose_to_observation": pose_obs, "observation_to_cmd_vel": obs_cmd,
-                "pose_to_cmd_vel": [a + b for a, b in zip(pose_obs, obs_cmd)]}
+                "pose_to_cmd_vel": [a + b for a, b in zip(pose_obs, obs_cmd)],
+                "odom_to_cmd_vel": odom_cmd}
 
 
 def percentiles(values: list[float]) -> dict[str, float | None]:
@@ -177,6 +189,8 @@ def run_one(n: int, mode: str, duration: float, out: Path, domain: int,
         "n": n, "mode": mode, "spawn_args": list(spawn_args or []), "bag": bag,
         "sim_time": status.get("sim_time"), "rtf": status.get("rtf"),
         "wall_time": status.get("wall_time"), "outcome": status.get("outcome"),
+        "catch_up": {k: status.get(k) for k in ("catch_ups", "caught_up_ticks",
+                                                "longest_catch_up", "drops", "dropped_time")},
         "exit_code": proc.returncode, "loadavg_before": [round(x, 2) for x in load0],
         "loadavg_after": [round(x, 2) for x in os.getloadavg()],
         "latency_ms": {k: percentiles(v) for k, v in latency.items()},
@@ -217,9 +231,14 @@ def main(argv: list[str] | None = None) -> int:
             r = run_one(n, mode, args.duration, out, domain, args.spawn_args, args.bag)
             results.append(r)
             lat = r["latency_ms"]["pose_to_cmd_vel"]
+            resp = r["latency_ms"]["odom_to_cmd_vel"]
+            cu = r["catch_up"]
             sim = r["processes"].get("simulator", {})
             print(f"N={n:2d} {mode:17s} rtf={r['rtf']} sim={r['sim_time']}s "
                   f"pose->cmd p50/p90/p99={lat['p50']}/{lat['p90']}/{lat['p99']} ms "
+                  f"odom->cmd p50/p90/p99={resp['p50']}/{resp['p90']}/{resp['p99']} ms "
+                  f"caught up {cu['caught_up_ticks']} ticks (longest {cu['longest_catch_up']} s)"
+                  f" dropped {cu['dropped_time']} s "
                   f"sim cpu={sim.get('cpu_percent')}% rss={sim.get('rss_mib')} MiB "
                   f"ctrl cpu={r['controller_mean']['cpu_percent']}% "
                   f"rss={r['controller_mean']['rss_mib']} MiB load={r['loadavg_after'][0]}",
