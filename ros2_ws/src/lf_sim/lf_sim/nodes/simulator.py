@@ -412,6 +412,8 @@ class Simulator(Node):
             return
         self.started = True
         self.wall_start = now
+        # t = 0 is now: the work below (the t = 0 checks and messages) takes wall time too.
+        self.free_wall0 = self._wall_clock()
         self.last_warn = now
         self.get_logger().info('starting at t = 0')
         self._check_contacts()           # the initial state counts too
@@ -419,7 +421,6 @@ class Simulator(Node):
         self._publish_state()
         if not self.lockstep:
             period = self.exchange_ns / _NS / self.rtf
-            self.free_wall0 = self._wall_clock()
             self.tick_timer = self.create_timer(period, self._free_tick)
 
     # ---------------------------------------------------------------- the tick
