@@ -126,3 +126,17 @@ def central_gradient(f, x: F, h: float = 1e-6) -> F:
         e[k] = h
         g[k] = (f(x + e) - f(x - e)) / (2 * h)
     return g
+
+
+def boundary_points(obstacles: Obstacles, spacing: float, min_circle_points: int = 8) -> F:
+    """Sample the obstacle boundaries every ``spacing`` [m] (at least ``min_circle_points`` per
+    circle, both ends of every segment): a finite obstacle set O for exact references."""
+    pts = []
+    for cx, cy, r in obstacles.circles:
+        k = max(min_circle_points, int(np.ceil(2 * np.pi * r / spacing)))
+        a = np.arange(k) * 2 * np.pi / k
+        pts.append(np.column_stack([cx + r * np.cos(a), cy + r * np.sin(a)]))
+    for a, b in obstacles.segments:
+        k = max(2, int(np.ceil(np.linalg.norm(b - a) / spacing)) + 1)
+        pts.append(a + np.linspace(0, 1, k)[:, None] * (b - a))
+    return np.vstack(pts) if pts else np.zeros((0, 2))

@@ -8,7 +8,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from numpy.testing import assert_allclose
 
-from core_helpers import SIM, with_
+from core_helpers import SIM, boundary_points, with_
 from lf_nav.core.geometry import rotation
 from lf_nav.core.sensing import (SLAB_INSET, Obstacles, los_reach, neighbor_graph, observe,
                                  observe_indexed, point_obstacle_distance, ray_cast,
@@ -224,18 +224,6 @@ def _side_minima(o, xj, pts):
     return (pos.min() if pos.size else np.inf), (neg.min() if neg.size else np.inf)
 
 
-def _dense_boundary_fine(ob, spacing=2e-4):
-    pts = []
-    for cx, cy, r in ob.circles:
-        k = max(64, int(np.ceil(2 * np.pi * r / spacing)))
-        a = np.arange(k) * 2 * np.pi / k
-        pts.append(np.column_stack([cx + r * np.cos(a), cy + r * np.sin(a)]))
-    for a, b in ob.segments:
-        k = max(2, int(np.ceil(np.linalg.norm(b - a) / spacing)) + 1)
-        pts.append(a + np.linspace(0, 1, k)[:, None] * (b - a))
-    return np.vstack(pts)
-
-
 @settings(max_examples=150, deadline=None)
 @given(seed=st.integers(0, 2**32 - 1), view=st.sampled_from(["i", "j"]))
 def test_targeted_rays_give_the_exact_los_minimum(seed: int, view: str) -> None:
@@ -272,7 +260,7 @@ def test_targeted_rays_give_the_exact_los_minimum(seed: int, view: str) -> None:
     obs, idx = observe_indexed(x, np.zeros(2), k, ob, p, 36)
     assert idx.tolist() == [1 - k]
     det = obs.obstacle_points + x[k]
-    truth = _dense_boundary_fine(ob)
+    truth = boundary_points(ob, 2e-4, min_circle_points=64)
     near_line = np.abs((truth - xi) @ nrm) < p.d_o            # A_ij of (84) (inside D_ij)
     got = _side_minima(xi, xj, det)
     ref = _side_minima(xi, xj, truth[near_line])

@@ -6,7 +6,8 @@ import numpy as np
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
-from core_helpers import EXP, SIM, pairwise, random_connected_config, random_obstacles, with_
+from core_helpers import (EXP, SIM, boundary_points, pairwise, random_connected_config,
+                          random_obstacles, with_)
 from lf_nav.core.controller import compute_input
 from lf_nav.core.deactivation import in_T
 from lf_nav.core.geometry import point_segment_distance, rotation
@@ -142,19 +143,6 @@ def _leader_path(rng, x0):
     return leader, x0[leader] + np.outer([0.0, 5.0], [np.cos(ang), np.sin(ang)])
 
 
-def _boundary_points(obstacles: Obstacles, spacing: float) -> np.ndarray:
-    """Sample the obstacle boundaries: a finite obstacle set O for the exact test."""
-    pts = []
-    for cx, cy, r in obstacles.circles:
-        k = max(8, int(np.ceil(2 * np.pi * r / spacing)))
-        a = np.arange(k) * 2 * np.pi / k
-        pts.append(np.column_stack([cx + r * np.cos(a), cy + r * np.sin(a)]))
-    for a, b in obstacles.segments:
-        k = max(2, int(np.ceil(np.linalg.norm(b - a) / spacing)) + 1)
-        pts.append(a + np.linspace(0, 1, k)[:, None] * (b - a))
-    return np.vstack(pts) if pts else np.zeros((0, 2))
-
-
 @SETTINGS
 @given(seed=SEEDS, n=st.integers(2, 7), n_circ=st.integers(0, 3), n_seg=st.integers(0, 3),
        preset=st.sampled_from(["sim_umax51", "exp"]))
@@ -165,7 +153,7 @@ def test_theorem2_exact_with_a_finite_obstacle_set(seed, n, n_circ, n_seg, prese
     rng = np.random.default_rng(seed)
     x0 = random_connected_config(rng, n, p, rich=True)
     assume(x0 is not None)
-    cloud = _boundary_points(random_obstacles(rng, x0, p, n_circ, n_seg), 0.02)
+    cloud = boundary_points(random_obstacles(rng, x0, p, n_circ, n_seg), 0.02)
     assume(cloud.shape[0] == 0 or
            np.min(np.linalg.norm(x0[:, None] - cloud[None], axis=-1)) >= p.d_o)
     yaws = rng.uniform(-np.pi, np.pi, n)
