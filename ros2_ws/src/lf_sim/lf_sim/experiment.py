@@ -1,8 +1,8 @@
 """``experiment``: batch runs, the paper's Sec. V parameter studies, and their plots.
 
     experiment run   --world FILE [--seed S] [--no-deactivation] --out DIR
-    experiment sweep --study fig7|fig8|fig9|examples|all --out DIR [--seeds 30] [--jobs 2] [--widths ...]
-                     [--sensing points|circles]
+    experiment sweep --study fig7|fig8|fig9|examples|all --out DIR [--seeds 30] [--jobs 2]
+                     [--widths ...] [--sensing points|circles]
     experiment plot  --sweep DIR --out DIR
     experiment plot  --run DIR --out DIR
     experiment world --study fig7 --width W [--case C] [--seed S] [--sensing M] --out FILE
@@ -79,6 +79,12 @@ STUDIES: dict[str, tuple[Case, ...]] = {
 }
 
 
+def _check_sensing(sensing: str) -> None:
+    """ValueError naming the choices unless ``sensing`` is one of ``SENSING_MODES``."""
+    if sensing not in SENSING_MODES:
+        raise ValueError(f"sensing must be one of {', '.join(SENSING_MODES)}, got {sensing!r}")
+
+
 def run_id(case: Case, width: float, seed: int, sensing: str = "points") -> str:
     """Stable identifier of one sweep run (the resume key).
 
@@ -102,8 +108,7 @@ def case_world(case: Case, width: float, seed: int, count: int = 10,
                max_steps: int | None = None, sensing: str = "points") -> dict[str, Any]:
     """The world mapping of one run (Fig. 6 environment, simulation preset)."""
     from lf_sim.model.envgen import Fig6Spec, fig6_world
-    if sensing not in SENSING_MODES:
-        raise ValueError(f"sensing must be one of {', '.join(SENSING_MODES)}, got {sensing!r}")
+    _check_sensing(sensing)
     spec = Fig6Spec(eta=width / 2.0, phis=case.phis, ells=case.ells, ell_0=case.ell_0)
     world = fig6_world(spec, count=count, seed=seed, max_steps=max_steps)
     world["sensing"]["circles"] = sensing == "circles"
@@ -194,8 +199,7 @@ def sweep(study: str, out: Path, *, seeds: int = 30, jobs: int = 2,
 
     from tqdm import tqdm
 
-    if sensing not in SENSING_MODES:
-        raise ValueError(f"sensing must be one of {', '.join(SENSING_MODES)}, got {sensing!r}")
+    _check_sensing(sensing)
     out.mkdir(parents=True, exist_ok=True)
     csv_path = out / f"{study}.csv"
     _upgrade_header(csv_path)
@@ -420,28 +424,27 @@ _TITLES = {
 
 def summarize(study: str, rows: Sequence[dict[str, str]], labels: dict[str, str]) -> str:
     """Markdown table: success rate per case and width, min Fiedler, violations."""
-    widths = sorted({r["width"] for r in rows}, key=float)
-    cases = [c for c in labels if any(r["case"] == c for r in rows)]
-    head = "| case | " + " | ".join(f"2η={w}" for w in widths) + " |"
+    from lf_sim.report import rates, totals
+    by_case = rates(rows)
+    widths = sorted({float(r["width"]) for r in rows})
+    cases = [c for c in labels if c in by_case]
+    head = "| case | " + " | ".join(f"2η={w:.3f}" for w in widths) + " |"
     lines = [f"### {study}", "", "success rate [%] (successes / runs)", "", head,
              "|" + "---|" * (len(widths) + 1)]
     for c in cases:
-        cells = []
-        for w in widths:
-            rs = [r for r in rows if r["case"] == c and r["width"] == w]
-            ok = sum(r["outcome"] == "success" for r in rs)
-            cells.append(f"{100 * ok / len(rs):.0f} ({ok}/{len(rs)})" if rs else "-")
+        cells = [f"{e[0]:.0f} ({e[1]}/{e[2]})" if (e := by_case[c].get(w)) else "-"
+                 for w in widths]
         lines.append(f"| {labels[c]} | " + " | ".join(cells) + " |")
-    fied = [float(r["min_fiedler"]) for r in rows if r["min_fiedler"]]
-    viol = {k: sum(int(r[k]) for r in rows) for k in ("v_d_c", "v_d_o", "v_d_n", "v_los")}
-    mins = {k: min((float(r[k]) for r in rows if r[k]), default=float("nan"))
-            for k in ("min_robot_distance", "min_obstacle_distance", "min_los_clearance")}
-    steps = [int(r["steps"]) for r in rows]
-    wall = sum(float(r["wall_s"]) for r in rows)
+    t = totals(rows)
+    mins, viol, steps, wall = t["min"], t["violations"], t["steps"], t["cpu_s"]
+
+    def g4(key: str) -> str:
+        return "nan" if mins[key] is None else f"{mins[key]:.4g}"
+
     lines += ["", f"runs: {len(rows)}; min Fiedler value of G_sigma over all runs: "
-              f"{min(fied):.4g}; min robot distance {mins['min_robot_distance']:.4g} m; "
-              f"min obstacle distance {mins['min_obstacle_distance']:.4g} m; "
-              f"min LOS clearance {mins['min_los_clearance']:.4g} m",
+              f"{g4('min_fiedler')}; min robot distance {g4('min_robot_distance')} m; "
+              f"min obstacle distance {g4('min_obstacle_distance')} m; "
+              f"min LOS clearance {g4('min_los_clearance')} m",
               f"violations (step-samples): d_c {viol['v_d_c']}, d_o {viol['v_d_o']}, "
               f"d_n {viol['v_d_n']}, los {viol['v_los']}",
               f"steps per run: mean {np.mean(steps):.0f}, max {max(steps)}; "

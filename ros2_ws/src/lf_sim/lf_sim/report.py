@@ -16,7 +16,7 @@ import numpy as np
 from lf_nav.core.params import PRESETS
 from lf_sim.plots import success_rates
 
-__all__ = ["sweep_report", "PAPER_FIEDLER_MIN"]
+__all__ = ["sweep_report", "rates", "totals", "PAPER_FIEDLER_MIN"]
 
 PAPER_FIEDLER_MIN = 9.8e-2
 """Sec. V: "The minimum Fiedler value of G_sigma in all the cases was 9.8 x 10^-2"."""
@@ -27,8 +27,8 @@ _TOL = 1e-9  # [m] round-off allowed by the metrics (lf_sim.model.metrics)
 Rows = Sequence[Mapping[str, str]]
 
 
-def _rates(rows: Rows) -> dict[str, dict[float, tuple[float, int, int]]]:
-    """case -> width -> (success %, successes, runs)."""
+def rates(rows: Rows) -> dict[str, dict[float, tuple[float, int, int]]]:
+    """case -> width [m] -> (success %, successes, runs), from sweep CSV rows."""
     out = {}
     for case, (w, rate, n) in success_rates(rows).items():
         out[case] = {float(a): (float(r), int(round(r * k / 100.0)), int(k))
@@ -41,13 +41,13 @@ def _cell(entry: tuple[float, int, int] | None) -> str:
 
 
 def _rate_table(rows: Rows, labels: Mapping[str, str]) -> list[str]:
-    rates = _rates(rows)
-    widths = sorted({w for r in rates.values() for w in r})
-    cases = [c for c in labels if c in rates] + [c for c in rates if c not in labels]
+    by_case = rates(rows)
+    widths = sorted({w for r in by_case.values() for w in r})
+    cases = [c for c in labels if c in by_case] + [c for c in by_case if c not in labels]
     lines = ["| 2η [m] | " + " | ".join(labels.get(c, c) for c in cases) + " |",
              "|---|" + "---|" * len(cases)]
     for w in widths:
-        lines.append(f"| {w:.2f} | " + " | ".join(_cell(rates[c].get(w)) for c in cases)
+        lines.append(f"| {w:.2f} | " + " | ".join(_cell(by_case[c].get(w)) for c in cases)
                      + " |")
     return lines
 
@@ -68,27 +68,42 @@ def _verdict(ok: bool | None) -> str:
     return "not run" if ok is None else ("holds" if ok else "**does not hold**")
 
 
+_MINIMA = ("min_fiedler", "min_robot_distance", "min_obstacle_distance", "min_los_clearance")
+_VIOLATIONS = ("v_d_c", "v_d_o", "v_d_n", "v_los")
+
+
+def totals(rows: Rows) -> dict:
+    """Over sweep CSV rows: ``min`` (each metric of ``_MINIMA`` -> its smallest value, None
+    when no row has one), ``violations`` (column -> summed step-samples), ``runs_with``
+    (column -> runs with any), ``steps`` (list), ``cpu_s`` (summed worker time [s])."""
+    mins = {}
+    for k in _MINIMA:
+        vals = [float(r[k]) for r in rows if r.get(k)]
+        mins[k] = min(vals) if vals else None
+    return {"min": mins,
+            "violations": {k: sum(int(r[k] or 0) for r in rows) for k in _VIOLATIONS},
+            "runs_with": {k: sum(int(r[k] or 0) > 0 for r in rows) for k in _VIOLATIONS},
+            "steps": [int(r["steps"]) for r in rows],
+            "cpu_s": sum(float(r["wall_s"]) for r in rows)}
+
+
 def _safety_claims(rows: Rows) -> list[str]:
     """Connectivity, collision, obstacle, d_n / LOS of kept links, over the given rows."""
-    fied = [float(r["min_fiedler"]) for r in rows if r.get("min_fiedler")]
-    dist = [float(r["min_robot_distance"]) for r in rows if r.get("min_robot_distance")]
-    obst = [float(r["min_obstacle_distance"]) for r in rows if r.get("min_obstacle_distance")]
-    los = [float(r["min_los_clearance"]) for r in rows if r.get("min_los_clearance")]
-    v = {k: sum(int(r[k] or 0) for r in rows) for k in ("v_d_c", "v_d_o", "v_d_n", "v_los")}
-    runs_with = {k: sum(int(r[k] or 0) > 0 for r in rows) for k in v}
+    t = totals(rows)
+    f, dist, obst, los = (t["min"][k] for k in _MINIMA)
+    v, runs_with = t["violations"], t["runs_with"]
     lines = []
-    if fied:
-        f = min(fied)
+    if f is not None:
         lines.append(f"| min Fiedler value of G_σ over all cases: 9.8 × 10⁻² (> 0: connected) "
-                     f"| {f:.4g} ({len(fied)} runs) | {_verdict(f > 0)}: connected in every "
+                     f"| {f:.4g} ({len(rows)} runs) | {_verdict(f > 0)}: connected in every "
                      f"run; {abs(f - PAPER_FIEDLER_MIN) / PAPER_FIEDLER_MIN * 100:.1f} % from "
                      "the paper's minimum |")
-    if dist:
+    if dist is not None:
         lines.append(f"| no inter-robot collision; min distance \"almost the same as\" "
-                     f"d_c = {_SIM.d_c:g} m | min {min(dist):.8g} m; d_c violations "
+                     f"d_c = {_SIM.d_c:g} m | min {dist:.8g} m; d_c violations "
                      f"{v['v_d_c']} | {_verdict(v['v_d_c'] == 0)} |")
-    if obst:
-        m = min(obst)
+    if obst is not None:
+        m = obst
         deficit = _SIM.d_o - m
         extra = (f"; below d_o by at most {deficit:.2g} m in {runs_with['v_d_o']} runs "
                  "(point-sampled obstacles, see docs/CONTROL_LAW.md)" if v["v_d_o"] else "")
@@ -98,13 +113,13 @@ def _safety_claims(rows: Rows) -> list[str]:
     lines.append(f"| kept links stay in E_n: length ≤ d_n = {_SIM.d_n:g} m, LOS clearance ≥ "
                  f"d_l = {_SIM.d_l:g} m (Theorem 2) | d_n violations {v['v_d_n']}, LOS "
                  f"violations {v['v_los']}"
-                 + (f"; min LOS clearance {min(los):.6g} m" if los else "")
+                 + (f"; min LOS clearance {los:.6g} m" if los is not None else "")
                  + f" | {_verdict(v['v_d_n'] == 0 and v['v_los'] == 0)} |")
     return lines
 
 
-def _fig7_claims(rates) -> list[str]:
-    d, n = rates.get("deact"), rates.get("no_deact")
+def _fig7_claims(by_case) -> list[str]:
+    d, n = by_case.get("deact"), by_case.get("no_deact")
     lines = []
     if d:
         narrow = _mean_rate(d, lambda w: w <= 0.4 + 1e-9)
@@ -123,24 +138,24 @@ def _fig7_claims(rates) -> list[str]:
     return lines
 
 
-def _fig8_claims(rates) -> list[str]:
+def _fig8_claims(by_case) -> list[str]:
     lines = []
     for deg, w_stuck, rule in ((30, lambda w: abs(w - 0.25) < 1e-9, "2η = 0.25"),
                                (90, lambda w: w <= 0.4 + 1e-9, "2η ≤ 0.4")):
-        r10 = rates.get(f"phi{deg}_l0-10")
+        r10 = by_case.get(f"phi{deg}_l0-10")
         if r10:
             m = _mean_rate(r10, w_stuck)
             lines.append(f"| ℓ0 = 10 m, ϕ1 = {deg}°: robots \"got stuck in many cases\" at "
                          f"{rule} | success {_pct(m)} there | "
                          f"{_verdict(None if m is None else m < 100)} (rule: some stuck) |")
     for deg in (30, 90):
-        r1, r10 = rates.get(f"phi{deg}_l0-1"), rates.get(f"phi{deg}_l0-10")
+        r1, r10 = by_case.get(f"phi{deg}_l0-1"), by_case.get(f"phi{deg}_l0-10")
         if r1 and r10:
             a, b = _mean_rate(r1), _mean_rate(r10)
             lines.append(f"| ϕ1 = {deg}°: \"the possibility of getting stuck is increased for "
                          f"ℓ0 = 1 m\" | success ℓ0 = 1: {_pct(a)}, ℓ0 = 10: {_pct(b)} | "
                          f"{_verdict(a <= b)} (rule: ℓ0 = 1 not better) |")
-    wide = [_mean_rate(r, lambda w: w >= 0.5 - 1e-9) for r in rates.values()]
+    wide = [_mean_rate(r, lambda w: w >= 0.5 - 1e-9) for r in by_case.values()]
     wide = [w for w in wide if w is not None]
     if wide:
         lines.append(f"| \"robots can successfully go through paths in most cases of "
@@ -150,8 +165,8 @@ def _fig8_claims(rates) -> list[str]:
     return lines
 
 
-def _fig9_claims(rates) -> list[str]:
-    m1, m2 = rates.get("M1"), rates.get("M2")
+def _fig9_claims(by_case) -> list[str]:
+    m1, m2 = by_case.get("M1"), by_case.get("M2")
     if not (m1 and m2):
         return []
     a, b = _mean_rate(m1), _mean_rate(m2)
@@ -223,8 +238,8 @@ def sweep_report(rows_by_study: Mapping[str, Rows],
         out += [f"## {_HEADINGS.get(study, study)}", ""]
         for mode, mrows in _split_modes(rows).items():
             seeds = sorted({int(r["seed"]) for r in mrows})
-            cpu = sum(float(r["wall_s"]) for r in mrows)
-            steps = [int(r["steps"]) for r in mrows]
+            t = totals(mrows)
+            cpu, steps = t["cpu_s"], t["steps"]
             out += [f"### {study}, sensing `{mode}`: {len(mrows)} runs",
                     "",
                     f"Seeds {seeds[0]}..{seeds[-1]} ({len(seeds)} per width and case); steps per "
@@ -234,7 +249,7 @@ def sweep_report(rows_by_study: Mapping[str, Rows],
                     "successes / runs:", ""]
             out += _rate_table(mrows, labels)
             out += ["", "| claim of the paper (Sec. V) | ours | verdict |", "|---|---|---|"]
-            out += _CLAIMS.get(study, lambda r: [])(_rates(mrows))
+            out += _CLAIMS.get(study, lambda r: [])(rates(mrows))
             out += _safety_claims(mrows)
             out.append("")
     for name, metrics in (examples or {}).items():
