@@ -77,6 +77,20 @@ def segment_circle_dist(px: float, py: float, qx: float, qy: float, cx: float, c
     return 0.0
 
 
+@njit(cache=True, inline="always", error_model="numpy")
+def point_triangle_dist(px: float, py: float, ax: float, ay: float, bx: float, by: float
+                        ) -> float:
+    """Distance of the point p to the closed triangle co{0, a, b} [m] (0 inside it)."""
+    c1 = ax * py - ay * px                      # cross(a - 0, p - 0)
+    c2 = (bx - ax) * (py - ay) - (by - ay) * (px - ax)
+    c3 = -bx * (py - by) + by * (px - bx)       # cross(0 - b, p - b)
+    if (c1 >= 0.0 and c2 >= 0.0 and c3 >= 0.0) or (c1 <= 0.0 and c2 <= 0.0 and c3 <= 0.0):
+        return 0.0
+    d = min(point_segment_dist(px, py, 0.0, 0.0, ax, ay),
+            point_segment_dist(px, py, 0.0, 0.0, bx, by))
+    return min(d, point_segment_dist(px, py, ax, ay, bx, by))
+
+
 @njit(cache=True, error_model="numpy")
 def point_segment_distances(points: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Distances (n, m) of points (n, 2) to the segments L(a_k, b_k), a, b (m, 2)."""
@@ -310,10 +324,10 @@ def targeted_hits(ox: float, oy: float, circles: np.ndarray, segs: np.ndarray, d
 
 
 @njit(cache=True, error_model="numpy")
-def targeted_points(ox: float, oy: float, circles: np.ndarray, segs: np.ndarray, d_s: float,
-                    partners: np.ndarray, reach: float) -> tuple[np.ndarray, np.ndarray]:
+def _critical_points(ox: float, oy: float, circles: np.ndarray, segs: np.ndarray, d_s: float,
+                     partners: np.ndarray, reach: float) -> tuple[np.ndarray, np.ndarray]:
     """The boundary points the critical points (28), (29), (46) can be; see
-    `sensing.targeted_points` for the rules. ``partners`` (m, 2), m = 0 for none.
+    `sensing.targeted_points` (a), (b) for the rules. ``partners`` (m, 2), m = 0 for none.
 
     Order: (a) circle nearest points, segment feet, segment first ends, segment second ends;
     (b) per side (+ then -) the circle points of every close (partner, circle) pair, then the
@@ -466,10 +480,134 @@ def targeted_points(ox: float, oy: float, circles: np.ndarray, segs: np.ndarray,
     return pts[:n], ids[:n]
 
 
+@njit(cache=True, inline="always", error_model="numpy")
+def circle_point_near_segment(px: float, py: float, qx: float, qy: float, cx: float,
+                              cy: float, r: float) -> tuple[float, float]:
+    """A point of the boundary of the circle (c, r) nearest to L(p, q) [m].
+
+    Segment outside the disc: c + r (s - c) / ||s - c||, s the point of L(p, q) nearest to
+    c. Segment crossing the boundary: a crossing point (distance 0). Segment inside the
+    disc: the boundary point nearest to the end farther from c."""
+    ex, ey = qx - px, qy - py
+    den = ex * ex + ey * ey
+    t = 0.0
+    if den > 0.0:
+        t = min(max(((cx - px) * ex + (cy - py) * ey) / den, 0.0), 1.0)
+    sx, sy = px + t * ex, py + t * ey
+    dmin = math.sqrt((sx - cx) ** 2 + (sy - cy) ** 2)
+    if dmin >= r:
+        if dmin == 0.0:
+            return cx + r, cy
+        return cx + r * (sx - cx) / dmin, cy + r * (sy - cy) / dmin
+    dp = math.sqrt((px - cx) ** 2 + (py - cy) ** 2)
+    dq = math.sqrt((qx - cx) ** 2 + (qy - cy) ** 2)
+    if max(dp, dq) <= r:
+        fx, fy, df = (px, py, dp) if dp >= dq else (qx, qy, dq)
+        if df == 0.0:
+            return cx + r, cy
+        return cx + r * (fx - cx) / df, cy + r * (fy - cy) / df
+    # |p + t e - c|^2 = r^2: a root in [0, 1] exists (one end inside, one outside)
+    b = ex * (px - cx) + ey * (py - cy)
+    cc = dp * dp - r * r
+    disc = math.sqrt(max(b * b - den * cc, 0.0))
+    t1 = (-b - disc) / den
+    if not (t1 >= 0.0 and t1 <= 1.0):
+        t1 = (-b + disc) / den
+    return px + t1 * ex, py + t1 * ey
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def segment_point_near_segment(px: float, py: float, qx: float, qy: float, ax: float,
+                               ay: float, bx: float, by: float) -> tuple[float, float]:
+    """A point of the segment L(a, b) nearest to L(p, q) [m]: their crossing, else the
+    nearest of a, b and the feet of p and q on L(a, b)."""
+    pqx, pqy = qx - px, qy - py
+    bax, bay = bx - ax, by - ay
+    o1 = pqx * (ay - py) - pqy * (ax - px)
+    o2 = pqx * (by - py) - pqy * (bx - px)
+    o3 = bax * (py - ay) - bay * (px - ax)
+    o4 = bax * (qy - ay) - bay * (qx - ax)
+    if o1 * o2 <= 0.0 and o3 * o4 <= 0.0 and o1 != o2:
+        s = o1 / (o1 - o2)                                  # along L(a, b)
+        return ax + s * bax, ay + s * bay
+    best = point_segment_dist(ax, ay, px, py, qx, qy)
+    rx, ry = ax, ay
+    d = point_segment_dist(bx, by, px, py, qx, qy)
+    if d < best:
+        best, rx, ry = d, bx, by
+    den = bax * bax + bay * bay
+    for k in range(2):
+        ux, uy = (px, py) if k == 0 else (qx, qy)
+        t = 0.0
+        if den > 0.0:
+            t = min(max(((ux - ax) * bax + (uy - ay) * bay) / den, 0.0), 1.0)
+        fx, fy = ax + t * bax, ay + t * bay
+        d = point_segment_dist(fx, fy, px, py, qx, qy)
+        if d < best:
+            best, rx, ry = d, fx, fy
+    return rx, ry
+
+
+@njit(cache=True, error_model="numpy")
+def blocker_points(circles: np.ndarray, segs: np.ndarray, partners: np.ndarray,
+                   pair_len: float, reach: float) -> tuple[np.ndarray, np.ndarray]:
+    """For every pair (j, m) of ``partners`` (m, 2) with ||x_jm|| <= pair_len, and every
+    circle/segment closer than ``reach`` to L_jm: its boundary point nearest to L_jm [m;
+    world frame], with its circle id (-1 = segment). A ray at such a point returns it or its
+    occluder, a detected point within ``reach`` of co{x_i, x_j, x_m} (the occlusion-sound
+    (19), see `deactivated`)."""
+    n_p, n_c, n_s = partners.shape[0], circles.shape[0], segs.shape[0]
+    cap = (n_p * (n_p - 1)) // 2 * (n_c + n_s)
+    pts = np.empty((cap, 2))
+    ids = np.empty(cap, dtype=np.int64)
+    n = 0
+    lim2 = pair_len * pair_len
+    for a in range(n_p):
+        px, py = partners[a, 0], partners[a, 1]
+        for b in range(a + 1, n_p):
+            qx, qy = partners[b, 0], partners[b, 1]
+            if not (px - qx) ** 2 + (py - qy) ** 2 <= lim2:
+                continue
+            for c in range(n_c):
+                if segment_circle_dist(px, py, qx, qy, circles[c, 0], circles[c, 1],
+                                       circles[c, 2]) < reach:
+                    pts[n, 0], pts[n, 1] = circle_point_near_segment(
+                        px, py, qx, qy, circles[c, 0], circles[c, 1], circles[c, 2])
+                    ids[n] = c
+                    n += 1
+            for s in range(n_s):
+                ax, ay, bx, by = segs[s, 0, 0], segs[s, 0, 1], segs[s, 1, 0], segs[s, 1, 1]
+                if segment_segment_dist(px, py, qx, qy, ax, ay, bx, by) < reach:
+                    pts[n, 0], pts[n, 1] = segment_point_near_segment(px, py, qx, qy, ax, ay,
+                                                                      bx, by)
+                    ids[n] = -1
+                    n += 1
+    return pts[:n], ids[:n]
+
+
+@njit(cache=True, error_model="numpy")
+def targeted_points(ox: float, oy: float, circles: np.ndarray, segs: np.ndarray, d_s: float,
+                    partners: np.ndarray, reach: float, pair_len: float, pair_reach: float
+                    ) -> tuple[np.ndarray, np.ndarray]:
+    """`_critical_points` (a), (b), then `blocker_points` (c) of the partner pairs; see
+    `sensing.targeted_points`. Returns points (K, 2) and circle ids (K,) (-1 = segment)."""
+    tp, tid = _critical_points(ox, oy, circles, segs, d_s, partners, reach)
+    if partners.shape[0] < 2 or not pair_len > 0.0:
+        return tp, tid
+    bp, bid = blocker_points(circles, segs, partners, pair_len, pair_reach)
+    pts = np.empty((tp.shape[0] + bp.shape[0], 2))
+    ids = np.empty(tp.shape[0] + bp.shape[0], dtype=np.int64)
+    pts[:tp.shape[0]] = tp
+    pts[tp.shape[0]:] = bp
+    ids[:tp.shape[0]] = tid
+    ids[tp.shape[0]:] = bid
+    return pts, ids
+
+
 @njit(cache=True, error_model="numpy")
 def sense(ox: float, oy: float, circles: np.ndarray, segs: np.ndarray, d_s: float,
-          n_rays: int, targeted: bool, partners: np.ndarray, reach: float
-          ) -> tuple[np.ndarray, np.ndarray]:
+          n_rays: int, targeted: bool, partners: np.ndarray, reach: float, pair_len: float,
+          pair_reach: float) -> tuple[np.ndarray, np.ndarray]:
     """Detected points O_i (P, 2) [m; world frame] and their circle ids (P,) (-1 = segment),
     (9)-(10): the evenly spaced rays in ray order (`ray_hits`), then, with ``targeted``, one
     ray at each of the `targeted_points` (`targeted_hits`)."""
@@ -478,7 +616,8 @@ def sense(ox: float, oy: float, circles: np.ndarray, segs: np.ndarray, d_s: floa
     else:
         t, which, d = np.zeros(0), np.zeros(0, dtype=np.int64), np.zeros((0, 2))
     if targeted and circles.shape[0] + segs.shape[0] > 0:
-        tp, tid = targeted_points(ox, oy, circles, segs, d_s, partners, reach)
+        tp, tid = targeted_points(ox, oy, circles, segs, d_s, partners, reach, pair_len,
+                                   pair_reach)
         hp, hw = targeted_hits(ox, oy, circles, segs, d_s, tp, tid)
     else:
         hp, hw = np.zeros((0, 2)), np.zeros(0, dtype=np.int64)
@@ -502,11 +641,13 @@ def sense(ox: float, oy: float, circles: np.ndarray, segs: np.ndarray, d_s: floa
 
 @njit(cache=True, error_model="numpy")
 def observe(x: np.ndarray, i: int, sensed: np.ndarray, yaw: float, circles: np.ndarray,
-            segs: np.ndarray, d_s: float, d_n: float, n_rays: int, with_circles: bool,
-            targeted: bool, reach: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+            segs: np.ndarray, d_s: float, d_n: float, d_l: float, n_rays: int,
+            with_circles: bool, targeted: bool, reach: float
+            ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Robot i's local view (Remark 1) given S_i = ``sensed``: x_ji (n, 2), O_i (P, 2) and the
     circles hit by any ray (c, 3) (with ``with_circles``), all [m; body frame of robot i];
-    see `sensing.observe_from`. Body = R(-yaw) (world - x_i)."""
+    see `sensing.observe_from`. Body = R(-yaw) (world - x_i). The targeted rays include
+    `blocker_points` for the pairs of partners within d_n of each other, reach d_l."""
     c, s = math.cos(yaw), math.sin(yaw)
     xi, yi = x[i, 0], x[i, 1]
     n = sensed.shape[0]
@@ -521,7 +662,8 @@ def observe(x: np.ndarray, i: int, sensed: np.ndarray, yaw: float, circles: np.n
     partners = np.empty((0, 2))
     if targeted and n:
         partners = x[sensed[near]]
-    pts_w, which = sense(xi, yi, circles, segs, d_s, n_rays, targeted, partners, reach)
+    pts_w, which = sense(xi, yi, circles, segs, d_s, n_rays, targeted, partners, reach,
+                         lim, d_l)
     pts = np.empty(pts_w.shape)
     for k in range(pts_w.shape[0]):
         rx, ry = pts_w[k, 0] - xi, pts_w[k, 1] - yi
@@ -551,7 +693,10 @@ def deactivated(xn: np.ndarray, points: np.ndarray, d_n: float, d_c: float, d_l:
 
     Row a is j, column b is m. (18): ||phi(x_mi, x_ji)|| <= d_del, x_m in D_ij (16), strictly
     off the line (either orientation, (i, j, m) or (j, i, m)); Remark 2's (22) for both triples;
-    (19): ||x_jm|| <= d_n (+ roundoff) and L_jm at least d_l from every detected point.
+    (19): ||x_jm|| <= d_n (+ roundoff) and, for (j, m) in E_n as judged by i, the triangle
+    co{x_i, x_j, x_m} at least d_l from every detected point (sound under occlusion: an
+    obstacle point within d_l of L_jm that i cannot see is hidden behind a detected one within
+    d_l of the triangle; docs/CONTROL_LAW.md, "Theorem 1 under occlusion").
     """
     k = xn.shape[0]
     r2 = np.empty(k)
@@ -574,10 +719,10 @@ def deactivated(xn: np.ndarray, points: np.ndarray, d_n: float, d_c: float, d_l:
                         or (cr < 0.0 and r2[b] >= lo_n2 and d2 > d_c2 and d2 < hi_c2))
             if not cand or not d2 <= d_n2:                            # (19): ||x_jm|| <= d_n
                 continue
-            clear = True                                  # (19): L_jm clear of O_i by d_l
+            clear = True              # (19), occlusion-sound: co{x_i, x_j, x_m} clear by d_l
             for o in range(points.shape[0]):
-                if point_segment_dist(points[o, 0], points[o, 1], xn[a, 0], xn[a, 1],
-                                      xn[b, 0], xn[b, 1]) < d_l:
+                if point_triangle_dist(points[o, 0], points[o, 1], xn[a, 0], xn[a, 1],
+                                       xn[b, 0], xn[b, 1]) < d_l:
                     clear = False
                     break
             if clear:

@@ -16,10 +16,16 @@ x_i = 0, x_ji = robots[j]).
   orientation condition is kept in both (18) and (22): without it, both long edges of the
   same isosceles triangle would be dropped and its apex isolated.
 - (19) from i's view: (i, j) and (m, i) are in E_n when j and m are in N_i (i senses them,
-  within d_n). (j, m) in E_n is evaluated as ||x_jm|| <= d_n AND the segment L_jm keeps a
-  clearance >= d_l from every obstacle point i detects (O_i). This equals the truth whenever
-  i detects every obstacle point near L_jm; otherwise i may believe (j, m) in E_n when an
-  obstacle it cannot see blocks it.
+  within d_n). (j, m) in E_n is accepted only if ||x_jm|| <= d_n AND the triangle
+  co{x_i, x_j, x_m} keeps a clearance >= d_l from every obstacle point i detects (O_i). This
+  is sound under occlusion: an obstacle point p within d_l of L_jm that i cannot see lies
+  behind the first obstacle point q on the segment from x_i to p; q is detected (9)-(10)
+  (||q|| <= ||p|| <= d_n + d_l <= d_s) and is within d_l of the triangle (q = t p, t in
+  (0, 1], is t ||p - s|| < d_l from t s, s in L_jm). So i accepts (j, m) only when it truly is
+  in E_n, every link i drops is one the paper's rule (with true E_n) drops, and G_sigma
+  contains the paper's G_sigma (Theorem 1). The sensor makes this hold with ray-sampled O_i
+  too: `sensing.targeted_points` (c) aims a ray at each obstacle within d_l of a candidate
+  L_jm. The argument and its cost: docs/CONTROL_LAW.md, "Theorem 1 under occlusion".
 - (23)/(24): sigma_ij = 0 if (i, j, m) or (j, i, m) is in T or in T-bar for some m.
 
 `preserved_neighbors` runs compiled (`_kernels.deactivated`); `triple_geometry`, `in_T`,

@@ -152,7 +152,8 @@ SLAB_INSET = _kernels.SLAB_INSET
 
 
 def targeted_points(origin: NDArray[np.float64], obstacles: Obstacles, d_s: float,
-                    partners: NDArray[np.float64] | None = None, reach: float = 0.0
+                    partners: NDArray[np.float64] | None = None, reach: float = 0.0,
+                    pair_len: float = 0.0, pair_reach: float = 0.0
                     ) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
     """Return the boundary points the control law's critical points can be [m; world frame].
 
@@ -168,6 +169,12 @@ def targeted_points(origin: NDArray[np.float64], obstacles: Obstacles, d_s: floa
         perp distance is linear along it, so the minimum over the segment clipped to the slab
         is at a clip end. The slab is the closed slab inset by `SLAB_INSET` at both ends, so
         every target lies strictly inside the open D_ij.
+    (c) For every pair of partners (x_j, x_m) with ||x_jm|| <= ``pair_len`` and every
+        circle/segment closer than ``pair_reach`` to L_jm: its boundary point nearest to L_jm
+        (a crossing point if L_jm enters it). The ray at it returns that point or the one
+        occluding it, a detected point within ``pair_reach`` of co{x_i, x_j, x_m}: what the
+        occlusion-sound test of (19) in `deactivation` needs to see every blocked (j, m)
+        (pass pair_len = d_n, pair_reach = d_l). ``pair_len = 0`` (default): none.
 
     Returns the points (K,2) and, for each, the index of its circle (-1 for a segment).
     Every point lies on an obstacle boundary; whether it is *detected* is decided by casting
@@ -177,11 +184,13 @@ def targeted_points(origin: NDArray[np.float64], obstacles: Obstacles, d_s: floa
     xj = (np.zeros((0, 2)) if partners is None or obstacles.empty
           else np.ascontiguousarray(partners, dtype=np.float64).reshape(-1, 2))
     return _kernels.targeted_points(float(o[0]), float(o[1]), obstacles.circles,
-                                    obstacles.segments, float(d_s), xj, float(reach))
+                                    obstacles.segments, float(d_s), xj, float(reach),
+                                    float(pair_len), float(pair_reach))
 
 
 def _sense(origin: NDArray[np.float64], obstacles: Obstacles, d_s: float, n_rays: int,
-           targeted: bool, partners: NDArray[np.float64] | None, reach: float
+           targeted: bool, partners: NDArray[np.float64] | None, reach: float,
+           pair_len: float, pair_reach: float
            ) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
     """Detected points (world frame) and their circle ids (-1 = segment): the evenly spaced
     rays in ray order, then the targeted rays (`_kernels.sense`)."""
@@ -189,13 +198,14 @@ def _sense(origin: NDArray[np.float64], obstacles: Obstacles, d_s: float, n_rays
           else np.ascontiguousarray(partners, dtype=np.float64).reshape(-1, 2))
     return _kernels.sense(float(origin[0]), float(origin[1]), obstacles.circles,
                           obstacles.segments, float(d_s), int(n_rays), bool(targeted), xj,
-                          float(reach))
+                          float(reach), float(pair_len), float(pair_reach))
 
 
 def ray_cast(origin: NDArray[np.float64], obstacles: Obstacles, d_s: float,
              n_rays: int, *, targeted: bool = False,
              partners: NDArray[np.float64] | None = None,
-             reach: float = 0.0) -> NDArray[np.float64]:
+             reach: float = 0.0, pair_len: float = 0.0,
+             pair_reach: float = 0.0) -> NDArray[np.float64]:
     """Return the detected obstacle points O_i, (9) and (10), sampled by rays [m; world frame].
 
     Parameters
@@ -211,11 +221,11 @@ def ray_cast(origin: NDArray[np.float64], obstacles: Obstacles, d_s: float,
         n_rays-1 (starting at angle 0, deterministic); 0 casts none.
     targeted : bool
         Also cast one ray at each point of `targeted_points(origin, obstacles, d_s, partners,
-        reach)` (the obstacle points the control law's critical points can be). Each such
+        reach, pair_len, pair_reach)` (the obstacle points the control law's critical points can be). Each such
         ray returns its first hit, like any other ray: the target itself, or the boundary
         point that occludes it. Off here by default (plain evenly spaced rays); `observe`
         turns it on.
-    partners, reach
+    partners, reach, pair_len, pair_reach
         See `targeted_points` (only used with ``targeted``).
 
     Returns
@@ -225,7 +235,8 @@ def ray_cast(origin: NDArray[np.float64], obstacles: Obstacles, d_s: float,
         order, then the targeted rays in target order; rays that hit nothing give no point.
     """
     origin = np.asarray(origin, dtype=np.float64).reshape(2)
-    return _sense(origin, obstacles, d_s, int(n_rays), targeted, partners, reach)[0]
+    return _sense(origin, obstacles, d_s, int(n_rays), targeted, partners, reach, pair_len,
+                  pair_reach)[0]
 
 
 def sensed_row(positions: NDArray[np.float64], i: int, obstacles: Obstacles,
@@ -257,15 +268,16 @@ def observe_from(positions: NDArray[np.float64], yaws: NDArray[np.float64], i: i
     The one place that builds a `LocalObservation` from the world: `observe_indexed` (with
     `sensed_row`) and the batch simulator (with rows of `sensing_graph`) both call it. The
     targeted rays aim at `targeted_points` with partners = the sensed robots within d_n
-    (the candidates of N_i; only N_i links can be preserved) and reach = `los_reach`.
+    (the candidates of N_i; only N_i links can be preserved), reach = `los_reach`, and
+    pair_len = d_n, pair_reach = d_l (the blockers of every candidate (j, m) of (19)).
     """
     x = np.ascontiguousarray(positions, dtype=np.float64).reshape(-1, 2)
     yaw = float(np.asarray(yaws, dtype=np.float64).reshape(-1)[i])
     idx = np.ascontiguousarray(sensed, dtype=np.int64).reshape(-1)
     robots, pts, circ = _kernels.observe(x, int(i), idx, yaw, obstacles.circles,
                                          obstacles.segments, params.d_s, params.d_n,
-                                         int(n_rays), bool(circles), bool(targeted),
-                                         los_reach(params))
+                                         params.d_l, int(n_rays), bool(circles),
+                                         bool(targeted), los_reach(params))
     return LocalObservation(robots=robots, obstacle_points=pts, obstacle_circles=circ)
 
 
@@ -303,10 +315,12 @@ def observe(positions: NDArray[np.float64], yaws: NDArray[np.float64], i: int,
         spaced or targeted) (body-frame centre, radius); otherwise it is empty (0, 3).
     targeted : bool
         Default True: add the targeted rays of `ray_cast` (`targeted_points` with the sensed
-        robots within d_n as partners, reach `los_reach`), so that the exact nearest
-        obstacle point (28) and, for every candidate link, the exact obstacle point of D_ij
-        closest to the line of L_ij on each side ((29), (45)-(46)) are in O_i (or the point
-        occluding them, which is then at least as critical). False: evenly spaced rays only.
+        robots within d_n as partners, reach `los_reach`, pair_len d_n, pair_reach d_l), so
+        that the exact nearest obstacle point (28) and, for every candidate link, the exact
+        obstacle point of D_ij closest to the line of L_ij on each side ((29), (45)-(46)) are
+        in O_i (or the point occluding them, which is then at least as critical), and every
+        obstacle within d_l of a candidate L_jm of (19) has its point or its occluder in O_i.
+        False: evenly spaced rays only.
 
     Returns
     -------
