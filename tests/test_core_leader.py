@@ -24,15 +24,29 @@ def test_straight_path_direction_and_speed() -> None:
     assert_allclose(v / np.linalg.norm(v), target / np.linalg.norm(target))
 
 
-def test_lookahead_wraps_the_corner_and_clamps_at_the_end() -> None:
+def test_carrot_stops_at_the_vertex_then_turns_and_clamps_at_the_end() -> None:
     p = with_(SIM, leader_lookahead=0.5)
     v = leader_direction(L_PATH - [0.8, 0.0], p)          # leader at (0.8, 0) on the path
-    assert_allclose(v / np.linalg.norm(v), np.array([0.2, 0.3]) / np.hypot(0.2, 0.3))
+    assert_allclose(v, [p.u_max_leader, 0.0], atol=1e-15)  # the carrot is the vertex (1, 0)
+    v = leader_direction(L_PATH - [0.997, 0.0], p)        # 3 mm before the vertex: a 3 mm step
+    assert_allclose(v, [0.003, 0.0], atol=1e-15)
+    v = leader_direction(L_PATH - [1.0, 0.0], p)          # at the vertex: turn
+    assert_allclose(v, [0.0, p.u_max_leader], atol=1e-15)
+    v = leader_direction(L_PATH - [1.0 - 1e-10, 0.0], p)  # within VERTEX_TOL: reached, turn
+    assert_allclose(v / np.linalg.norm(v), [0.0, 1.0], atol=1e-9)
     v = leader_direction(L_PATH - [1.0, 0.8], p)          # 0.2 before the end
     assert_allclose(v / np.linalg.norm(v), [0.0, 1.0], atol=1e-12)
+    v = leader_direction(L_PATH - [1.0, 0.998], p)        # 2 mm before the end: a 2 mm step
+    assert_allclose(v, [0.0, 0.002], atol=1e-12)
     assert_allclose(leader_direction(L_PATH - [1.0, 1.0], p), 0.0)     # at the end
     assert_allclose(leader_direction(L_PATH - [1.0, 1.3], p), 0.0)     # beyond the end
     assert_allclose(leader_direction(np.array([[0.3, 0.2]]), p), 0.0)  # one-point path
+
+
+def test_off_path_leader_aims_at_the_clamped_carrot() -> None:
+    v = leader_direction(L_PATH - [0.9, -0.1], SIM)       # 0.1 m off, before the corner
+    target = np.array([0.1, 0.1])                         # vertex (1, 0) seen from (0.9, -0.1)
+    assert_allclose(v, SIM.u_max_leader * target / np.linalg.norm(target), atol=1e-15)
 
 
 def test_projection_ties_go_to_the_larger_arc_length() -> None:
@@ -71,7 +85,7 @@ def test_leader_uses_the_same_magnitude_bounds() -> None:
 @settings(max_examples=300, deadline=None)
 @given(seed=st.integers(0, 2**32 - 1), k=st.integers(2, 40))
 def test_small_path_fast_branch_equals_the_numpy_rule(seed: int, k: int) -> None:
-    """Short paths use a plain-Python loop; it must equal projection + point_at_arc_length."""
+    """Short paths use a plain-Python loop; it must equal projection + clamped carrot."""
     rng = np.random.default_rng(seed)
     path = np.cumsum(rng.uniform(-0.5, 0.5, (k, 2)), axis=0) - rng.uniform(-0.5, 0.5, 2)
     if rng.integers(0, 4) == 0:
@@ -82,8 +96,15 @@ def test_small_path_fast_branch_equals_the_numpy_rule(seed: int, k: int) -> None
     if s >= total - 1e-12:
         assert_allclose(v, 0.0)
         return
-    t = point_at_arc_length(path, s + SIM.leader_lookahead)
-    assert_allclose(v, SIM.u_max_leader * t / np.linalg.norm(t), atol=1e-12)
+    vertices = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(path, axis=0), axis=1))]
+    ahead = vertices[vertices > s + 1e-12]
+    s_c = min(s + SIM.leader_lookahead, ahead[0])
+    t = point_at_arc_length(path, s_c)
+    if np.linalg.norm(t) <= 1e-9:                           # vertex reached: the next carrot
+        s_c = min(s_c + SIM.leader_lookahead, vertices[vertices > s_c + 1e-12][0])
+        t = point_at_arc_length(path, s_c)
+    step = min(SIM.u_max_leader, float(np.linalg.norm(t)))
+    assert_allclose(v, step * t / np.linalg.norm(t), atol=1e-12)
 
 
 @settings(max_examples=100, deadline=None)

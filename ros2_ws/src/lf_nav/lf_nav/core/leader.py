@@ -1,15 +1,23 @@
 """The leader's direction along its target path (Sec. IV-B, after [20]; Remark 3).
 
 The target path is a polyline (K,2). The leader projects itself on the path (closest point;
-ties go to the larger arc length), aims at the point `leader_lookahead` further along the path
-(clamped at its end) and sets v = u_max_leader times the unit vector to it; v = 0 once the
-projection reaches the end of the path. The magnitude is then bounded by the same (36)-(50) as
-for the followers (Sec. IV-C), with u_max_leader in (49). `leader_lookahead` > u_max keeps one
-step from passing the target point.
+ties go to the larger arc length) at arc length s*, and aims at the carrot: the point at
+s* + `leader_lookahead` along the path, clamped at the first vertex ahead of s* (and at the
+end of the path). Its direction is v = min(u_max_leader, ||c||) c / ||c|| for the carrot c
+(body frame): never a step past the carrot, so the leader reaches each vertex on the path and
+turns there instead of cutting the corner (pure pursuit with an unclamped carrot cuts a 90 deg
+corner by 0.061 m at a 0.2 m lookahead, which brings the leader within d_o of the Fig. 6
+inside-corner obstacles, placed eta from the path, and deadlocks it). A vertex within
+`VERTEX_TOL` of the leader counts as reached (the carrot moves on to the next segment), so a
+bounded approach cannot creep towards it for ever. v = 0 once s* reaches the end of the path.
+The magnitude is then bounded by the same (36)-(50) as for the followers (Sec. IV-C), with
+u_max_leader in (49). On the path, the leader moves along it: its direction only turns at the
+vertices, and it never leaves the path by more than it started off it.
 """
 
 from __future__ import annotations
 
+import bisect
 import math
 
 import numpy as np
@@ -20,7 +28,7 @@ from .geometry import rotation
 from .params import Params
 
 __all__ = ["path_to_body", "arc_length_of", "arc_lengths_of", "project_on_path",
-           "point_at_arc_length", "leader_direction"]
+           "point_at_arc_length", "leader_direction", "VERTEX_TOL"]
 
 F = NDArray[np.float64]
 _TIE = 1e-12
@@ -87,11 +95,21 @@ def point_at_arc_length(path: F, s: float) -> F:
 
 _SMALL_PATH = 32
 
+#: A vertex closer than this to the leader [m] is reached: the carrot moves past it.
+VERTEX_TOL = 1e-9
+
+
+def _carrot_arc(s_star: float, s0: list[float] | F, lookahead: float) -> float:
+    """Arc length of the carrot: s* + lookahead, clamped at the first vertex beyond s*."""
+    k = min(bisect.bisect_right(s0, s_star + _TIE), len(s0) - 1)
+    return min(s_star + lookahead, float(s0[k]))
+
 
 def _direction_small(path: list[list[float]], lookahead: float) -> tuple[float, float] | None:
-    """Plain-Python projection + lookahead for short polylines (same rules as numpy path)."""
+    """Plain-Python projection + clamped carrot for short polylines (same rules as numpy)."""
     best_d, best_s, total = math.inf, 0.0, 0.0
     segs = []
+    s0 = [0.0]
     for (ax, ay), (bx, by) in zip(path[:-1], path[1:]):
         ex, ey = bx - ax, by - ay
         ln = math.hypot(ex, ey)
@@ -104,19 +122,27 @@ def _direction_small(path: list[list[float]], lookahead: float) -> tuple[float, 
             best_d, best_s = min(d, best_d), s
         segs.append((ax, ay, ex, ey, ln, total))
         total += ln
+        s0.append(total)
     if best_s >= total - _TIE:
         return None
-    s = min(best_s + lookahead, total)
-    for ax, ay, ex, ey, ln, s0 in segs:
-        if s <= s0 + ln and ln > 0.0:
-            f = (s - s0) / ln
-            return ax + f * ex, ay + f * ey
-    ax, ay, ex, ey, _, _ = segs[-1]
-    return ax + ex, ay + ey
+
+    def point(s: float) -> tuple[float, float]:
+        for ax, ay, ex, ey, ln, start in segs:
+            if s <= start + ln and ln > 0.0:
+                f = (s - start) / ln
+                return ax + f * ex, ay + f * ey
+        ax, ay, ex, ey, _, _ = segs[-1]
+        return ax + ex, ay + ey
+
+    s_c = _carrot_arc(best_s, s0, lookahead)
+    cx, cy = point(s_c)
+    if math.hypot(cx, cy) <= VERTEX_TOL and s_c < total - _TIE:     # vertex reached: turn
+        cx, cy = point(_carrot_arc(s_c, s0, lookahead))
+    return cx, cy
 
 
 def leader_direction(path_body: F, params: Params) -> F:
-    """Return the leader's v (2,) [m; body frame]: u_max_leader towards the lookahead point.
+    """Return the leader's v (2,) [m; body frame]: towards the carrot, at most u_max_leader.
 
     Parameters
     ----------
@@ -124,6 +150,12 @@ def leader_direction(path_body: F, params: Params) -> F:
         Target path in the leader's body frame (the leader is the origin) [m].
     params : Params
         Uses leader_lookahead and u_max_leader.
+
+    Returns
+    -------
+    NDArray[np.float64], shape (2,)
+        min(u_max_leader, ||c||) c / ||c|| for the carrot c (module docstring); zeros at the
+        end of the path or for a path of fewer than two points.
     """
     path = np.asarray(path_body, dtype=np.float64).reshape(-1, 2)
     if path.shape[0] < 2:
@@ -135,12 +167,18 @@ def leader_direction(path_body: F, params: Params) -> F:
         tx, ty = tgt
     else:
         geo = _segments(path)
+        s0 = geo[3]
+        total = float(s0[-1])
         s_star = arc_length_of(np.zeros(2), path)
-        if s_star >= float(geo[3][-1]) - _TIE:
+        if s_star >= total - _TIE:
             return np.zeros(2)
-        tx, ty = (float(c) for c in _point_at(*geo, s_star + params.leader_lookahead))
+        s_c = _carrot_arc(s_star, s0, params.leader_lookahead)
+        c = _point_at(*geo, s_c)
+        if math.hypot(c[0], c[1]) <= VERTEX_TOL and s_c < total - _TIE:
+            c = _point_at(*geo, _carrot_arc(s_c, s0, params.leader_lookahead))
+        tx, ty = float(c[0]), float(c[1])
     dist = math.hypot(tx, ty)
     if dist <= _TIE:
         return np.zeros(2)
-    k = params.u_max_leader / dist
+    k = min(params.u_max_leader, dist) / dist
     return np.array([k * tx, k * ty])
