@@ -7,7 +7,9 @@ delta, d_del, eps_n, eps_c of Remark 2, u_max_leader of Remark 3), Sec. V (simul
 Sec. VI (experiment preset, control period T).
 
 Validation checks the orderings of Sec. III-IV and the conditions of the three theorems:
-(20) and assumption 4 (Theorem 1), (51) with (20) (Theorem 2), (52) and (53) (Theorem 3).
+(20) and assumption 4 (Theorem 1), what Lemmas 4 and 5 need once (22) is checked with Remark 2's
+tolerances, d_n + d_l <= d_s so that (19) can be judged from O_i (9), (51) with (20)
+(Theorem 2), (52) and (53) (Theorem 3).
 """
 
 from __future__ import annotations
@@ -235,6 +237,9 @@ class ParameterError(ValueError):
 
 _G_ALL = "the whole control law is undefined"
 _G_THM1 = "Theorem 1: connectivity of G_sigma after link deactivation"
+_G_OCCL = ("Theorem 1 under occlusion: robot i detects (9) every obstacle point within d_l of "
+           "co{x_i, x_j, x_m} for its neighbours j, m (or the point that hides it), so it can "
+           "judge (j, m) in E_n of (19) from O_i")
 _G_THM2 = ("Theorem 2: conditions 1)-4), i.e. preservation of E_sigma, collision and obstacle "
            "avoidance and line of sight, along the whole step")
 _G_52 = ("Theorem 3 (52): collision avoidance (33) with robots not sensed at time k, i.e. "
@@ -250,6 +255,42 @@ def _order(out: list[Violation], p: Params, lo: str, hi: str, eq: str, guarantee
                              f"{lo} < {hi} required, got {lo}={a:g}, {hi}={b:g}", "error"))
 
 
+def _remark2_lemmas(out: list[Violation], p: Params) -> None:
+    """Append the Lemma 4 and Lemma 5 rules of `validate` (see its Notes)."""
+    if p.d_c + p.eps_c > p.d_n - p.eps_n:
+        out.append(Violation("theorem1.bands", "Lemmas 1 and 5, Remark 2", _G_THM1,
+                             f"Lemma 5 with Remark 2 needs the bands (d_c, d_c + eps_c) and "
+                             f"[d_n - eps_n, d_n] of (22) apart: d_c + eps_c <= d_n - eps_n "
+                             f"required, got {p.d_c:g} + {p.eps_c:g} = {p.d_c + p.eps_c:.6g} > "
+                             f"{p.d_n:g} - {p.eps_n:g} = {p.d_n - p.eps_n:.6g}", "error"))
+    if not p.d_del < p.d_c:
+        return                                   # (20) is already reported
+    half = math.sqrt(p.d_c ** 2 - p.d_del ** 2)  # shortest half-base of a T-triple under (2)
+    if p.d_n < 2.0 * half:
+        return                                   # T is empty: Lemmas 4 and 5 are void
+    edge = math.hypot(p.d_n - half, p.d_del)     # longest kept edge of a T-triple
+    band = p.d_n - p.eps_n
+    if not edge < band:
+        out.append(Violation("theorem1.lemma4", "Lemma 4, Remark 2", _G_THM1,
+                             f"Lemma 4 with Remark 2 needs the longest kept edge of a "
+                             f"T-triple ((18), (2), (67)) below the T-bar band of (22): "
+                             f"sqrt((d_n - sqrt(d_c^2 - d_del^2))^2 + d_del^2) < d_n - eps_n "
+                             f"required, got sqrt(({p.d_n:g} - sqrt({p.d_c:g}^2 - "
+                             f"{p.d_del:g}^2))^2 + {p.d_del:g}^2) = {edge:.6g} >= "
+                             f"{p.d_n:g} - {p.eps_n:g} = {band:.6g}", "error"))
+    base = p.d_c + p.eps_c
+    if not base <= 2.0 * half:
+        del_max = (f"d_del={p.d_del:g} > sqrt(d_c^2 - ((d_c + eps_c)/2)^2) = "
+                   f"{math.sqrt(p.d_c ** 2 - base ** 2 / 4.0):.6g}" if base < 2.0 * p.d_c
+                   else f"eps_c={p.eps_c:g} >= d_c: no d_del is small enough")
+        out.append(Violation("theorem1.lemma5", "Lemma 5, Remark 2", _G_THM1,
+                             f"Lemma 5 with Remark 2 needs no T-triple (18) under (2) on a "
+                             f"T-bar base (22) shorter than d_c + eps_c, (66): d_c + eps_c <= "
+                             f"2 sqrt(d_c^2 - d_del^2) required, got {p.d_c:g} + {p.eps_c:g} "
+                             f"= {base:.6g} > 2 sqrt({p.d_c:g}^2 - {p.d_del:g}^2) = "
+                             f"{2.0 * half:.6g} ({del_max})", "error"))
+
+
 def validate(params: Params) -> list[Violation]:
     """Return every broken rule of `params` (empty list if none).
 
@@ -262,14 +303,38 @@ def validate(params: Params) -> list[Violation]:
     -------
     list of Violation
         Ranges of `PARAMETER_TABLE` (``range.*``, severity ``"error"``); orderings
-        d_c < d_n < d_s, d_c < d_r < d_n, d_o < d_or, d_l < d_lr (Sec. III-IV); (20) and
-        assumption 4 (Theorem 1); u_max_leader <= u_max and (51) (Theorem 2) -- all
-        ``"error"``; (52) and (53) (Theorem 3) with severity ``"theorem3"``.
+        d_c < d_n < d_s, d_c < d_r < d_n, d_o < d_or, d_l < d_lr (Sec. III-IV); (20),
+        assumption 4, Lemma 4 and Lemma 5 with Remark 2 (``theorem1.lemma4``,
+        ``theorem1.lemma5``, ``theorem1.bands``) and d_n + d_l <= d_s
+        (``theorem1.occlusion``) (Theorem 1); u_max_leader <= u_max and (51) (Theorem 2) --
+        all ``"error"``; (52) and (53) (Theorem 3) with severity ``"theorem3"``.
 
     Notes
     -----
     Assumption 4 of Theorem 1 ("pi is not an integer multiple of asin(d_c / (2 d_n))") is
     broken when pi / asin(d_c / (2 d_n)) is within `ASSUMPTION4_TOL` of an integer.
+
+    Lemmas 4 and 5 use the equalities of (22); with Remark 2's bands, T-bar drops an edge of
+    length in [d_n - eps_n, d_n] and its short edge has length in (d_c, d_c + eps_c). Let
+    h = sqrt(d_c^2 - d_del^2) (needs d_del < d_c, implied by (20)). A T-triple (A, B, C) of
+    (18)-(19) under (2) has C at height y <= d_del over L_AB, AB <= d_n and BC >= d_c, so
+    AC^2 <= (AB - sqrt(d_c^2 - y^2))^2 + y^2 <= (d_n - h)^2 + d_del^2 (increasing in AB, and
+    in y: its y-derivative is 2 y AB / sqrt(d_c^2 - y^2)), with equality at AB = d_n,
+    y = d_del, BC = d_c; the same for BC.
+    Such a triple exists iff d_n >= 2 h (AC, BC >= d_c need AB >= 2 sqrt(d_c^2 - y^2)); the
+    Lemma 4 and Lemma 5 rules are void otherwise, as T is then empty. The conditions, each
+    the exact one (a configuration breaking the lemma exists when it fails):
+
+    - ``theorem1.lemma4``: sqrt((d_n - h)^2 + d_del^2) < d_n - eps_n (no kept edge of a
+      T-triple lies in T-bar's band, so (65) still rules out a T-bar triple on it).
+    - ``theorem1.lemma5``: d_c + eps_c <= 2 h, i.e. d_del <= sqrt(d_c^2 - ((d_c + eps_c)/2)^2)
+      (no T-triple (66) fits on a T-bar base shorter than d_c + eps_c without breaking (2)).
+    - ``theorem1.bands``: d_c + eps_c <= d_n - eps_n (the second case of Lemma 5, and
+      Lemma 1's "(C, A, B), (B, C, A) not in T-bar": no edge is both short and long).
+
+    ``theorem1.occlusion``: a point within d_l of co{x_i, x_j, x_m} with ||x_ji||,
+    ||x_mi|| <= d_n is within d_n + d_l of x_i (attained beyond x_j on the ray from x_i), and
+    so is any obstacle point hiding it from x_i; d_n + d_l <= d_s puts both inside (9).
     """
     out: list[Violation] = []
     for spec in PARAMETER_TABLE:
@@ -314,6 +379,13 @@ def validate(params: Params) -> list[Violation]:
                                  f"pi / asin(d_c/(2 d_n)) = {ratio:.9g} is an integer (within "
                                  f"{ASSUMPTION4_TOL:g}) for d_c={p.d_c:g}, d_n={p.d_n:g}",
                                  "error"))
+    _remark2_lemmas(out, p)
+    reach_l = p.d_n + p.d_l
+    if not reach_l <= p.d_s:
+        out.append(Violation("theorem1.occlusion", "(9), Theorem 1", _G_OCCL,
+                             f"d_n + d_l <= d_s required by (9) for Theorem 1 under "
+                             f"occlusion, got {p.d_n:g} + {p.d_l:g} = {reach_l:.6g} > "
+                             f"d_s={p.d_s:g}", "error"))
     if not p.u_max_leader <= p.u_max:
         out.append(Violation("theorem2.u_max_leader", "(1), Remark 3", _G_THM2,
                              f"u_max_leader <= u_max required, got u_max_leader="
