@@ -30,6 +30,7 @@ __all__ = [
     "check",
     "params_from_mapping",
     "ASSUMPTION4_TOL",
+    "fan_size",
 ]
 
 #: Tolerance of Theorem 1 assumption 4: pi / asin(d_c / (2 d_n)) is treated as an integer when
@@ -253,6 +254,23 @@ def _order(out: list[Violation], p: Params, lo: str, hi: str, eq: str, guarantee
     if not a < b:
         out.append(Violation(f"order.{lo}<{hi}", eq, guarantee,
                              f"{lo} < {hi} required, got {lo}={a:g}, {hi}={b:g}", "error"))
+
+
+def fan_size(params: Params) -> int:
+    """Return the fewest T-bar triangles (Remark 2's bands) that can close a fan round one apex.
+
+    The loop of Theorem 1's proof (Lemma 2, Fig. 16) is a fan of T-bar triples sharing their
+    apex. With Remark 2's bands the apex angle ranges up to
+    theta_max = 2 asin((d_c + eps_c) / (2 (d_n - eps_n))) (shortest legs, longest base), so a
+    fan of k triangles can close once k theta_max >= 2 pi: k >= ceil(2 pi / theta_max). A group
+    of at most this many robots cannot hold such a fan (it needs k + 1 robots), which keeps
+    Theorem 1's loop step, the one assumption 4 serves, out of reach (docs/CONTROL_LAW.md,
+    "Open problems" 1). Sec. V preset: 18 (groups of up to 18 robots); Sec. VI: 11.
+    """
+    ratio = (params.d_c + params.eps_c) / (2.0 * (params.d_n - params.eps_n))
+    if not 0.0 < ratio < 1.0:
+        return 1
+    return int(math.ceil(2.0 * math.pi / (2.0 * math.asin(ratio)) - 1e-12))
 
 
 def _remark2_lemmas(out: list[Violation], p: Params) -> None:

@@ -524,6 +524,12 @@ def world_from_mapping(mapping: Any, *, base_dir: str | None = None,
 
     warnings = tuple(f"{v.rule} ({v.equation}): {v.message}"
                      for v in core_params.validate(params) if v.severity != "error")
+    fan = core_params.fan_size(params)
+    if len(robots) > fan:
+        warnings += (f"theorem1.fan (Remark 2, Lemma 2): {len(robots)} robots can hold a fan of "
+                     f"{fan} T-bar triangles round one robot, which Remark 2's tolerances let "
+                     f"close (Theorem 1 is then not guaranteed; at most {fan} robots keep it "
+                     f"out of reach, docs/CONTROL_LAW.md 'Open problems' 1)",)
     return World(
         name=name, params=params, params_source=str(top["params"]), robots=tuple(robots),
         leader=leader, path=path, circles=circles, polygons=tuple(polygons), spacing=spacing,
