@@ -1080,3 +1080,67 @@ def project_on_polyline(points: np.ndarray, path: np.ndarray, tie: float
                 kb = k
         arcs[i], dists[i] = arc[kb], d[kb]
     return arcs, dists
+
+
+# ---------------------------------------------------------------------------------------------
+# one synchronous step of every robot (the batch simulator): sensing (7)-(12), then Sec. IV
+
+@njit(cache=True, error_model="numpy")
+def batch_inputs(x: np.ndarray, yaws: np.ndarray, circles: np.ndarray, segs: np.ndarray,
+                 leader: int, v_leader: np.ndarray, n_rays: int, use_circles: bool,
+                 deactivation: bool, los_roundoff: float, reach: float, on_circle_tol: float,
+                 roundoff: float, d_s: float, d_n: float, d_c: float, d_o: float, d_l: float,
+                 d_del: float, eps_n: float, eps_c: float, c1: float, c2: float, c3: float,
+                 c4: float, d_r: float, kappa1: float, kappa2: float, d_or: float,
+                 d_lr: float, delta: float, resolution: float, u_max: float,
+                 u_max_leader: float):
+    """Every robot's u_i (N, 2) [m; world frame] and keep matrix (N, N) for one step.
+
+    The per-robot path of the batch simulator and the ROS stack, fused: E_s (7)-(8) as
+    `sensing.sensing_graph`, each robot's `observe` (no obstacles for a robot farther than d_s
+    from all of them, as `lf_sim.model.batch.observations`), then `control_step` with the
+    leader's body-frame direction ``v_leader`` (2,). Returns (status (N,), u, keep); status as
+    `control_step` (0 = ok)."""
+    n = x.shape[0]
+    e_s = np.zeros((n, n), dtype=np.bool_)
+    for i in range(n):
+        for j in range(i + 1, n):
+            dx, dy = x[j, 0] - x[i, 0], x[j, 1] - x[i, 1]
+            if math.sqrt(dx * dx + dy * dy) <= d_s:                                  # (7)
+                p = np.empty((1, 2))
+                q = np.empty((1, 2))
+                p[0, 0], p[0, 1], q[0, 0], q[0, 1] = x[i, 0], x[i, 1], x[j, 0], x[j, 1]
+                if segments_clearance(p, q, circles, segs)[0] >= d_l - los_roundoff:  # (8)
+                    e_s[i, j] = True
+                    e_s[j, i] = True
+    near = points_clearance(x, circles, segs) <= d_s
+    none_c = np.zeros((0, 3))
+    none_s = np.zeros((0, 2, 2))
+    status = np.zeros(n, dtype=np.int64)
+    u = np.zeros((n, 2))
+    keep = np.zeros((n, n), dtype=np.bool_)
+    empty = np.zeros(0)
+    for i in range(n):
+        idx = np.flatnonzero(e_s[i])
+        if near[i]:
+            robots, pts, circ = observe(x, i, idx, yaws[i], circles, segs, d_s, d_n, d_l,
+                                        n_rays, use_circles, True, reach)
+        else:
+            robots, pts, circ = observe(x, i, idx, yaws[i], none_c, none_s, d_s, d_n, d_l,
+                                        n_rays, use_circles, True, reach)
+        if not use_circles:
+            circ = none_c
+        is_leader = i == leader
+        st, ub, _, _, sigma, _ = control_step(
+            robots, pts, circ, use_circles, deactivation, v_leader if is_leader else empty,
+            u_max_leader if is_leader else u_max, on_circle_tol, roundoff, d_n, d_c, d_o, d_l,
+            d_del, eps_n, eps_c, c1, c2, c3, c4, d_r, kappa1, kappa2, d_or, d_lr, delta,
+            resolution)
+        status[i] = st
+        c, s = math.cos(yaws[i]), math.sin(yaws[i])                  # u_i = R(yaw_i) ^i u_i
+        u[i, 0] = c * ub[0] - s * ub[1]
+        u[i, 1] = s * ub[0] + c * ub[1]
+        for a in range(idx.shape[0]):
+            if sigma[a]:
+                keep[i, idx[a]] = True
+    return status, u, keep

@@ -6,6 +6,10 @@ follower (`potentials.follower_direction`) or along the target path for the lead
 followers (Sec. IV-C) except u_max_leader in (49) (Remark 3). Everything is computed from the
 local observation in robot i's body frame (Remark 1). The three steps run in one compiled call,
 `_kernels.control_step`, built from the kernels behind those public functions.
+
+`group_inputs` runs one synchronous step of a whole group (the batch simulator): sensing and
+every robot's `control_step` in one compiled call (`_kernels.batch_inputs`), the same kernels
+as `sensing.observe_from` + `compute_input` per robot (tested equal).
 """
 
 from __future__ import annotations
@@ -18,11 +22,12 @@ from numpy.typing import NDArray
 
 from . import _kernels
 from .geometry import ROUNDOFF
-from .leader import leader_direction
+from .leader import leader_direction, path_to_body
 from .observation import LocalObservation
 from .params import Params
+from .sensing import LOS_ROUNDOFF, Obstacles, los_reach
 
-__all__ = ["ControlResult", "compute_input", "BOUND_KEYS"]
+__all__ = ["ControlResult", "compute_input", "group_inputs", "BOUND_KEYS"]
 
 BOUND_KEYS = ("u_bar_con1", "u_bar_con2", "u_bar_col", "u_bar_obs", "u_bar_los", "u_bar")
 _ON_CIRCLE_TOL = 1e-9
@@ -133,3 +138,46 @@ def compute_input(obs: LocalObservation, params: Params, *, path_body: NDArray[n
         raise FloatingPointError(f"input u is not finite: {u}")
     return ControlResult(u=u, v=v, neighbors=neighbors, sigma=sigma,
                          bounds=dict(zip(BOUND_KEYS, b.tolist())))
+
+
+def group_inputs(positions: NDArray[np.float64], yaws: NDArray[np.float64],
+                 obstacles: Obstacles, params: Params, *, leader: int,
+                 path_world: NDArray[np.float64], n_rays: int, use_circles: bool = False,
+                 deactivation: bool = True) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
+    """Return every robot's u_i (N, 2) [m; world frame] and the keep matrix (N, N) of a step.
+
+    The same as, for each robot i, `sensing.observe_from` with S_i from
+    `sensing.sensing_graph` (no obstacles for a robot farther than d_s from all of them),
+    then `compute_input` (the leader with `path_world` in its body frame), u rotated to the
+    world frame by R(yaw_i) (Remark 1) -- in one compiled call. keep[i, j] is j in N_i^sigma.
+
+    Parameters
+    ----------
+    positions : (N, 2) [m; world frame]; yaws : (N,) [rad; world frame];
+    obstacles : world frame; params : validated Params; leader : index of the leader;
+    path_world : (K, 2) the leader's target path [m; world frame]; n_rays : evenly spaced
+    rays; use_circles : Appendix D obstacle model; deactivation : rule (24) on.
+
+    Raises
+    ------
+    ValueError, FloatingPointError
+        As `compute_input`, naming the robot.
+    """
+    x = np.ascontiguousarray(positions, dtype=np.float64).reshape(-1, 2)
+    yaw = np.ascontiguousarray(yaws, dtype=np.float64).reshape(-1)
+    p = params
+    v_leader = leader_direction(path_to_body(path_world, x[leader], float(yaw[leader])), p)
+    status, u, keep = _kernels.batch_inputs(
+        x, yaw, obstacles.circles, obstacles.segments, int(leader), v_leader, int(n_rays),
+        bool(use_circles), bool(deactivation), LOS_ROUNDOFF, los_reach(p), _ON_CIRCLE_TOL,
+        ROUNDOFF, p.d_s, p.d_n, p.d_c, p.d_o, p.d_l, p.d_del, p.eps_n, p.eps_c, p.c1, p.c2,
+        p.c3, p.c4, p.d_r, p.kappa1, p.kappa2, p.d_or, p.d_lr, p.delta, p.u_obs_resolution,
+        p.u_max, p.u_max_leader)
+    bad = np.flatnonzero(status)
+    if bad.size:
+        i = int(bad[0])
+        if status[i] == 1:
+            raise ValueError(f"robot {i}: obs.robots contains a robot at the origin (x_ji = 0)")
+        raise FloatingPointError(f"robot {i}: {'direction v' if status[i] == 2 else 'input u'}"
+                                 " is not finite")
+    return u, keep

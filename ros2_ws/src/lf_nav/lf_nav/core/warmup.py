@@ -16,7 +16,7 @@ import numpy as np
 
 from .bounds import (input_from_bound, u_bar_col, u_bar_con1, u_bar_con2, u_bar_los,
                      u_bar_obs_circles, u_bar_obs_points)
-from .controller import compute_input
+from .controller import compute_input, group_inputs
 from .deactivation import preserved_neighbors
 from .geometry import (point_segment_distance, segments_circles_distance,
                        segments_segments_distance)
@@ -44,6 +44,10 @@ def warm() -> float:
                 for deactivation in (True, False):
                     compute_input(obs, p, path_body=path_body, deactivation=deactivation,
                                   use_circles=circles)
+    for circles in (False, True):
+        for deactivation in (True, False):
+            group_inputs(x, yaws, obstacles, p, leader=0, path_world=path, n_rays=36,
+                         use_circles=circles, deactivation=deactivation)
     leader_direction(long_path, p)
     project_on_path(x[0], path)
     arc_lengths_of(x, path)
