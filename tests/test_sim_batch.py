@@ -70,7 +70,8 @@ def test_cli_run_writes_files(tmp_path):
     d = np.load(out / "trajectory.npz")
     m = json.loads((out / "metrics.json").read_text())
     assert list(m) == ["outcome", "steps", "min_fiedler", "min_robot_distance",
-                       "min_obstacle_distance", "min_los_clearance", "violations"]
+                       "min_obstacle_distance", "min_los_clearance", "violations",
+                       "along_step"]
     assert m["steps"] == 40 and m["outcome"] == "stuck"
     assert d["positions"].shape == (41, 3, 2) and d["positions"].dtype == np.float64
     assert d["sigma"].shape == (41, 3, 3) and d["sigma"].dtype == bool

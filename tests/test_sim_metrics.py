@@ -1,4 +1,8 @@
-"""Per-run metrics (lf_sim.model.metrics) on a hand-made 3-robot trajectory."""
+"""Per-run metrics (lf_sim.model.metrics) on a hand-made 3-robot trajectory.
+
+Every run is measured along its steps: step k goes from X[k] to X[k+1] with SIGMA[k], the last
+sample is a step of length 0 (module docstring of ``lf_sim.model.metrics``).
+"""
 
 import math
 
@@ -44,12 +48,15 @@ def test_step_by_hand():
 def test_run_by_hand():
     m = compute_metrics(X, ["a", "b", "c"], 2, OBS, P, SIGMA, outcome="stuck")
     assert list(m) == list(METRIC_KEYS)
-    assert m["outcome"] == "stuck" and m["steps"] == 2
+    assert m["outcome"] == "stuck" and m["steps"] == 2 and m["along_step"] is True
     assert m["min_fiedler"] == pytest.approx(1.0)
     assert m["min_robot_distance"] == pytest.approx(0.25)
     assert m["min_obstacle_distance"] == pytest.approx(0.03)
     assert m["min_los_clearance"] == pytest.approx(0.03)
-    assert m["violations"] == {"d_c": 1, "d_o": 1, "d_n": 2, "los": 2}
+    # step 0 (X0 -> X1, chain): robot 1 ends 0.03 from the circle (d_o), both links end 0.03
+    # from it (los 2). Step 1 (X1 -> X2, chain): it starts there (d_o, los 2 again), 0-1 ends
+    # 0.25 apart (d_c), 1-2 ends 1.05 long (d_n). Step 2 (X2 alone, K3): d_c, d_n 1-2 and 0-2.
+    assert m["violations"] == {"d_c": 2, "d_o": 2, "d_n": 3, "los": 4}
 
 
 def test_lost_link_is_counted():
@@ -60,12 +67,13 @@ def test_lost_link_is_counted():
     s1 = np.zeros((3, 3), dtype=bool)
     s1[1, 2] = s1[2, 1] = True  # the robots dropped 0-1 at k = 1 (G_n lost it)
     m = compute_metrics(x, ["a", "b", "c"], 0, OBS, P, np.array([s0, s1]), outcome="stuck")
-    assert m["violations"]["d_n"] == 1
+    assert m["violations"] == {"d_c": 0, "d_o": 0, "d_n": 1, "los": 0}  # the end of step 0
     assert m["min_fiedler"] == pytest.approx(0.0, abs=1e-12)
-    # the link 1-2 passes 0.03 m from the circle at k = 1: clearance below d_l -> los
-    x[1, 2] = [0.5, 0.27]  # 0.03 m below the circle: link 1-2 clearance 0.03 < d_l
+    # robot 2 ends step 0 0.03 m below the circle: link 1-2 (kept through step 0 and at k = 1)
+    # has clearance 0.03 < d_l there, so step 0 and the last step both count it (and d_o)
+    x[:, 2] = [[0.3, 0.27], [0.5, 0.27]]
     m = compute_metrics(x, ["a", "b", "c"], 0, OBS, P, np.array([s0, s1]), outcome="stuck")
-    assert m["violations"] == {"d_c": 0, "d_o": 1, "d_n": 1, "los": 1}
+    assert m["violations"] == {"d_c": 0, "d_o": 2, "d_n": 1, "los": 2}
     assert m["min_los_clearance"] == pytest.approx(0.03)
 
 
@@ -91,9 +99,12 @@ def test_no_obstacles_gives_none():
 
 
 def test_time_series():
+    """Entry k is step k: the minimum over X[k] -> X[k+1] (the last: X[2] alone)."""
     ts = time_series(X, SIGMA, OBS, P)
     assert_allclose(ts["fiedler"], [1, 1, 3])
-    assert_allclose(ts["min_obstacle_distance"], [0.3, 0.03, math.hypot(0.25, 0.5) - 0.2])
+    assert_allclose(ts["min_robot_distance"], [0.5, 0.25, 0.25])
+    assert_allclose(ts["min_obstacle_distance"], [0.03, 0.03, math.hypot(0.25, 0.5) - 0.2])
+    assert_allclose(ts["min_los_clearance"], [0.03, 0.03, 0.3])
 
 
 def test_outcome_from_path():

@@ -17,7 +17,9 @@ robot i, from the positions x(k):
 G_sigma(k) is built from the robots' own decisions: edge (i, j) is preserved iff j is in
 N_i^sigma and i is in N_j^sigma (``ControlResult.sigma``). The run ends with ``success`` when every
 robot's arc-length projection onto the path reaches the world's finish, ``stuck`` by the stuck
-rule (``lf_sim.model.stuck``) or when ``max_steps`` is reached.
+rule (``lf_sim.model.stuck``) or when ``max_steps`` is reached. The metrics
+(``lf_sim.model.metrics``) measure every step x(k) -> x(k+1) with G_sigma(k) along the whole
+segment, not only at x(k).
 
 Nothing here re-implements the control law: it only calls the core.
 """
@@ -56,7 +58,8 @@ class RunResult:
     sigma : (steps + 1, N, N) bool or None
         G_sigma(k) (None unless recorded).
     series : dict of (steps + 1,) float64 or None
-        Per-step metrics (``keep_series``).
+        Per-step metrics (``keep_series``): entry k over the step x(k) -> x(k+1), the last
+        over x(steps) alone (``lf_sim.model.metrics``).
     """
 
     names: list[str]
@@ -194,9 +197,10 @@ def simulate(world: World, *, deactivation: bool = True, record: bool = True,
             break
         x = x + u
         k += 1
+    metrics = acc.result(outcome, k)       # measures the last sample too: series complete
     series = ({key: np.array(v, dtype=np.float64) for key, v in acc.series.items()}
               if keep_series else None)
     return RunResult(
-        names=world.names, leader=world.leader, metrics=acc.result(outcome, k),
+        names=world.names, leader=world.leader, metrics=metrics,
         positions=np.array(xs) if record else None,
         sigma=np.array(sigmas, dtype=bool) if record else None, series=series)

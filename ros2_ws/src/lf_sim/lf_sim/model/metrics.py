@@ -1,35 +1,51 @@
 """Per-run metrics of a trajectory: the quantities the paper reports in Sec. V and VI.
 
-One code path for the batch simulator (fed step by step) and the bag analysis (fed whole
-arrays): both go through :func:`step_metrics`.
+One definition of a violation for the batch simulator (fed step by step), the bag analysis (fed
+whole arrays) and the simulator node's counters (fed every physics tick): :func:`check_step`
+measures a step, :func:`violated` compares it with the bounds, ``TOL`` is the only allowance.
 
-Per step k (positions x(k), preserved graph G_sigma(k)):
+The unit is the step k, the motion from x(k) to x(k+1) with G_sigma(k) (the links the robots
+decided at k to keep through it): every robot moves along P_i(k) = L(x_i(k), x_i(k+1)), all at
+once, p_i(lambda) = x_i(k) + lambda u_i(k), lambda in [0, 1] (a recorded trajectory: a chain of
+such straight steps between consecutive ground-truth samples). The paper's (32)-(35) promise the
+constraints on the whole of it; ``lf_sim.model.along_step`` computes, over the step:
 
-* ``fiedler``: lambda_2 of the Laplacian (54) of G_sigma (``lf_nav.core.graph.fiedler_value``);
-* ``min_robot_distance``: min over pairs of ||x_i - x_j|| (condition (2));
-* ``min_obstacle_distance``: min over robots of the distance to the obstacle boundaries
-  (condition (3); ``lf_nav.core.sensing.point_obstacle_distance``);
-* ``min_los_clearance``: min over the preserved links (i, j) of the clearance of the segment
-  L(x_i, x_j) to the obstacles (condition (8); :func:`links_clearance`, the vectorized
-  ``segment_obstacle_distance``);
-* violation counts: pairs closer than d_c (2); robots closer than d_o to an obstacle (3); preserved
-  links longer than d_n (32); preserved links with clearance < d_l (35).
+* ``min_robot_distance``: min over pairs and lambda of ||p_i - p_j|| (conditions (2), (33);
+  exact: the minimum of a quadratic in lambda);
+* ``min_obstacle_distance``: min over robots of the distance of the segment P_i(k) to the
+  obstacle boundaries (conditions (3), (34); exact: segment-to-circle and segment-to-segment
+  distance);
+* ``min_los_clearance``: min over the preserved links (i, j) of E_sigma(k) and over lambda of the
+  clearance of L(p_i, p_j) to the obstacles (conditions (8), (35)), sampled at ``LOS_SAMPLES``
+  evenly spaced lambda per straight step, ends included: the true minimum is at most
+  max(||u_i||, ||u_j||) / (2 (LOS_SAMPLES - 1)) lower (1.6e-4 m at u_max = 0.01 m; see
+  ``along_step``);
+* the link length (32): max over lambda of ||p_i - p_j|| for (i, j) in E_sigma(k), at an end of
+  the step since it is convex in lambda (exact);
+* ``fiedler``: lambda_2 of the Laplacian (54) of G_sigma(k) (``lf_nav.core.graph``).
 
-"Preserved links" at step k are E_sigma(k) and E_sigma(k-1), measured at x(k): Theorem 2 promises
-that every link the robots decided to keep at k-1 is still in E_n at k (length <= d_n, line of
-sight >= d_l), which is what keeps G_n connected. E_sigma(k) alone at x(k) is inside E_n(k) by
-construction (the robots only keep links they sense), so a lost link shows up only through
-E_sigma(k-1).
+Violations of a step (:func:`violated`), each counted once per step and per pair, robot or
+link: pairs closer than d_c somewhere on the step (2); robots closer than d_o to an obstacle
+somewhere on it, or inside one when the caller knows the filled obstacles (3); preserved links
+longer than d_n (32) or with clearance below d_l (35) somewhere on it. "Closer than b" is
+``d < b - TOL`` and "longer than b" is ``d > b + TOL``: ``TOL`` = 1e-9 m of floating-point
+round-off, nothing else.
 
-A run's metrics are the minima over its steps and the sums of the counts. Comparisons allow
-``TOL`` = 1e-9 m of floating-point round-off. Quantities that do not exist (no obstacles, no
-preserved link, a single robot) are ``None``. Only the sampled positions x(k) are checked; the
-paper's guarantees also cover the segments between them.
+A step's end x(k+1) is also the start of step k+1, so a violation there counts in both. The last
+configuration x(K) of a run is checked as a step of length 0 with G_sigma(K): a run of K steps
+has K + 1 checked steps, one per sample x(k), and its per-step series have K + 1 entries (entry
+k: step k). Theorem 2's promise that E_sigma(k - 1) stays inside E_n(k) is the end lambda = 1 of
+step k - 1.
+
+A run's metrics are the minima over its steps and the sums of the counts; ``along_step`` (True)
+marks metrics measured this way (earlier versions checked the samples x(k) only). Quantities that
+do not exist (no obstacles, no preserved link, a single robot) are ``None``.
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from typing import Any, Sequence
 
 import numpy as np
@@ -37,13 +53,19 @@ from numpy.typing import NDArray
 
 from lf_nav.core.geometry import segments_circles_distance, segments_segments_distance
 from lf_nav.core.graph import fiedler_value, sigma_graph
-from lf_nav.core.sensing import Obstacles, point_obstacle_distance
+from lf_nav.core.sensing import Obstacles
+from lf_sim.model.along_step import step_extremes
 
 TOL = 1e-9
+"""Allowance [m] of every comparison with a bound: d_c, d_o, d_l from below, d_n from above."""
+LOS_SAMPLES = 33
+"""Samples of lambda per straight step for the line of sight (35), both ends included."""
 METRIC_KEYS = ("outcome", "steps", "min_fiedler", "min_robot_distance", "min_obstacle_distance",
-               "min_los_clearance", "violations")
+               "min_los_clearance", "violations", "along_step")
 VIOLATION_KEYS = ("d_c", "d_o", "d_n", "los")
 SERIES_KEYS = ("fiedler", "min_robot_distance", "min_obstacle_distance", "min_los_clearance")
+
+_NO_POINTS = np.zeros((0, 2, 2))
 
 
 def _has_obstacles(obstacles: Obstacles) -> bool:
@@ -58,12 +80,19 @@ def preserved_links(sigma: NDArray[np.bool_]) -> NDArray[np.int64]:
     return np.column_stack([i, j]).astype(np.int64)
 
 
+def pair_indices(n: int) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+    """The pairs (i, j), i < j, in the order of :attr:`StepCheck.robot_distance`."""
+    i, j = np.triu_indices(n, k=1)
+    return i.astype(np.int64), j.astype(np.int64)
+
+
 def links_clearance(p: NDArray[np.float64], q: NDArray[np.float64],
                     obstacles: Obstacles) -> NDArray[np.float64]:
     """Clearance [m] of each segment L(p_k, q_k), (K, 2) each, to the obstacles: (K,).
 
     The vectorized form of ``lf_nav.core.sensing.segment_obstacle_distance`` (the same core
-    geometry functions, all links in one call).
+    geometry functions, all links in one call). For p = x_i(k), q = x_i(k+1) it is the
+    distance of the step P_i(k) to the obstacles.
     """
     d = np.full(len(p), np.inf)
     if len(obstacles.circles):
@@ -74,54 +103,147 @@ def links_clearance(p: NDArray[np.float64], q: NDArray[np.float64],
     return d
 
 
-def step_metrics(x: NDArray[np.float64], sigma: NDArray[np.bool_], obstacles: Obstacles,
-                 params: Any, prev_sigma: NDArray[np.bool_] | None = None) -> dict[str, Any]:
-    """Metrics of one step.
+@dataclass(frozen=True)
+class StepCheck:
+    """Extremes over one step (module docstring) [m; any one world frame].
+
+    Attributes
+    ----------
+    robot_distance : (N (N - 1) / 2,) float64
+        min over the step of ||p_i - p_j||, pairs in :func:`pair_indices` order.
+    obstacle_distance : (N,) float64
+        min over the step of each robot's distance to the obstacle boundaries (inf: none).
+    inside : (N,) bool
+        The caller's "inside an obstacle somewhere on the step" (all False when not given).
+    links : (L, 2) int64
+        The preserved links i < j of the step's G_sigma.
+    link_length : (L,) float64
+        max over the step of ||p_i - p_j|| of each link.
+    link_clearance : (L,) float64
+        Sampled min over the step of each link's clearance to the obstacles (inf: none).
+    link_motion : (L,) float64
+        max(||u_i||, ||u_j||) of each link over its straight steps (for the sampling bound).
+    """
+
+    robot_distance: NDArray[np.float64]
+    obstacle_distance: NDArray[np.float64]
+    inside: NDArray[np.bool_]
+    links: NDArray[np.int64]
+    link_length: NDArray[np.float64]
+    link_clearance: NDArray[np.float64]
+    link_motion: NDArray[np.float64]
+
+
+def check_step(x: NDArray[np.float64], sigma: NDArray[np.bool_] | None, obstacles: Obstacles,
+               x_next: NDArray[np.float64] | None = None, *,
+               between: NDArray[np.float64] | None = None,
+               inside: NDArray[np.bool_] | None = None,
+               los_samples: int = LOS_SAMPLES) -> StepCheck:
+    """Measure the step from ``x`` to ``x_next`` (a configuration alone when None).
 
     Parameters
     ----------
-    x : (N, 2) float64
+    x, x_next : (N, 2) float64
+        Positions at the start and the end of the step [m; world frame].
+    sigma : (N, N) bool or None
+        G_sigma during the step (None: no link to check).
+    obstacles : Obstacles
+        World obstacles [m; world frame].
+    between : (M, N, 2) float64, optional
+        Positions strictly inside the step (recorded samples): the step is the chain of
+        straight synchronous steps x, between[0], ..., between[-1], x_next.
+    inside : (N,) bool, optional
+        Robots inside a filled obstacle somewhere on the step (e.g. at either end); a robot
+        cannot get inside without crossing a boundary, which the distance catches, so only a
+        caller that knows the filled obstacles (the simulator node) passes it.
+    los_samples : int
+        Samples of lambda per straight step for (35) (>= 2).
+    """
+    x = np.asarray(x, dtype=np.float64)
+    parts = [x[None]]
+    if between is not None and len(between):
+        parts.append(np.asarray(between, dtype=np.float64).reshape(-1, *x.shape))
+    if x_next is not None:
+        parts.append(np.asarray(x_next, dtype=np.float64)[None])
+    xs = parts[0] if len(parts) == 1 else np.concatenate(parts)
+    n = x.shape[0]
+    if sigma is None:
+        sigma = np.zeros((n, n), dtype=bool)
+    pair, obst, links, length, clear, motion = step_extremes(
+        xs, sigma, obstacles.circles, obstacles.segments, los_samples)
+    ins = np.zeros(n, dtype=bool) if inside is None else np.asarray(inside, dtype=bool)
+    return StepCheck(pair, obst, ins, links, length, clear, motion)
+
+
+def below(d: NDArray[np.float64] | float, bound: float) -> NDArray[np.bool_]:
+    """``d < bound - TOL``: a distance that breaks a lower bound (d_c, d_o, d_l, contacts)."""
+    return np.asarray(d) < bound - TOL
+
+
+def above(d: NDArray[np.float64] | float, bound: float) -> NDArray[np.bool_]:
+    """``d > bound + TOL``: a distance that breaks an upper bound (d_n)."""
+    return np.asarray(d) > bound + TOL
+
+
+def violated(check: StepCheck, params: Any) -> dict[str, NDArray[np.bool_]]:
+    """The violations of a step, per kind of ``VIOLATION_KEYS`` (module docstring).
+
+    Returns masks over the pairs (``d_c``, :func:`pair_indices` order), the robots (``d_o``)
+    and the links (``d_n``, ``los``, ``check.links`` order).
+    """
+    return {"d_c": below(check.robot_distance, params.d_c),
+            "d_o": below(check.obstacle_distance, params.d_o) | check.inside,
+            "d_n": above(check.link_length, params.d_n),
+            "los": below(check.link_clearance, params.d_l)}
+
+
+def count_violations(check: StepCheck, params: Any) -> dict[str, int]:
+    """Number of pairs, robots and links of each kind of ``VIOLATION_KEYS`` that a step breaks."""
+    return {k: int(np.count_nonzero(m)) for k, m in violated(check, params).items()}
+
+
+def _min_or_none(a: NDArray[np.float64]) -> float | None:
+    if a.size == 0:
+        return None
+    v = float(a.min())
+    return v if math.isfinite(v) else None
+
+
+def step_metrics(x: NDArray[np.float64], sigma: NDArray[np.bool_], obstacles: Obstacles,
+                 params: Any, x_next: NDArray[np.float64] | None = None, *,
+                 between: NDArray[np.float64] | None = None,
+                 inside: NDArray[np.bool_] | None = None) -> dict[str, Any]:
+    """Metrics of one step, from ``x`` (x(k)) to ``x_next`` (x(k+1); None: x(k) alone).
+
+    Parameters
+    ----------
+    x, x_next : (N, 2) float64
         Positions [m; world frame].
     sigma : (N, N) bool
-        G_sigma at this step (symmetric).
-    prev_sigma : (N, N) bool, optional
-        G_sigma of the previous step; its links are checked at ``x`` too.
+        G_sigma(k) (symmetric): the links kept through the step.
     obstacles : Obstacles
         World obstacles [m; world frame].
     params : lf_nav.core.params.Params
         For d_c, d_o, d_n, d_l.
+    between, inside
+        As in :func:`check_step`.
 
     Returns
     -------
     dict
-        ``fiedler``, ``min_robot_distance``, ``min_obstacle_distance``, ``min_los_clearance``
-        (float or None) and ``violations`` (dict of int counts over ``VIOLATION_KEYS``).
+        ``fiedler`` (of G_sigma(k)), ``min_robot_distance``, ``min_obstacle_distance``,
+        ``min_los_clearance`` (float or None) and ``violations`` (dict of int counts over
+        ``VIOLATION_KEYS``).
     """
-    x = np.asarray(x, dtype=np.float64)
-    n = len(x)
-    out: dict[str, Any] = {k: None for k in SERIES_KEYS}
-    viol = dict.fromkeys(VIOLATION_KEYS, 0)
-    if n >= 2:
-        out["fiedler"] = float(fiedler_value(np.asarray(sigma, dtype=float)))
-        d = np.linalg.norm(x[:, None, :] - x[None, :, :], axis=-1)[~np.tri(n, dtype=bool)]
-        out["min_robot_distance"] = float(d.min())
-        viol["d_c"] = int(np.count_nonzero(d < params.d_c - TOL))
-    kept = np.asarray(sigma, dtype=bool)
-    if prev_sigma is not None:
-        kept = kept | np.asarray(prev_sigma, dtype=bool)
-    links = preserved_links(kept)
-    if len(links):
-        lengths = np.linalg.norm(x[links[:, 0]] - x[links[:, 1]], axis=1)
-        viol["d_n"] = int(np.count_nonzero(lengths > params.d_n + TOL))
-    if _has_obstacles(obstacles):
-        od = point_obstacle_distance(x, obstacles)
-        out["min_obstacle_distance"] = float(od.min())
-        viol["d_o"] = int(np.count_nonzero(od < params.d_o - TOL))
-        if len(links):
-            clear = links_clearance(x[links[:, 0]], x[links[:, 1]], obstacles)
-            out["min_los_clearance"] = float(clear.min())
-            viol["los"] = int(np.count_nonzero(clear < params.d_l - TOL))
-    out["violations"] = viol
+    check = check_step(x, sigma, obstacles, x_next, between=between, inside=inside)
+    n = check.obstacle_distance.shape[0]
+    out: dict[str, Any] = {
+        "fiedler": float(fiedler_value(np.asarray(sigma, dtype=float))) if n >= 2 else None,
+        "min_robot_distance": _min_or_none(check.robot_distance),
+        "min_obstacle_distance": _min_or_none(check.obstacle_distance),
+        "min_los_clearance": _min_or_none(check.link_clearance),
+    }
+    out["violations"] = count_violations(check, params)
     return out
 
 
@@ -134,7 +256,12 @@ def _min(a: float | None, b: float | None) -> float | None:
 
 
 class MetricsAccumulator:
-    """Folds :func:`step_metrics` over a run; optionally keeps the per-step series."""
+    """Folds :func:`step_metrics` over a run; optionally keeps the per-step series.
+
+    Fed the samples x(k) with G_sigma(k) in order (:meth:`update`); step k is measured when
+    x(k+1) arrives, the last sample as a step of length 0 by :meth:`close` (which
+    :meth:`result` calls). ``series`` is complete after :meth:`close`.
+    """
 
     def __init__(self, obstacles: Obstacles, params: Any, *, keep_series: bool = False) -> None:
         self.obstacles = obstacles
@@ -144,12 +271,10 @@ class MetricsAccumulator:
         self.minima: dict[str, float | None] = dict.fromkeys(SERIES_KEYS)
         self.violations = dict.fromkeys(VIOLATION_KEYS, 0)
         self.n_steps = 0
-        self._prev_sigma: NDArray[np.bool_] | None = None
+        self._pending: tuple[NDArray[np.float64], NDArray[np.bool_]] | None = None
+        self._closed = False
 
-    def update(self, x: NDArray[np.float64], sigma: NDArray[np.bool_]) -> dict[str, Any]:
-        """Add one step; returns its :func:`step_metrics`."""
-        m = step_metrics(x, sigma, self.obstacles, self.params, self._prev_sigma)
-        self._prev_sigma = np.asarray(sigma, dtype=bool)
+    def _fold(self, m: dict[str, Any]) -> None:
         for k in SERIES_KEYS:
             self.minima[k] = _min(self.minima[k], m[k])
             if self.keep_series:
@@ -157,10 +282,40 @@ class MetricsAccumulator:
         for k in VIOLATION_KEYS:
             self.violations[k] += m["violations"][k]
         self.n_steps += 1
+
+    def update(self, x: NDArray[np.float64], sigma: NDArray[np.bool_], *,
+               between: NDArray[np.float64] | None = None) -> dict[str, Any] | None:
+        """Add the sample x(k) [m; world frame] with G_sigma(k) (N, N).
+
+        ``between`` (M, N, 2): recorded positions strictly between x(k-1) and x(k) (the step
+        k - 1 is then the chain through them). Returns the :func:`step_metrics` of step k - 1,
+        None at k = 0.
+        """
+        if self._closed:
+            raise RuntimeError("MetricsAccumulator.update after close()")
+        x = np.array(x, dtype=np.float64)
+        m = None
+        if self._pending is not None:
+            x0, s0 = self._pending
+            m = step_metrics(x0, s0, self.obstacles, self.params, x, between=between)
+            self._fold(m)
+        self._pending = (x, np.array(sigma, dtype=bool))
+        return m
+
+    def close(self) -> dict[str, Any] | None:
+        """Measure the last sample as a step of length 0 (once); returns its metrics."""
+        if self._closed or self._pending is None:
+            self._closed = True
+            return None
+        self._closed = True
+        x, s = self._pending
+        m = step_metrics(x, s, self.obstacles, self.params)
+        self._fold(m)
         return m
 
     def result(self, outcome: str, steps: int) -> dict[str, Any]:
-        """The run's metrics dict (keys ``METRIC_KEYS``)."""
+        """The run's metrics dict (keys ``METRIC_KEYS``), after :meth:`close`."""
+        self.close()
         return {
             "outcome": outcome,
             "steps": int(steps),
@@ -169,6 +324,7 @@ class MetricsAccumulator:
             "min_obstacle_distance": self.minima["min_obstacle_distance"],
             "min_los_clearance": self.minima["min_los_clearance"],
             "violations": dict(self.violations),
+            "along_step": True,
         }
 
 
@@ -180,12 +336,28 @@ def compute_sigma(positions: NDArray[np.float64], yaws: NDArray[np.float64],
                      for x in np.asarray(positions)], dtype=bool)
 
 
+def _fold_run(acc: MetricsAccumulator, positions: NDArray[np.float64],
+              sigma: NDArray[np.bool_], between: Sequence[NDArray[np.float64]] | None) -> None:
+    x, s = np.asarray(positions), np.asarray(sigma)
+    if between is not None and len(between) != max(len(x) - 1, 0):
+        raise ValueError(f"between must have one entry per step ({max(len(x) - 1, 0)}), "
+                         f"got {len(between)}")
+    for k in range(len(x)):
+        acc.update(x[k], s[k], between=None if k == 0 or between is None else between[k - 1])
+    acc.close()
+
+
 def time_series(positions: NDArray[np.float64], sigma: NDArray[np.bool_],
-                obstacles: Obstacles, params: Any) -> dict[str, NDArray[np.float64]]:
-    """Per-step series (T,) of ``SERIES_KEYS`` (NaN where undefined), for Figs. 12-14 plots."""
+                obstacles: Obstacles, params: Any,
+                between: Sequence[NDArray[np.float64]] | None = None
+                ) -> dict[str, NDArray[np.float64]]:
+    """Per-step series (T,) of ``SERIES_KEYS`` (NaN where undefined), for Figs. 12-14 plots.
+
+    Entry k is step k, from x(k) to x(k+1) (the last: x(T-1) alone); ``between`` as in
+    :func:`compute_metrics`.
+    """
     acc = MetricsAccumulator(obstacles, params, keep_series=True)
-    for x, s in zip(np.asarray(positions), np.asarray(sigma)):
-        acc.update(x, s)
+    _fold_run(acc, positions, sigma, between)
     return {k: np.array(v, dtype=np.float64) for k, v in acc.series.items()}
 
 
@@ -194,8 +366,9 @@ def compute_metrics(positions: NDArray[np.float64], names: Sequence[str], leader
                     sigma: NDArray[np.bool_] | None = None, *, outcome: str | None = None,
                     path: NDArray[np.float64] | None = None, finish: float | None = None,
                     yaws: NDArray[np.float64] | None = None, n_rays: int = 360,
-                    deactivation: bool = True, stuck_rule: Any = None) -> dict[str, Any]:
-    """Metrics of a whole trajectory.
+                    deactivation: bool = True, stuck_rule: Any = None,
+                    between: Sequence[NDArray[np.float64]] | None = None) -> dict[str, Any]:
+    """Metrics of a whole trajectory, measured along every step.
 
     Parameters
     ----------
@@ -215,6 +388,10 @@ def compute_metrics(positions: NDArray[np.float64], names: Sequence[str], leader
     outcome : str, optional
         ``"success"`` or ``"stuck"``; when None it is derived from ``path`` and ``finish`` with
         the stuck rule (``lf_sim.model.stuck.outcome_of``) on the recorded steps.
+    between : sequence of (M_k, N, 2) float64, optional
+        One entry per step k = 0..T-2: recorded positions [m; world frame] strictly between
+        x(k) and x(k+1), in time order (M_k may be 0). Step k is then the chain of straight
+        synchronous steps through them; without it every step is straight.
 
     Returns
     -------
@@ -242,6 +419,5 @@ def compute_metrics(positions: NDArray[np.float64], names: Sequence[str], leader
         arcs = np.array([arc_lengths_of(xk, path) for xk in x])
         outcome, _ = outcome_of(arcs, finish, rule)
     acc = MetricsAccumulator(obstacles, params)
-    for xk, sk in zip(x, sigma):
-        acc.update(xk, sk)
+    _fold_run(acc, x, sigma, between)
     return acc.result(outcome, x.shape[0] - 1)
