@@ -320,3 +320,29 @@ def test_kernel_input_checks():
     with pytest.raises(ValueError, match="sigma must be"):
         step_extremes(np.zeros((1, 2, 2)), np.zeros((3, 3), bool), np.zeros((0, 3)),
                       np.zeros((0, 2, 2)), 33)
+
+
+def test_bag_resample_keeps_every_ground_truth_sample_between_grid_points():
+    """The analysis's grid step is the chain through every robot's stamps inside it: robot a
+    bends towards the circle between two grid points, which the chord would miss."""
+    from lf_sim.bag.analysis import Track, resample
+    t_a = np.array([10.0, 10.05, 10.1, 10.2])
+    xy_a = np.array([[-0.5, 0.0], [0.0, 0.22], [0.5, 0.0], [0.6, 0.0]])
+    t_b = np.array([10.0, 10.03, 10.1, 10.2])          # another clock: 10.03 is a vertex too
+    xy_b = np.array([[5.0, 5.0], [5.0, 5.3], [5.0, 5.0], [5.0, 5.0]])
+    tracks = {"a": Track("a", t_a, xy_a, np.zeros(4)), "b": Track("b", t_b, xy_b, np.zeros(4))}
+    traj = resample(tracks, ["a", "b"], period=0.1)
+    assert_allclose(traj.t, [10.0, 10.1, 10.2])
+    assert [len(b) for b in traj.between] == [2, 0]
+    assert_allclose(traj.between[0][:, 0], [[-0.2, 0.132], [0.0, 0.22]], atol=1e-12)
+    assert_allclose(traj.between[0][:, 1], [[5.0, 5.3], [5.0, 5.3 - 0.3 * 2 / 7]], atol=1e-12)
+    circle = Obstacles(circles=np.array([[0.0, 0.5, 0.2]]))
+    none = np.zeros((3, 2, 2), dtype=bool)
+    straight = compute_metrics(traj.positions, traj.names, 0, circle, P, none, outcome="stuck")
+    chained = compute_metrics(traj.positions, traj.names, 0, circle, P, none, outcome="stuck",
+                              between=traj.between)
+    assert straight["violations"]["d_o"] == 0
+    assert chained["violations"]["d_o"] == 1
+    assert chained["min_obstacle_distance"] == pytest.approx(0.08)
+    stamps = resample(tracks, ["a", "b"], period=0.1, grid="stamps")  # a's stamps: b's between
+    assert [len(b) for b in stamps.between] == [1, 0, 0]

@@ -11,10 +11,13 @@ Steps (each a plain function, testable without ROS):
    counts steps). ``grid="stamps"``: the first robot's ground-truth stamps in that span.
    Positions are interpolated linearly in time and yaws on the unwrapped angle; in lockstep
    runs every robot is stamped at the same physics ticks, so grid points are samples, not
-   interpolations.
+   interpolations. Between two grid points the trajectory is kept as recorded: every robot's
+   stamps inside the grid step (all robots interpolated there, ``Trajectory.between``) make it
+   a chain of straight synchronous steps, consecutive ground-truth samples joined by segments.
 3. :func:`analyze_arrays`: G_sigma(k) from the core (``lf_nav.core.graph.sigma_graph``, each
    robot's own decision, at that step's yaws) and ``lf_sim.model.metrics.compute_metrics`` /
-   ``time_series``: the same keys and the same code as the batch simulator's ``metrics.json``.
+   ``time_series``: the same keys and the same code as the batch simulator's ``metrics.json``,
+   every grid step k checked along that chain with G_sigma(k).
 4. :func:`write_figures`: trajectories with obstacles; Figs. 12-14 (``lf_sim.plots.
    plot_time_series``); Fig. 15-style snapshots (``lf_sim.plots.plot_snapshots``).
 
@@ -58,12 +61,18 @@ class Track:
 
 @dataclasses.dataclass
 class Trajectory:
-    """All robots on one grid: t (K,) [s], positions (K, N, 2) [m], yaws (K, N) [rad]."""
+    """All robots on one grid: t (K,) [s], positions (K, N, 2) [m], yaws (K, N) [rad].
+
+    ``between``: for each grid step k (K - 1 entries, or none), the positions (M_k, N, 2)
+    [m; world frame] at every robot's ground-truth stamps strictly inside (t_k, t_k+1), in time
+    order; empty when the grid steps are taken as straight.
+    """
 
     names: list[str]
     t: NDArray[np.float64]
     positions: NDArray[np.float64]
     yaws: NDArray[np.float64]
+    between: list[NDArray[np.float64]] = dataclasses.field(default_factory=list)
 
 
 def ground_truth_topics(topics: dict[str, str]) -> dict[str, str]:
@@ -152,17 +161,43 @@ def resample(tracks: dict[str, Track], names: Sequence[str], *, period: float,
     if len(t) == 0:
         raise AnalysisError(f"no grid point in the common span [{lo}, {hi}] s "
                             f"(period {period} s)")
-    positions = np.stack([np.column_stack([np.interp(t, tr.t, tr.xy[:, 0]),
-                                           np.interp(t, tr.t, tr.xy[:, 1])]) for tr in sel],
-                         axis=1)
+    positions = _positions_at(t, sel)
     yaws = np.stack([np.interp(t, tr.t, np.unwrap(tr.yaw)) for tr in sel], axis=1)
-    return Trajectory(list(names), t, positions, (yaws + np.pi) % (2 * np.pi) - np.pi)
+    return Trajectory(list(names), t, positions, (yaws + np.pi) % (2 * np.pi) - np.pi,
+                      _between(t, sel, eps))
+
+
+def _positions_at(t: NDArray[np.float64], tracks: Sequence[Track]) -> NDArray[np.float64]:
+    """Every track's position at the times t, linear between its samples: (len(t), N, 2)."""
+    return np.stack([np.column_stack([np.interp(t, tr.t, tr.xy[:, 0]),
+                                      np.interp(t, tr.t, tr.xy[:, 1])]) for tr in tracks],
+                    axis=1)
+
+
+def _between(t: NDArray[np.float64], tracks: Sequence[Track], eps: float
+             ) -> list[NDArray[np.float64]]:
+    """``Trajectory.between`` of the grid t: all robots at every stamp strictly inside each
+    grid step (stamps within eps of a grid point are that point)."""
+    if len(t) < 2:
+        return []
+    stamps = np.unique(np.concatenate([tr.t for tr in tracks]))
+    stamps = stamps[(stamps > t[0] + eps) & (stamps < t[-1] - eps)]
+    step = np.searchsorted(t, stamps) - 1                 # t[step] < stamp <= t[step + 1]
+    inner = (stamps - t[step] > eps) & (t[step + 1] - stamps > eps)
+    stamps, step = stamps[inner], step[inner]
+    x = _positions_at(stamps, tracks)
+    bounds = np.searchsorted(step, np.arange(len(t)))
+    return [x[bounds[k]:bounds[k + 1]] for k in range(len(t) - 1)]
 
 
 def analyze_arrays(traj: Trajectory, world: Any, *,
                    progress: Callable[[Iterable], Iterable] | None = None
                    ) -> tuple[dict[str, Any], NDArray[np.bool_], dict[str, NDArray]]:
-    """Metrics (batch ``metrics.json`` keys), G_sigma (K, N, N) and the per-step series."""
+    """Metrics (batch ``metrics.json`` keys), G_sigma (K, N, N) and the per-step series.
+
+    Step k runs from grid point k to k + 1 through ``traj.between[k]`` (when given), with
+    G_sigma(k); the series' entry k is that step (``lf_sim.model.metrics``).
+    """
     from lf_nav.core.graph import sigma_graph
     from lf_sim.model.metrics import compute_metrics, time_series
 
@@ -172,9 +207,11 @@ def analyze_arrays(traj: Trajectory, world: Any, *,
         steps = progress(steps)
     sigma = np.array([sigma_graph(traj.positions[k], traj.yaws[k], obstacles, params,
                                   world.n_rays) for k in steps], dtype=bool)
+    between = traj.between or None
     metrics = compute_metrics(traj.positions, traj.names, world.leader, obstacles, params,
-                              sigma, path=world.path, finish=world.finish_arc_length)
-    return metrics, sigma, time_series(traj.positions, sigma, obstacles, params)
+                              sigma, path=world.path, finish=world.finish_arc_length,
+                              between=between)
+    return metrics, sigma, time_series(traj.positions, sigma, obstacles, params, between)
 
 
 def _world_from_params(params_file: Path) -> Path | None:
@@ -301,5 +338,6 @@ def analyze_bag(bag: str | os.PathLike, out_dir: str | os.PathLike, *,
         "bag": str(bag), "world": str(world_path), "grid": grid, "dt": dt,
         "t_start": float(traj.t[0]), "t_end": float(traj.t[-1]), "robots": traj.names,
         "ground_truth_samples": {n: int(len(tr.t)) for n, tr in tracks.items()},
+        "straight_steps": int(sum(len(b) + 1 for b in traj.between)),
         "figures": [p.name for p in figures]}, indent=2) + "\n")
     return metrics
