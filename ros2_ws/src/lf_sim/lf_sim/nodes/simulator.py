@@ -16,12 +16,15 @@ One callback integrates at most ``max_catch_up`` of sim time; a longer backlog i
 (counted and warned about), so an overloaded machine runs slower instead of jumping. Odometry and
 /clock go out for the newest exchange only, ground truth for every exchange its rate schedules.
 
-Every tick it detects physical contacts (robot-robot centre distance < ``contact_distance``;
-robot-obstacle: centre inside an obstacle or closer than ``robot_radius`` to its boundary) and
-the paper's constraint violations (2) d_c and (3) d_o; each new one is logged (contacts as
-ERROR) and counted. Every control period T it evaluates the world's finish and the stuck rule
-(``lf_sim.model.stuck``) on ground truth, and the connectivity of G_n (11). It publishes a JSON
-status on ``/sim/status`` and, at the end (success, stuck, duration), writes it to
+Every tick it checks the motion of that tick, every robot along the straight segment from its
+previous position (``lf_sim.model.metrics.check_step``, the batch simulator's and the bag
+analysis's definition and tolerance): physical contacts (robot-robot centre distance below
+``contact_distance``; robot-obstacle: centre inside an obstacle or closer than ``robot_radius``
+to its boundary) and the paper's constraint violations (2) d_c and (3) d_o; each new one is
+logged (contacts as ERROR) and counted. Every control period T it counts the periods and the
+pairs / robots with a violation somewhere in them, evaluates the world's finish and the stuck
+rule (``lf_sim.model.stuck``) on ground truth, and the connectivity of G_n (11). It publishes a
+JSON status on ``/sim/status`` and, at the end (success, stuck, duration), writes it to
 ``status_file`` and shuts down.
 """
 
@@ -43,8 +46,9 @@ from lf_nav.core.graph import is_connected
 from lf_nav.core.leader import arc_length_of
 from lf_nav.core.sensing import neighbor_graph, point_obstacle_distance, sensing_graph
 from lf_sim import conversions as conv
-from lf_sim.kinematics import (KOBUKI_DIAMETER, KobukiLimits, UnicycleState, obstacle_contacts,
-                               pairwise_distances, points_inside_obstacles, step, world_to_odom)
+from lf_sim.kinematics import (KOBUKI_DIAMETER, KobukiLimits, UnicycleState,
+                               points_inside_obstacles, step, world_to_odom)
+from lf_sim.model.metrics import below, check_step, pair_indices, violated
 from lf_sim.model.stuck import StuckDetector, StuckRule
 from lf_sim.nodes._common import (CLOCK_QOS, DATA_QOS, STATUS_QOS, NodeConfigError, declare,
                                   declare_core_params, load_world_param, make_publisher,
@@ -128,6 +132,14 @@ class Simulator(Node):
         self.counts = {'robot_contacts': 0, 'obstacle_contacts': 0,
                        'd_c_violations': 0, 'd_o_violations': 0, 'gn_disconnected_steps': 0,
                        'd_c_violation_steps': 0, 'd_o_violation_steps': 0}
+        # Per control period, as the batch metrics count their steps: the pairs (2) and robots
+        # (3) with a violation somewhere in the period, summed over the periods.
+        self.step_violations = {'d_c': 0, 'd_o': 0}
+        self.pairs = pair_indices(self.n)
+        self.period_d_c = np.zeros(len(self.pairs[0]), dtype=bool)
+        self.period_d_o = np.zeros(self.n, dtype=bool)
+        self.prev_x: np.ndarray | None = None          # positions at the previous tick
+        self.prev_inside = np.zeros(self.n, dtype=bool)
         # Free-running catch-up: exchanges integrated beyond one per timer callback, and the
         # sim time dropped when a backlog exceeded max_catch_up.
         self.catch = {'catch_ups': 0, 'caught_up_ticks': 0, 'longest_catch_up': 0.0,
@@ -152,6 +164,7 @@ class Simulator(Node):
         neighbor_graph(x0, sensing_graph(x0, self.obstacles, self.params), self.params)
         if self.has_obstacles:
             point_obstacle_distance(x0, self.obstacles)
+        check_step(x0, None, self.obstacles, x0)
 
         self.clock_pub = make_publisher(self, Clock, '/clock', CLOCK_QOS)
         self.status_pub = make_publisher(self, String, '/sim/status', STATUS_QOS)
@@ -484,29 +497,40 @@ class Simulator(Node):
         self.last_republish = now
 
     def _check_contacts(self) -> None:
+        """Check the tick's motion (previous -> current positions; at t = 0 the state alone)."""
         x = self.state.positions
         t = self.t_ns / _NS
         log = self.get_logger()
+        inside = (points_inside_obstacles(x, self.world.circles, self.world.polygons)
+                  if self.has_obstacles else np.zeros(self.n, dtype=bool))
+        check = check_step(x if self.prev_x is None else self.prev_x, None, self.obstacles,
+                           None if self.prev_x is None else x, inside=inside | self.prev_inside)
+        self.prev_x, self.prev_inside = x.copy(), inside
+        viol = violated(check, self.params)
+        self.period_d_c |= viol['d_c']
+        self.period_d_o |= viol['d_o']
         events = set()
         if self.n > 1:
-            d = pairwise_distances(x)
+            d = check.robot_distance
             self.minima['min_robot_distance'] = min(self.minima['min_robot_distance'],
                                                     float(d.min()))
-            for kind, limit in (('robot_contacts', self.contact_distance),
-                                ('d_c_violations', self.params.d_c)):
-                ii, jj = np.nonzero(np.triu(d < limit, k=1))
-                for i, j in zip(ii, jj):
-                    events.add((kind, int(i), int(j), float(d[i, j])))
+            for kind, hit in (('robot_contacts', below(d, self.contact_distance)),
+                              ('d_c_violations', viol['d_c'])):
+                for p in np.flatnonzero(hit):
+                    events.add((kind, int(self.pairs[0][p]), int(self.pairs[1][p]),
+                                float(d[p])))
         if self.has_obstacles:
-            od = point_obstacle_distance(x, self.obstacles)
-            inside = points_inside_obstacles(x, self.world.circles, self.world.polygons)
-            signed = np.where(inside, -od, od)
+            # the step's distance to the boundaries; negative (the depth) when inside now
+            od = check.obstacle_distance
+            if inside.any():
+                od = np.where(inside, -point_obstacle_distance(x, self.obstacles), od)
             self.minima['min_obstacle_distance'] = min(self.minima['min_obstacle_distance'],
-                                                       float(signed.min()))
-            for i in obstacle_contacts(od, inside, self.robot_radius):
-                events.add(('obstacle_contacts', int(i), -1, float(signed[i])))
-            for i in np.flatnonzero((od < self.params.d_o) | inside):
-                events.add(('d_o_violations', int(i), -1, float(signed[i])))
+                                                       float(od.min()))
+            for kind, hit in (('obstacle_contacts',
+                               below(check.obstacle_distance, self.robot_radius) | check.inside),
+                              ('d_o_violations', viol['d_o'])):
+                for i in np.flatnonzero(hit):
+                    events.add((kind, int(i), -1, float(od[i])))
         current = {(kind, i, j) for kind, i, j, _ in events}
         for kind, i, j, dist in sorted(events):
             if (kind, i, j) in self.in_contact:
@@ -536,13 +560,14 @@ class Simulator(Node):
             row = ','.join(f'{a:.6f},{b:.6f},{c:.6f}' for a, b, c in zip(s.x, s.y, s.yaw))
             self.traj.write(f'{self.t_ns / _NS:.6f},{row}\n')
             self.traj.flush()
-        # Per control period, as the bag analysis and the batch metrics count them.
-        if self.n > 1 and pairwise_distances(x).min() < self.params.d_c:
-            self.counts['d_c_violation_steps'] += 1
-        if self.has_obstacles and (point_obstacle_distance(x, self.obstacles).min()
-                                   < self.params.d_o or points_inside_obstacles(
-                                       x, self.world.circles, self.world.polygons).any()):
-            self.counts['d_o_violation_steps'] += 1
+        # Per control period, as the bag analysis and the batch metrics count their steps:
+        # every tick since the last period checked along its motion (_check_contacts).
+        self.counts['d_c_violation_steps'] += int(self.period_d_c.any())
+        self.counts['d_o_violation_steps'] += int(self.period_d_o.any())
+        self.step_violations['d_c'] += int(np.count_nonzero(self.period_d_c))
+        self.step_violations['d_o'] += int(np.count_nonzero(self.period_d_o))
+        self.period_d_c[:] = False
+        self.period_d_o[:] = False
         if self.n > 1:
             e_n = neighbor_graph(x, sensing_graph(x, self.obstacles, self.params), self.params)
             if not is_connected(e_n):
@@ -577,6 +602,7 @@ class Simulator(Node):
                               for k, v in self.catch.items()},
             'violations': self.counts['d_c_violations']
             + self.counts['d_o_violations'],
+            'step_violations': dict(self.step_violations), 'along_step': True,
             'contacts': self.counts['robot_contacts'] + self.counts['obstacle_contacts'],
             **{k: num(v) for k, v in self.minima.items()},
             'arc_lengths': [round(float(a), 4) for a in self.arcs],
