@@ -346,3 +346,14 @@ def test_bag_resample_keeps_every_ground_truth_sample_between_grid_points():
     assert chained["min_obstacle_distance"] == pytest.approx(0.08)
     stamps = resample(tracks, ["a", "b"], period=0.1, grid="stamps")  # a's stamps: b's between
     assert [len(b) for b in stamps.between] == [1, 0, 0]
+
+
+def test_core_distances_compiled_in_are_the_current_ones():
+    """numba caches along_step's kernels keyed on its own file; they are cached only while the
+    core scalar distances they compile in are unchanged (module docstring)."""
+    from lf_sim.model import along_step
+    assert along_step.core_source_hash() == along_step.CORE_SOURCE_HASH, (
+        "lf_nav.core._kernels' point_segment_dist / segment_segment_dist / segment_circle_dist "
+        "changed: check that lf_sim.model.along_step still computes (32)-(35) with them, then "
+        f"set CORE_SOURCE_HASH = {along_step.core_source_hash()!r} (this refreshes its cache)")
+    assert along_step._CACHE
