@@ -65,9 +65,6 @@ METRIC_KEYS = ("outcome", "steps", "min_fiedler", "min_robot_distance", "min_obs
 VIOLATION_KEYS = ("d_c", "d_o", "d_n", "los")
 SERIES_KEYS = ("fiedler", "min_robot_distance", "min_obstacle_distance", "min_los_clearance")
 
-_NO_POINTS = np.zeros((0, 2, 2))
-
-
 def _has_obstacles(obstacles: Obstacles) -> bool:
     return len(obstacles.circles) + len(obstacles.segments) > 0
 
