@@ -106,11 +106,16 @@ fi
 #    NUMBA_CACHE_DIR of env.sh), so tests and nodes do not compile at first use. numba itself
 #    recompiles a kernel whose source changed; the stamp only skips this step on a second run.
 export NUMBA_CACHE_DIR=${NUMBA_CACHE_DIR:-$VENV/numba_cache}
-WARM_HASH=$(hash_files "$ROOT"/ros2_ws/src/lf_nav/lf_nav/core/*.py)"$REQ_HASH"
+WARM_HASH=$(hash_files "$ROOT"/ros2_ws/src/lf_nav/lf_nav/core/*.py \
+  "$ROOT"/ros2_ws/src/lf_sim/lf_sim/model/along_step.py)"$REQ_HASH"
 if ! stamp_ok numba "$WARM_HASH" || [ ! -d "$NUMBA_CACHE_DIR" ]; then
   log "compiling the numba kernels (about 20 s of CPU, once)"
   PYTHONPATH="$ROOT/ros2_ws/build/lf_nav${PYTHONPATH:+:$PYTHONPATH}" \
     "$VENV/bin/python" -m lf_nav.core.warmup
+  PYTHONPATH="$ROOT/ros2_ws/build/lf_nav:$ROOT/ros2_ws/build/lf_sim${PYTHONPATH:+:$PYTHONPATH}" \
+    "$VENV/bin/python" -c "import numpy as np; from lf_sim.model.along_step import step_extremes
+step_extremes(np.zeros((2, 2, 2)) + [[[0, 0], [1, 0]]], np.ones((2, 2), bool),
+              np.array([[0.5, 1.0, 0.2]]), np.array([[[0.0, -1.0], [1.0, -1.0]]]), 5)"
   stamp_set numba "$WARM_HASH"
 fi
 log "ready: source scripts/env.sh"

@@ -8,6 +8,8 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
+from lf_nav.core.controller import compute_input
+from lf_nav.core.leader import path_to_body
 from lf_nav.core.sensing import observe_indexed
 from lf_sim import experiment
 from lf_sim.model import batch
@@ -18,19 +20,25 @@ ROOT = Path(__file__).resolve().parents[1]
 SHORT = ROOT / "worlds" / "short_corridor.yaml"
 
 
-def test_group_sensing_equals_core_observe():
-    """observations() (sensed once per step) gives what observe_indexed gives robot by robot."""
+def test_batch_step_equals_observe_indexed_and_compute_input():
+    """batch.step (one compiled call) gives what observe_indexed + compute_input give robot by
+    robot (S_i from sensed_row, the per-robot sensing path), on perturbed random states."""
     w = world_from_mapping(fig6_world(Fig6Spec(eta=0.2), count=10, seed=3))
     rng = np.random.default_rng(0)
     for trial in range(20):
         x = w.positions + rng.uniform(-0.4, 0.4, size=(10, 2)) + [rng.uniform(0.0, 3.0), 0.0]
         yaws = rng.uniform(-np.pi, np.pi, size=10)
-        for i, (obs, idx) in enumerate(batch.observations(w, x, yaws)):
-            ref, ref_idx = observe_indexed(x, yaws, i, w.obstacles, w.params, w.n_rays)
-            assert idx.tolist() == ref_idx.tolist(), (trial, i)
-            assert_allclose(obs.robots, ref.robots, atol=1e-12)
-            assert obs.obstacle_points.shape == ref.obstacle_points.shape, (trial, i)
-            assert_allclose(obs.obstacle_points, ref.obstacle_points, atol=1e-12)
+        u, sigma = batch.step(w, x, yaws)
+        keep = np.zeros((10, 10), dtype=bool)
+        for i in range(10):
+            obs, idx = observe_indexed(x, yaws, i, w.obstacles, w.params, w.n_rays)
+            path = path_to_body(w.path, x[i], float(yaws[i])) if i == w.leader else None
+            res = compute_input(obs, w.params, path_body=path)
+            c, s_ = np.cos(yaws[i]), np.sin(yaws[i])
+            assert_allclose(u[i], [c * res.u[0] - s_ * res.u[1], s_ * res.u[0] + c * res.u[1]],
+                            atol=1e-12, err_msg=f"trial {trial} robot {i}")
+            keep[i, idx[res.sigma]] = True
+        assert np.array_equal(sigma, keep & keep.T), trial
 
 
 def test_short_corridor_end_to_end():
@@ -60,6 +68,7 @@ def test_budget_exhausted_is_stuck():
     w = load_world(SHORT)
     res = batch.simulate(w, max_steps=50, record=False)
     assert res.outcome == "stuck" and res.steps == 50 and res.positions is None
+    assert res.metrics["stop"] == "budget"
 
 
 def test_cli_run_writes_files(tmp_path):
@@ -71,7 +80,8 @@ def test_cli_run_writes_files(tmp_path):
     m = json.loads((out / "metrics.json").read_text())
     assert list(m) == ["outcome", "steps", "min_fiedler", "min_robot_distance",
                        "min_obstacle_distance", "min_los_clearance", "violations",
-                       "along_step"]
+                       "along_step", "stop"]
+    assert m["stop"] == "budget"
     assert m["steps"] == 40 and m["outcome"] == "stuck"
     assert d["positions"].shape == (41, 3, 2) and d["positions"].dtype == np.float64
     assert d["sigma"].shape == (41, 3, 3) and d["sigma"].dtype == bool
@@ -128,3 +138,16 @@ def test_help_mentions_every_command(capsys):
     out = capsys.readouterr().out
     for cmd in ("run", "sweep", "plot", "world"):
         assert cmd in out
+
+
+def test_no_progress_stop_is_named():
+    """A path through an obstacle: the leader stops at d_o, the stuck rule ends the run."""
+    m = {"name": "wall", "params": "simulation",
+         "robots": [{"name": "L", "x": 0.0, "y": 0.0, "yaw": 0.0}], "leader": "L",
+         "path": [[0.0, 0.0], [3.0, 0.0]],
+         "obstacles": {"circles": [{"x": 0.6, "y": 0.0, "r": 0.2}]},
+         "finish": {"arc_length": 2.0}, "max_steps": 100000,
+         "sensing": {"n_rays": 360, "circles": False}}
+    res = batch.simulate(world_from_mapping(m), record=False)
+    assert res.outcome == "stuck" and res.metrics["stop"] == "no_progress"
+    assert res.steps < 100000

@@ -38,8 +38,12 @@ FIG_WIDTHS = (0.21, 0.23, 0.25, 0.30, 0.35, 0.40, 0.45, 0.50, 0.55, 0.60)
 CSV_FIELDS = (
     "run_id", "study", "case", "width", "eta", "seed", "deactivation", "M", "phis", "ell_0",
     "outcome", "steps", "min_fiedler", "min_robot_distance", "min_obstacle_distance",
-    "min_los_clearance", "v_d_c", "v_d_o", "v_d_n", "v_los", "wall_s", "sensing",
+    "min_los_clearance", "v_d_c", "v_d_o", "v_d_n", "v_los", "wall_s", "sensing", "stop",
+    "checks",
 )
+"""Columns of a sweep CSV. ``stop``: why the run ended (``success``, ``no_progress``: the stuck
+rule, ``budget``: max_steps); ``checks``: ``along_step`` when the violations were counted along
+every step x(k) -> x(k+1) (``lf_sim.model.metrics``); both empty in rows of older CSVs."""
 
 SENSING_MODES = ("points", "circles")
 """Obstacle sensing of a run: ``points``, O_i sampled by rays (9), (10) and u_bar_obs over the
@@ -142,6 +146,7 @@ def _sweep_task(task: tuple[Case, float, int, int | None, int | None, int, str]
                      "min_los_clearance")},
         "v_d_c": v["d_c"], "v_d_o": v["d_o"], "v_d_n": v["d_n"], "v_los": v["los"],
         "wall_s": f"{time.perf_counter() - t0:.2f}", "sensing": sensing,
+        "stop": m["stop"], "checks": "along_step" if m.get("along_step") else "",
     }
 
 

@@ -4,20 +4,19 @@ x_i(k+1) = x_i(k) + u_i(k) for all robots at once (synchronous). At every step k
 robot i, from the positions x(k):
 
 1. robot i's local view (S_i by (7)-(8), O_i by the ray cast (9)-(10) with the evenly spaced
-   and the targeted rays, all in i's body frame, Remark 1), built by the core's
-   ``lf_nav.core.sensing.observe_from`` exactly as ``observe_indexed`` builds it, but with S_i
-   from one ``sensing_graph`` call for the whole group (each pair's line of sight is checked
-   once, not twice); the ray cast is skipped for a robot farther than d_s from every obstacle
-   (it would hit nothing). ``observations`` is tested against ``observe_indexed``;
-2. ``lf_nav.core.controller.compute_input`` gives u_i in the body frame (the leader also gets
-   its target path in its body frame, ``lf_nav.core.leader.path_to_body``);
-3. u_i is rotated to the world frame, u_i = R(yaw_i) ^i u_i (Remark 1). Yaws keep their initial
+   and the targeted rays, all in i's body frame, Remark 1), and
+2. its input u_i (Sec. IV; the leader also gets its target path in its body frame),
+3. rotated to the world frame, u_i = R(yaw_i) ^i u_i (Remark 1). Yaws keep their initial
    values: model (1) is holonomic, and the body frames still exercise Remark 1.
+
+All three run in one compiled call per step (``lf_nav.core.controller.group_inputs``), the same
+kernels as the sensor node's ``observe_from`` and the controller node's ``compute_input``.
 
 G_sigma(k) is built from the robots' own decisions: edge (i, j) is preserved iff j is in
 N_i^sigma and i is in N_j^sigma (``ControlResult.sigma``). The run ends with ``success`` when every
 robot's arc-length projection onto the path reaches the world's finish, ``stuck`` by the stuck
-rule (``lf_sim.model.stuck``) or when ``max_steps`` is reached. The metrics
+rule (``lf_sim.model.stuck``) or when ``max_steps`` is reached; metrics ``stop`` says which
+(``success``, ``no_progress``, ``budget``). The metrics
 (``lf_sim.model.metrics``) measure every step x(k) -> x(k+1) with G_sigma(k) along the whole
 segment, not only at x(k).
 
@@ -32,10 +31,8 @@ from typing import Any, Callable
 import numpy as np
 from numpy.typing import NDArray
 
-from lf_nav.core.controller import compute_input
-from lf_nav.core.leader import arc_lengths_of, path_to_body
-from lf_nav.core.observation import LocalObservation
-from lf_nav.core.sensing import Obstacles, observe_from, point_obstacle_distance, sensing_graph
+from lf_nav.core.controller import group_inputs
+from lf_nav.core.leader import arc_lengths_of
 from lf_sim.model.metrics import MetricsAccumulator
 from lf_sim.model.stuck import STUCK, SUCCESS, StuckDetector, StuckRule, is_success
 from lf_sim.model.world import World
@@ -80,36 +77,14 @@ class RunResult:
         return self.metrics["steps"]
 
 
-def observations(world: World, x: NDArray[np.float64], yaws: NDArray[np.float64]
-                 ) -> list[tuple[LocalObservation, NDArray[np.int64]]]:
-    """Every robot's ``observe_indexed(x, yaws, i, ...)``, sensed once for the whole group.
-
-    S_i comes from one ``sensing_graph`` call; the observation itself is built by the core's
-    ``observe_from`` (evenly spaced and targeted rays, circles mode), the function
-    ``observe_indexed`` uses, so the sensing model exists once. A robot farther than d_s from
-    every obstacle is given no obstacles (every ray would miss anyway).
-
-    Returns, for each robot i, its local observation [m; body frame of robot i] and the world
-    indices of the rows of ``robots`` (ascending, as the core orders them).
-    """
-    params, obstacles = world.params, world.obstacles
-    n = len(x)
-    e_s = sensing_graph(x, obstacles, params)
-    near = (point_obstacle_distance(x, obstacles) <= params.d_s if not obstacles.empty
-            else np.zeros(n, dtype=bool))
-    none = Obstacles()
-    out = []
-    for i in range(n):
-        idx = np.flatnonzero(e_s[i])
-        obs = observe_from(x, yaws, i, idx, obstacles if near[i] else none, params,
-                           world.n_rays, circles=world.circles_mode)
-        out.append((obs, idx))
-    return out
-
-
 def step(world: World, x: NDArray[np.float64], yaws: NDArray[np.float64], *,
          deactivation: bool = True) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
-    """One synchronous step of every robot's controller.
+    """One synchronous step of every robot's controller: `lf_nav.core.controller.group_inputs`.
+
+    One compiled call senses for every robot (S_i from E_s, then the core's ``observe``, a robot
+    farther than d_s from every obstacle given none) and runs each robot's control step on its
+    own body-frame view; it equals ``observe_from`` + ``compute_input`` robot by robot, the
+    path of the ROS nodes (``tests/test_core_group_inputs.py``).
 
     Parameters
     ----------
@@ -127,20 +102,9 @@ def step(world: World, x: NDArray[np.float64], yaws: NDArray[np.float64], *,
     sigma : (N, N) bool
         G_sigma(k): both ends keep the edge.
     """
-    n = len(x)
-    params = world.params
-    u_body = np.zeros((n, 2))
-    keep = np.zeros((n, n), dtype=bool)
-    for i, (obs, idx) in enumerate(observations(world, x, yaws)):
-        path_body = (path_to_body(world.path, x[i], float(yaws[i])) if i == world.leader
-                     else None)
-        res = compute_input(obs, params, path_body=path_body, deactivation=deactivation,
-                            use_circles=world.circles_mode)
-        u_body[i] = res.u
-        keep[i, idx[res.sigma]] = True
-    c, s = np.cos(yaws), np.sin(yaws)                                 # u_i = R(yaw_i) ^i u_i
-    u = np.column_stack([c * u_body[:, 0] - s * u_body[:, 1],
-                         s * u_body[:, 0] + c * u_body[:, 1]])
+    u, keep = group_inputs(x, yaws, world.obstacles, world.params, leader=world.leader,
+                           path_world=world.path, n_rays=world.n_rays,
+                           use_circles=world.circles_mode, deactivation=deactivation)
     return u, keep & keep.T
 
 
@@ -191,13 +155,18 @@ def simulate(world: World, *, deactivation: bool = True, record: bool = True,
         if on_step is not None:
             on_step(k, x)
         if is_success(s, world.finish_arc_length):
-            outcome = SUCCESS
+            outcome = stop = SUCCESS
             break
-        if detector.update(k, s) or k >= budget:
+        if detector.update(k, s):
+            stop = "no_progress"
+            break
+        if k >= budget:
+            stop = "budget"
             break
         x = x + u
         k += 1
     metrics = acc.result(outcome, k)       # measures the last sample too: series complete
+    metrics["stop"] = stop
     series = ({key: np.array(v, dtype=np.float64) for key, v in acc.series.items()}
               if keep_series else None)
     return RunResult(
