@@ -74,17 +74,25 @@ _VIOLATIONS = ("v_d_c", "v_d_o", "v_d_n", "v_los")
 
 def totals(rows: Rows) -> dict:
     """Over sweep CSV rows: ``min`` (each metric of ``_MINIMA`` -> its smallest value, None
-    when no row has one), ``violations`` (column -> summed step-samples), ``runs_with``
-    (column -> runs with any), ``steps`` (list), ``cpu_s`` (summed worker time [s])."""
+    when no row has one), ``violations`` (column -> summed counts: steps with the violation,
+    per pair or robot), ``runs_with`` (column -> runs with any), ``steps`` (list), ``cpu_s``
+    (summed worker time [s]), ``stops`` (stop reason -> runs; ``unrecorded`` for rows of
+    older CSVs), ``along_step`` (every row counted along the steps)."""
     mins = {}
     for k in _MINIMA:
         vals = [float(r[k]) for r in rows if r.get(k)]
         mins[k] = min(vals) if vals else None
+    stops: dict[str, int] = {}
+    for r in rows:
+        key = r.get("stop") or ("success" if r.get("outcome") == "success" else "unrecorded")
+        stops[key] = stops.get(key, 0) + 1
     return {"min": mins,
             "violations": {k: sum(int(r[k] or 0) for r in rows) for k in _VIOLATIONS},
             "runs_with": {k: sum(int(r[k] or 0) > 0 for r in rows) for k in _VIOLATIONS},
             "steps": [int(r["steps"]) for r in rows],
-            "cpu_s": sum(float(r["wall_s"]) for r in rows)}
+            "cpu_s": sum(float(r["wall_s"]) for r in rows),
+            "stops": stops,
+            "along_step": bool(rows) and all(r.get("checks") == "along_step" for r in rows)}
 
 
 def _safety_claims(rows: Rows) -> list[str]:
@@ -108,7 +116,7 @@ def _safety_claims(rows: Rows) -> list[str]:
         extra = (f"; below d_o by at most {deficit:.2g} m in {runs_with['v_d_o']} runs "
                  "(point-sampled obstacles, see docs/CONTROL_LAW.md)" if v["v_d_o"] else "")
         lines.append(f"| obstacle avoidance; min distance \"almost the same as\" d_o = "
-                     f"{_SIM.d_o:g} m | min {m:.7g} m; d_o violations (step-samples) "
+                     f"{_SIM.d_o:g} m | min {m:.7g} m; d_o violations (steps) "
                      f"{v['v_d_o']}{extra} | {_verdict(v['v_d_o'] == 0)} |")
     lines.append(f"| kept links stay in E_n: length ≤ d_n = {_SIM.d_n:g} m, LOS clearance ≥ "
                  f"d_l = {_SIM.d_l:g} m (Theorem 2) | d_n violations {v['v_d_n']}, LOS "
@@ -118,15 +126,27 @@ def _safety_claims(rows: Rows) -> list[str]:
     return lines
 
 
+def _worst(rates: Mapping[float, tuple[float, int, int]], pred) -> tuple[float, float] | None:
+    """(width, rate %) of the lowest success rate among the widths that satisfy ``pred``."""
+    sel = [(v[0], w) for w, v in rates.items() if pred(w)]
+    if not sel:
+        return None
+    r, w = min(sel)
+    return w, r
+
+
 def _fig7_claims(by_case) -> list[str]:
     d, n = by_case.get("deact"), by_case.get("no_deact")
     lines = []
     if d:
-        narrow = _mean_rate(d, lambda w: w <= 0.4 + 1e-9)
+        worst = _worst(d, lambda w: w <= 0.4 + 1e-9)
         lines.append(f"| with deactivation, all robots passed \"in most cases\" for "
-                     f"0.21 ≤ 2η ≤ 0.4 (Sec. V, Fig. 7 solid line) | {_pct(narrow)} of the runs "
-                     f"at 2η ≤ 0.4; overall {_pct(_mean_rate(d))} | "
-                     f"{_verdict(narrow is not None and narrow > 50)} (rule: > 50 %) |")
+                     f"0.21 ≤ 2η ≤ 0.4 (Sec. V, Fig. 7 solid line) | lowest rate at "
+                     f"2η ≤ 0.4: "
+                     + ("not run" if worst is None else f"{worst[1]:.0f} % at {worst[0]:.2f} m")
+                     + f"; overall {_pct(_mean_rate(d))} | "
+                     f"{_verdict(None if worst is None else worst[1] > 50)} (rule: > 50 % at "
+                     "every width ≤ 0.4 m) |")
     if d and n:
         common = sorted(set(d) & set(n))
         better = [w for w in common if d[w][0] > n[w][0]]
@@ -147,7 +167,8 @@ def _fig8_claims(by_case) -> list[str]:
             m = _mean_rate(r10, w_stuck)
             lines.append(f"| ℓ0 = 10 m, ϕ1 = {deg}°: robots \"got stuck in many cases\" at "
                          f"{rule} | success {_pct(m)} there | "
-                         f"{_verdict(None if m is None else m < 100)} (rule: some stuck) |")
+                         f"{_verdict(None if m is None else m <= 50)} (rule: stuck in at least "
+                         "half of those runs) |")
     for deg in (30, 90):
         r1, r10 = by_case.get(f"phi{deg}_l0-1"), by_case.get(f"phi{deg}_l0-10")
         if r1 and r10:
@@ -155,14 +176,21 @@ def _fig8_claims(by_case) -> list[str]:
             lines.append(f"| ϕ1 = {deg}°: \"the possibility of getting stuck is increased for "
                          f"ℓ0 = 1 m\" | success ℓ0 = 1: {_pct(a)}, ℓ0 = 10: {_pct(b)} | "
                          f"{_verdict(a <= b)} (rule: ℓ0 = 1 not better) |")
-    wide = [_mean_rate(r, lambda w: w >= 0.5 - 1e-9) for r in by_case.values()]
-    wide = [w for w in wide if w is not None]
-    if wide:
-        lines.append(f"| \"robots can successfully go through paths in most cases of "
-                     f"2η ≥ 0.5\" | success at 2η ≥ 0.5, per case: "
-                     f"{', '.join(_pct(w) for w in wide)} | "
-                     f"{_verdict(all(w > 50 for w in wide))} (rule: > 50 % in every case) |")
+    lines += _wide_claim(by_case)
     return lines
+
+
+def _wide_claim(by_case) -> list[str]:
+    """"Most cases of 2η ≥ 0.5", judged per width and case (not pooled over widths)."""
+    worst = {c: _worst(r, lambda w: w >= 0.5 - 1e-9) for c, r in by_case.items()}
+    worst = {c: w for c, w in worst.items() if w is not None}
+    if not worst:
+        return []
+    text = ", ".join(f"{c}: {r:.0f} % at {w:.2f} m" for c, (w, r) in worst.items())
+    return [f"| \"robots can successfully go through paths in most cases of 2η ≥ 0.5\" | "
+            f"lowest rate at 2η ≥ 0.5 per case: {text} | "
+            f"{_verdict(all(r > 50 for _, r in worst.values()))} (rule: > 50 % at every width "
+            "≥ 0.5 m in every case) |"]
 
 
 def _fig9_claims(by_case) -> list[str]:
@@ -171,7 +199,8 @@ def _fig9_claims(by_case) -> list[str]:
         return []
     a, b = _mean_rate(m1), _mean_rate(m2)
     return [f"| \"the rate of getting stuck is higher for M = 2\" | success M = 1: {_pct(a)}, "
-            f"M = 2: {_pct(b)} | {_verdict(b <= a)} (rule: M = 2 not better) |"]
+            f"M = 2: {_pct(b)} | {_verdict(b <= a)} (rule: M = 2 not better overall) |"
+            ] + _wide_claim(by_case)
 
 
 _CLAIMS = {"fig7": _fig7_claims, "fig8": _fig8_claims, "fig9": _fig9_claims}
@@ -196,20 +225,26 @@ def _example_lines(name: str, m: Mapping) -> list[str]:
     fied = m.get("min_fiedler")
     title = {"sec6": "Sec. VI world (worlds/sec6_l_corridor.yaml), batch simulator",
              "fig10": "Fig. 10 example: M = 2, 2η = 0.6 m, seed 0"}.get(name, name)
+    # the Sec. VI experiment shows its curves in Figs. 12-14; Sec. V states them in its text
+    fig = ({"f": " (Fig. 12)", "c": " (Fig. 13)", "o": " (Fig. 14)"} if name == "sec6" else
+           {"f": " (Sec. V text)", "c": " (Sec. V text)", "o": " (Sec. V text)"})
 
     def num(key: str, fmt: str = ".6g") -> str:
         return "-" if m.get(key) is None else format(float(m[key]), fmt)
 
     return [f"## {title}", "",
-            f"Outcome **{m.get('outcome')}** in {m.get('steps')} steps; figures in "
+            f"Outcome **{m.get('outcome')}** in {m.get('steps')} steps"
+            + (f" (stop: {m['stop']})" if m.get("stop") else "")
+            + (", violations counted along every step" if m.get("along_step") else "")
+            + "; figures in "
             f"`{name}/snapshots.png` and `{name}/time_series.png`.", "",
             "| claim of the paper | ours | verdict |", "|---|---|---|",
-            f"| Fiedler value of G_σ always positive (Fig. 12) | min {num('min_fiedler', '.4g')} "
+            f"| Fiedler value of G_σ always positive{fig['f']} | min {num('min_fiedler', '.4g')} "
             f"| {_verdict(None if fied is None else fied > 0)} |",
-            f"| inter-robot distance never below d_c = {p.d_c:g} m (Fig. 13) | min "
+            f"| inter-robot distance never below d_c = {p.d_c:g} m{fig['c']} | min "
             f"{num('min_robot_distance')} m, {v.get('d_c', 0)} violations | "
             f"{_verdict(v.get('d_c', 0) == 0)} |",
-            f"| distance to obstacles never below d_o = {p.d_o:g} m (Fig. 14) | min "
+            f"| distance to obstacles never below d_o = {p.d_o:g} m{fig['o']} | min "
             f"{num('min_obstacle_distance')} m, {v.get('d_o', 0)} violations | "
             f"{_verdict(v.get('d_o', 0) == 0)} |",
             f"| kept links within d_n = {p.d_n:g} m with LOS clearance d_l = {p.d_l:g} m | "
@@ -244,7 +279,11 @@ def sweep_report(rows_by_study: Mapping[str, Rows],
                     "",
                     f"Seeds {seeds[0]}..{seeds[-1]} ({len(seeds)} per width and case); steps per "
                     f"run: mean {np.mean(steps):.0f}, max {max(steps)}; worker time "
-                    f"{cpu:.0f} s ({cpu / len(mrows):.1f} s per run).", "",
+                    f"{cpu:.0f} s ({cpu / len(mrows):.1f} s per run). Runs ended by: "
+                    + ", ".join(f"{k} {v}" for k, v in sorted(t["stops"].items()))
+                    + " (`no_progress`: the stuck rule, `budget`: max_steps). Violations "
+                    + ("counted along every step x(k) → x(k+1)." if t["along_step"] else
+                       "counted at the sampled x(k) only (rows of an older CSV)."), "",
                     "Rate of runs in which every robot passed the obstacle area (success), "
                     "successes / runs:", ""]
             out += _rate_table(mrows, labels)
