@@ -8,7 +8,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from lf_nav.core.params import PRESETS, Params
-from lf_nav.core.sensing import Obstacles, _segments_clearance, point_obstacle_distance
+from lf_nav.core.sensing import Obstacles, segments_obstacle_distance, point_obstacle_distance
 
 SIM: Params = PRESETS["simulation"]
 EXP: Params = PRESETS["experiment"]
@@ -102,8 +102,8 @@ def random_connected_config(rng: np.random.Generator, n: int, p: Params,
             linked = np.flatnonzero(dist <= p.d_n)
             if linked.size == 0:
                 continue
-            clear = _segments_clearance(np.repeat(cand[None], linked.size, axis=0), x[linked],
-                                        obstacles)
+            clear = segments_obstacle_distance(np.repeat(cand[None], linked.size, axis=0),
+                                               x[linked], obstacles)
             if not np.any(clear >= p.d_l):
                 continue
             x = np.vstack([x, cand])

@@ -21,7 +21,7 @@ from lf_nav.core.deactivation import in_T
 from lf_nav.core.geometry import point_segment_distance, rotation
 from lf_nav.core.graph import is_connected, keep_matrix
 from lf_nav.core.params import Params
-from lf_nav.core.sensing import (Obstacles, _segments_clearance, observe_indexed,
+from lf_nav.core.sensing import (Obstacles, segments_obstacle_distance, observe_indexed,
                                  point_obstacle_distance, sensing_graph, targeted_points)
 
 MODES = [("points", 360, False), ("targeted rays only", 0, False), ("circles", 360, True)]
@@ -150,7 +150,7 @@ def test_theorem1_holds_under_occlusion(case, mode) -> None:
     g_n = _g_n(x, ob, p)
     assume(g_n[0, 1] and g_n[0, 2] and not g_n[1, 2])
     assume(in_T(x[0], x[1], x[2], p))
-    assert _segments_clearance(x[1:2], x[2:3], ob)[0] < p.d_l
+    assert segments_obstacle_distance(x[1:2], x[2:3], ob)[0] < p.d_l
     assert _circle_hidden(ob.circles[1] - [*x[0], 0.0], ob.circles[0] - [*x[0], 0.0])
     obs, _ = observe_indexed(x, yaws, 0, ob, p, n_rays)
     body = (x - x[0]) @ rotation(yaws[0])

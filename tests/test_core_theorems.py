@@ -15,7 +15,7 @@ from lf_nav.core.graph import is_connected, keep_matrix
 from lf_nav.core.leader import path_to_body
 from lf_nav.core.observation import LocalObservation
 from lf_nav.core.params import validate
-from lf_nav.core.sensing import (Obstacles, _segments_clearance, observe_indexed,
+from lf_nav.core.sensing import (Obstacles, segments_obstacle_distance, observe_indexed,
                                  point_obstacle_distance, sensing_graph)
 
 SEEDS = st.integers(0, 2**32 - 1)
@@ -234,7 +234,7 @@ def test_theorem2_with_observe_and_ray_sampled_obstacles(seed, n, n_circ, n_seg,
         d = point_obstacle_distance(x0[i] + lam * u[i], obstacles).min()
         assert d >= p.d_o - tol - TOL, f"seed={seed}: (34) true obstacle, robot {i}: {d}"
     _check_conditions(x0, u, keep, sensed, o_i,
-                      lambda a, b: _segments_clearance(a, b, obstacles), p,
+                      lambda a, b: segments_obstacle_distance(a, b, obstacles), p,
                       f"seed={seed} n={n} preset={preset}")
 
 

@@ -18,7 +18,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from lf_nav.core.leader import arc_length_of
-from lf_nav.core.sensing import _segments_clearance, point_obstacle_distance
+from lf_nav.core.sensing import segments_obstacle_distance, point_obstacle_distance
 from lf_sim.model.batch import simulate
 from lf_sim.model.envgen import Fig6Spec, fig6_world
 from lf_sim.model.world import make_obstacles, world_from_mapping
@@ -99,12 +99,13 @@ def clear_paths(draw: st.DrawFn):
 def test_lone_leader_never_deadlocks_on_a_clear_path(case) -> None:
     """Path clear of obstacles by more than d_o, no neighbours: the leader reaches the end."""
     path, circles = case
-    clear = _segments_clearance(path[:-1], path[1:],
-                                make_obstacles(circles, np.zeros((0, 2, 2))))   # exact
+    clear = segments_obstacle_distance(path[:-1], path[1:],              # exact
+                                       make_obstacles(circles, np.zeros((0, 2, 2))))
     if clear.min() <= 0.1005:      # a circle placed near one segment came close to another
         return
     total = float(np.sum(np.linalg.norm(np.diff(path, axis=0), axis=1)))
-    m = {"name": "clear_path", "params": "simulation", "robots": [{"name": "L", "x": 0.0, "y": 0.0, "yaw": 0.0}],
+    m = {"name": "clear_path", "params": "simulation",
+         "robots": [{"name": "L", "x": 0.0, "y": 0.0, "yaw": 0.0}],
          "leader": "L", "path": path.tolist(),
          "obstacles": {"circles": [{"x": float(a), "y": float(b), "r": float(c)}
                                    for a, b, c in circles]},

@@ -143,21 +143,27 @@ def points_clearance(points: np.ndarray, circles: np.ndarray, segs: np.ndarray) 
     return out
 
 
+@njit(cache=True, inline="always", error_model="numpy")
+def segment_clearance(px: float, py: float, qx: float, qy: float, circles: np.ndarray,
+                      segs: np.ndarray) -> float:
+    """Distance of the segment L(p, q) to the nearest obstacle boundary [m], (8) (inf: none)."""
+    d = _INF
+    for c in range(circles.shape[0]):
+        d = min(d, segment_circle_dist(px, py, qx, qy, circles[c, 0], circles[c, 1],
+                                       circles[c, 2]))
+    for s in range(segs.shape[0]):
+        d = min(d, segment_segment_dist(px, py, qx, qy, segs[s, 0, 0], segs[s, 0, 1],
+                                        segs[s, 1, 0], segs[s, 1, 1]))
+    return d
+
+
 @njit(cache=True, error_model="numpy")
 def segments_clearance(p: np.ndarray, q: np.ndarray, circles: np.ndarray, segs: np.ndarray
                        ) -> np.ndarray:
     """Distance (K,) of each segment L(p_k, q_k) to the nearest obstacle boundary, (8)."""
     out = np.full(p.shape[0], _INF)
     for k in range(p.shape[0]):
-        px, py, qx, qy = p[k, 0], p[k, 1], q[k, 0], q[k, 1]
-        d = _INF
-        for c in range(circles.shape[0]):
-            d = min(d, segment_circle_dist(px, py, qx, qy, circles[c, 0], circles[c, 1],
-                                           circles[c, 2]))
-        for s in range(segs.shape[0]):
-            d = min(d, segment_segment_dist(px, py, qx, qy, segs[s, 0, 0], segs[s, 0, 1],
-                                            segs[s, 1, 0], segs[s, 1, 1]))
-        out[k] = d
+        out[k] = segment_clearance(p[k, 0], p[k, 1], q[k, 0], q[k, 1], circles, segs)
     return out
 
 
@@ -1107,10 +1113,8 @@ def batch_inputs(x: np.ndarray, yaws: np.ndarray, circles: np.ndarray, segs: np.
         for j in range(i + 1, n):
             dx, dy = x[j, 0] - x[i, 0], x[j, 1] - x[i, 1]
             if math.sqrt(dx * dx + dy * dy) <= d_s:                                  # (7)
-                p = np.empty((1, 2))
-                q = np.empty((1, 2))
-                p[0, 0], p[0, 1], q[0, 0], q[0, 1] = x[i, 0], x[i, 1], x[j, 0], x[j, 1]
-                if segments_clearance(p, q, circles, segs)[0] >= d_l - los_roundoff:  # (8)
+                if segment_clearance(x[i, 0], x[i, 1], x[j, 0], x[j, 1], circles,
+                                     segs) >= d_l - los_roundoff:                    # (8)
                     e_s[i, j] = True
                     e_s[j, i] = True
     near = points_clearance(x, circles, segs) <= d_s

@@ -30,7 +30,8 @@ from .observation import LocalObservation
 from .params import Params
 
 __all__ = [
-    "Obstacles", "point_obstacle_distance", "segment_obstacle_distance", "sensing_graph",
+    "Obstacles", "point_obstacle_distance", "segment_obstacle_distance",
+    "segments_obstacle_distance", "sensing_graph",
     "neighbor_graph", "ray_cast", "targeted_points", "los_reach", "observe", "observe_from",
     "observe_indexed", "sensed_row", "SLAB_INSET", "LOS_ROUNDOFF",
 ]
@@ -88,9 +89,10 @@ def point_obstacle_distance(points: NDArray[np.float64],
     return _kernels.points_clearance(points, obstacles.circles, obstacles.segments)
 
 
-def _segments_clearance(p: NDArray[np.float64], q: NDArray[np.float64],
-                        obstacles: Obstacles) -> NDArray[np.float64]:
-    """Return the distance of each segment L(p_k, q_k) (K) to the obstacles: (K,)."""
+def segments_obstacle_distance(p: NDArray[np.float64], q: NDArray[np.float64],
+                               obstacles: Obstacles) -> NDArray[np.float64]:
+    """Return the exact distance of each segment L(p_k, q_k), p, q (K, 2), to the obstacles:
+    (K,) [m] (``inf`` when there is no obstacle)."""
     return _kernels.segments_clearance(np.ascontiguousarray(p, dtype=np.float64).reshape(-1, 2),
                                        np.ascontiguousarray(q, dtype=np.float64).reshape(-1, 2),
                                        obstacles.circles, obstacles.segments)
@@ -104,7 +106,7 @@ def segment_obstacle_distance(p: NDArray[np.float64], q: NDArray[np.float64],
     """
     p = np.asarray(p, dtype=np.float64).reshape(1, 2)
     q = np.asarray(q, dtype=np.float64).reshape(1, 2)
-    return float(_segments_clearance(p, q, obstacles)[0])
+    return float(segments_obstacle_distance(p, q, obstacles)[0])
 
 
 #: Round-off allowance [m] of the line-of-sight test (8). The bound (48) is exact, so a kept
@@ -131,7 +133,7 @@ def sensing_graph(positions: NDArray[np.float64], obstacles: Obstacles,
     iu, ju = np.nonzero(~np.tri(n, dtype=bool))          # the pairs i < j, row-major
     near = np.linalg.norm(x[ju] - x[iu], axis=1) <= params.d_s            # (7)
     iu, ju = iu[near], ju[near]
-    clear = (_segments_clearance(x[iu], x[ju], obstacles)
+    clear = (segments_obstacle_distance(x[iu], x[ju], obstacles)
              >= params.d_l - LOS_ROUNDOFF)                                 # (8)
     es = np.zeros((n, n), dtype=bool)
     es[iu[clear], ju[clear]] = True
@@ -221,8 +223,8 @@ def ray_cast(origin: NDArray[np.float64], obstacles: Obstacles, d_s: float,
         n_rays-1 (starting at angle 0, deterministic); 0 casts none.
     targeted : bool
         Also cast one ray at each point of `targeted_points(origin, obstacles, d_s, partners,
-        reach, pair_len, pair_reach)` (the obstacle points the control law's critical points can be). Each such
-        ray returns its first hit, like any other ray: the target itself, or the boundary
+        reach, pair_len, pair_reach)` (the obstacle points the control law's critical points
+        can be). Each such ray returns its first hit, like any other ray: the target itself, or the boundary
         point that occludes it. Off here by default (plain evenly spaced rays); `observe`
         turns it on.
     partners, reach, pair_len, pair_reach
@@ -246,8 +248,8 @@ def sensed_row(positions: NDArray[np.float64], i: int, obstacles: Obstacles,
     rel = x - x[i]
     cand = np.nonzero(np.linalg.norm(rel, axis=1) <= params.d_s)[0]        # (7)
     cand = cand[cand != i]
-    clear = _segments_clearance(np.repeat(x[i][None], cand.size, axis=0), x[cand],
-                                obstacles) >= params.d_l - LOS_ROUNDOFF    # (8)
+    clear = segments_obstacle_distance(np.repeat(x[i][None], cand.size, axis=0), x[cand],
+                                       obstacles) >= params.d_l - LOS_ROUNDOFF    # (8)
     return cand[clear]
 
 

@@ -46,7 +46,8 @@ import numpy as np
 from numba import njit
 from numpy.typing import NDArray
 
-from lf_nav.core._kernels import point_segment_dist, segment_circle_dist, segment_segment_dist
+from lf_nav.core._kernels import (point_segment_dist, segment_circle_dist, segment_clearance,
+                                  segment_segment_dist)
 
 __all__ = ["step_extremes", "sampling_bound", "CORE_SOURCE_HASH"]
 
@@ -54,11 +55,11 @@ __all__ = ["step_extremes", "sampling_bound", "CORE_SOURCE_HASH"]
 def core_source_hash() -> str:
     """Hash of the source of the core scalar distances compiled into these kernels."""
     src = "".join(inspect.getsource(f.py_func) for f in (
-        point_segment_dist, segment_segment_dist, segment_circle_dist))
+        point_segment_dist, segment_segment_dist, segment_circle_dist, segment_clearance))
     return hashlib.sha256(src.encode()).hexdigest()[:16]
 
 
-CORE_SOURCE_HASH = "ebe5ad3d417be7b5"
+CORE_SOURCE_HASH = "736b29cf850c413d"
 _CACHE = core_source_hash() == CORE_SOURCE_HASH
 
 
@@ -77,13 +78,7 @@ def _pair_min(ax: float, ay: float, bx: float, by: float) -> float:
 def _segment_clearance(px: float, py: float, qx: float, qy: float, circles: np.ndarray,
                        segs: np.ndarray, best: float) -> float:
     """min(best, distance of L(p, q) to every obstacle boundary) [m], (3) and (8)."""
-    for c in range(circles.shape[0]):
-        best = min(best, segment_circle_dist(px, py, qx, qy, circles[c, 0], circles[c, 1],
-                                             circles[c, 2]))
-    for s in range(segs.shape[0]):
-        best = min(best, segment_segment_dist(px, py, qx, qy, segs[s, 0, 0], segs[s, 0, 1],
-                                              segs[s, 1, 0], segs[s, 1, 1]))
-    return best
+    return min(best, segment_clearance(px, py, qx, qy, circles, segs))
 
 
 @njit(cache=_CACHE, inline="always", error_model="numpy")

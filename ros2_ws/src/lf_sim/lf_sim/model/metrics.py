@@ -51,9 +51,8 @@ from typing import Any, Sequence
 import numpy as np
 from numpy.typing import NDArray
 
-from lf_nav.core.geometry import segments_circles_distance, segments_segments_distance
 from lf_nav.core.graph import fiedler_value, sigma_graph
-from lf_nav.core.sensing import Obstacles
+from lf_nav.core.sensing import Obstacles, segments_obstacle_distance
 from lf_sim.model.along_step import step_extremes
 
 TOL = 1e-9
@@ -91,13 +90,7 @@ def links_clearance(p: NDArray[np.float64], q: NDArray[np.float64],
     geometry functions, all links in one call). For p = x_i(k), q = x_i(k+1) it is the
     distance of the step P_i(k) to the obstacles.
     """
-    d = np.full(len(p), np.inf)
-    if len(obstacles.circles):
-        d = np.minimum(d, segments_circles_distance(p, q, obstacles.circles).min(axis=1))
-    if len(obstacles.segments):
-        s = obstacles.segments
-        d = np.minimum(d, segments_segments_distance(p, q, s[:, 0], s[:, 1]).min(axis=1))
-    return d
+    return segments_obstacle_distance(p, q, obstacles)
 
 
 @dataclass(frozen=True)
