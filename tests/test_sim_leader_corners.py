@@ -19,12 +19,13 @@ from hypothesis import strategies as st
 
 from lf_nav.core.leader import arc_length_of
 from lf_nav.core.sensing import segments_obstacle_distance, point_obstacle_distance
+from lf_sim.experiment import FIG_WIDTHS, STUDIES
 from lf_sim.model.batch import simulate
 from lf_sim.model.envgen import Fig6Spec, fig6_world
 from lf_sim.model.world import make_obstacles, world_from_mapping
 
 ROOT = Path(__file__).resolve().parents[1]
-WIDTHS = (0.21, 0.25, 0.30, 0.40, 0.50, 0.60)
+WIDTHS = FIG_WIDTHS                                   # 0.21 .. 0.60 m, the studies' grid
 TURNS = (30, 60, 90, -30, -60, -90)
 
 
@@ -57,6 +58,21 @@ def test_lone_leader_passes_every_fig6_corner(two_eta: float, phi: float) -> Non
     assert all(v == 0 for v in m["violations"].values()), m["violations"]
     # no corner cutting: the leader keeps the path's own clearance eta to the obstacles
     assert m["min_obstacle_distance"] >= spec.eta - 1e-9, m["min_obstacle_distance"]
+
+
+@pytest.mark.parametrize("case", [c for st in ("fig8", "fig9") for c in STUDIES[st]],
+                         ids=lambda c: f"{c.study}-{c.name}")
+@pytest.mark.parametrize("two_eta", (0.21, 0.25, 0.40))
+def test_lone_leader_passes_the_study_worlds(case, two_eta: float) -> None:
+    """The Figs. 8-9 worlds themselves (one and two corners), the leader alone at its start."""
+    spec = Fig6Spec(eta=two_eta / 2, phis=case.phis, ells=case.ells, ell_0=case.ell_0)
+    m = fig6_world(spec, count=1, max_steps=int(3 * spec.finish / 0.0066))
+    m["robots"] = [{"name": "robot_1", "x": 0.0, "y": 0.0, "yaw": 0.0}]
+    m["leader"] = "robot_1"
+    r = simulate(world_from_mapping(m), record=False)
+    assert r.metrics["outcome"] == "success", (case.name, two_eta, r.metrics)
+    assert all(v == 0 for v in r.metrics["violations"].values()), r.metrics["violations"]
+    assert r.metrics["min_obstacle_distance"] >= spec.eta - 1e-9
 
 
 def test_lone_leader_passes_the_sec6_l_corridor() -> None:
