@@ -450,8 +450,9 @@ def summarize(study: str, rows: Sequence[dict[str, str]], labels: dict[str, str]
               f"{g4('min_fiedler')}; min robot distance {g4('min_robot_distance')} m; "
               f"min obstacle distance {g4('min_obstacle_distance')} m; "
               f"min LOS clearance {g4('min_los_clearance')} m",
-              f"violations (step-samples): d_c {viol['v_d_c']}, d_o {viol['v_d_o']}, "
-              f"d_n {viol['v_d_n']}, los {viol['v_los']}",
+              f"violations (steps with one, per pair or robot; along every step): "
+              f"d_c {viol['v_d_c']}, d_o {viol['v_d_o']}, d_n {viol['v_d_n']}, "
+              f"los {viol['v_los']}",
               f"steps per run: mean {np.mean(steps):.0f}, max {max(steps)}; "
               f"CPU time {wall:.0f} s ({wall / len(rows):.1f} s per run)"]
     return "\n".join(lines)
