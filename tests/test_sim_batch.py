@@ -90,6 +90,13 @@ def test_cli_run_writes_files(tmp_path):
     assert rc == 0
     assert (tmp_path / "plots" / "snapshots.png").stat().st_size > 1000
     assert (tmp_path / "plots" / "time_series.png").stat().st_size > 1000
+    rc = experiment.main(["plot", "--run", str(out), "--out", str(tmp_path / "zoom"),
+                          "--steps", "0", "-1", "--window", "-1", "1", "-0.5", "0.5"])
+    assert rc == 0 and (tmp_path / "zoom" / "snapshots.png").stat().st_size > 1000
+    for bad in (["--steps", "41"], ["--window", "1", "-1", "0", "1"]):
+        assert experiment.main(["plot", "--run", str(out), "--out", str(tmp_path / "x"),
+                                *bad]) == 2
+    assert not (tmp_path / "x" / "snapshots.png").exists()
 
 
 def test_cli_bad_world_is_a_clean_error(tmp_path, capsys):

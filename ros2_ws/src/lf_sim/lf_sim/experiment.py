@@ -4,7 +4,7 @@
     experiment sweep --study fig7|fig8|fig9|examples|all --out DIR [--seeds 30] [--jobs 2]
                      [--widths ...] [--sensing points|circles]
     experiment plot  --sweep DIR --out DIR
-    experiment plot  --run DIR --out DIR
+    experiment plot  --run DIR --out DIR [--steps K ...] [--window XMIN XMAX YMIN YMAX]
     experiment world --study fig7 --width W [--case C] [--seed S] [--sensing M] --out FILE
 
 Installed as the console script ``experiment`` of lf_sim (``ros2 run lf_sim experiment ...``);
@@ -458,8 +458,13 @@ def summarize(study: str, rows: Sequence[dict[str, str]], labels: dict[str, str]
     return "\n".join(lines)
 
 
-def plot_run_dir(run_dir: Path, out: Path, *, snapshots: int = 6) -> list[Path]:
-    """Fig. 10-style snapshots and Figs. 12-14-style time series of one ``run`` output."""
+def plot_run_dir(run_dir: Path, out: Path, *, snapshots: int = 6,
+                 steps: Sequence[int] | None = None,
+                 window: Sequence[float] | None = None) -> list[Path]:
+    """Fig. 10-style snapshots and Figs. 12-14-style time series of one ``run`` output.
+
+    ``steps``: the snapshot steps (negative: from the end; default ``snapshots`` evenly
+    spread); ``window``: (x_min, x_max, y_min, y_max) [m] of the snapshot panels."""
     from lf_nav.core.params import params_from_mapping
     from lf_nav.core.sensing import Obstacles, neighbor_graph, sensing_graph
     from lf_sim import plots
@@ -469,14 +474,20 @@ def plot_run_dir(run_dir: Path, out: Path, *, snapshots: int = 6) -> list[Path]:
     params = params_from_mapping(json.loads(str(d["params_json"])))
     obstacles = Obstacles(circles=d["circles"], segments=d["segments"])
     x, sigma = d["positions"], d["sigma"]
-    steps = np.unique(np.linspace(0, len(x) - 1, snapshots).round().astype(int))
+    if steps:
+        bad = [k for k in steps if not -len(x) <= k < len(x)]
+        if bad:
+            raise ValueError(f"--steps: {bad} outside the run's steps 0..{len(x) - 1}")
+        steps = np.unique([k % len(x) for k in steps])
+    else:
+        steps = np.unique(np.linspace(0, len(x) - 1, snapshots).round().astype(int))
     e_n = np.array([neighbor_graph(x[k], sensing_graph(x[k], obstacles, params), params)
                     for k in steps])
     out.mkdir(parents=True, exist_ok=True)
     snap = out / "snapshots.png"
     plots.plot_snapshots(x, sigma, int(d["leader"]), steps, snap, path=d["path"],
                          circles=d["circles"], boundary_points=d["boundary_points"], e_n=e_n,
-                         d_s=None)
+                         d_s=None, window=tuple(window) if window else None)
     series = time_series(x, sigma, obstacles, params)
     ts = out / "time_series.png"
     plots.plot_time_series(series, ts, d_c=params.d_c, d_o=params.d_o, d_l=params.d_l,
@@ -566,6 +577,12 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--sweep", metavar="DIR", help="directory written by 'sweep'")
     g.add_argument("--run", metavar="DIR", help="directory written by 'run'")
     q.add_argument("--out", required=True, metavar="DIR", help="where to write the PNGs")
+    q.add_argument("--steps", type=int, nargs="+", metavar="K",
+                   help="with --run: the snapshot steps (negative counts from the end; "
+                        "default 6 evenly spread)")
+    q.add_argument("--window", type=float, nargs=4, metavar=("XMIN", "XMAX", "YMIN", "YMAX"),
+                   help="with --run: the snapshot panels' view [m; world frame] (default: "
+                        "every position with a 1 m margin)")
 
     w = sub.add_parser("world", help="write the world file of one study run (Fig. 6)",
                        description="Write the Fig. 6 environment of one study case as a world "
@@ -612,8 +629,15 @@ def main(argv: Sequence[str] | None = None) -> int:
                                       progress=not args.quiet):
                     print(f"wrote {d}", file=sys.stderr)
         elif args.command == "plot":
+            if args.sweep and (args.steps or args.window):
+                raise ValueError("--steps and --window go with --run, not --sweep")
+            if args.window and not (args.window[0] < args.window[1]
+                                    and args.window[2] < args.window[3]):
+                raise ValueError(f"--window needs XMIN < XMAX and YMIN < YMAX, got "
+                                 f"{args.window}")
             files = (plot_sweep_dir(Path(args.sweep), Path(args.out)) if args.sweep
-                     else plot_run_dir(Path(args.run), Path(args.out)))
+                     else plot_run_dir(Path(args.run), Path(args.out), steps=args.steps,
+                                       window=args.window))
             for f in files:
                 print(f"wrote {f}", file=sys.stderr)
         elif args.command == "world":

@@ -91,7 +91,8 @@ def plot_snapshots(positions: NDArray[np.float64], sigma: NDArray[np.bool_], lea
                    circles: NDArray | None = None, boundary_points: NDArray | None = None,
                    polygons: Sequence[NDArray] | None = None, e_n: NDArray | None = None,
                    d_s: float | None = None, times: Sequence[float] | None = None,
-                   ncols: int = 3) -> Path:
+                   ncols: int = 3,
+                   window: tuple[float, float, float, float] | None = None) -> Path:
     """Fig. 10: one panel per step in ``steps``.
 
     Parameters
@@ -102,11 +103,15 @@ def plot_snapshots(positions: NDArray[np.float64], sigma: NDArray[np.bool_], lea
     e_n : (len(steps), N, N) bool, optional
         E_n at those steps; its edges missing from G_sigma are drawn as deactivated (dashed grey).
     times : optional labels [s] per snapshot (default: the step number)
+    window : optional (x_min, x_max, y_min, y_max) [m] of every panel (default: all positions
+        with a 1 m margin)
     """
     steps = list(steps)
     nrows = int(np.ceil(len(steps) / ncols))
     x_all = positions.reshape(-1, 2)
     lo, hi = x_all.min(axis=0) - 1.0, x_all.max(axis=0) + 1.0
+    if window is not None:
+        lo, hi = np.array([window[0], window[2]]), np.array([window[1], window[3]])
     span = hi - lo
     fig, axes = plt.subplots(nrows, ncols, figsize=(4.0 * ncols, 4.0 * nrows * span[1]
                                                     / max(span[0], 1e-9) + 0.6),
