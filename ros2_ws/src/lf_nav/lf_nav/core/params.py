@@ -80,8 +80,8 @@ class Params:
         Step of the grid on which (44) is discretized [m]; 0 is the exact analytic solution
         (Appendix D with radius 0).
     leader_lookahead : float
-        Distance along the target path from the leader's projection to its target point [m];
-        must exceed u_max so one step never passes the target point.
+        Distance along the target path from the leader's projection to its carrot [m], clamped
+        at the next vertex of the path (`leader`); must exceed u_max.
     """
 
     d_s: float
@@ -168,7 +168,8 @@ PARAMETER_TABLE: tuple[ParamSpec, ...] = (
               "grid step of s in (44); 0 = exact analytic solution (Appendix D, r = 0)",
               "m", 0.0, _INF),
     ParamSpec("leader_lookahead", 0.2,
-              "leader target point distance ahead along the path (> u_max)", "m", 0.0, _INF),
+              "leader carrot distance ahead along the path, clamped at the next vertex "
+              "(> u_max)", "m", 0.0, _INF),
 )
 
 #: Fields that must be strictly positive (all except the resolution, where 0 means exact).
