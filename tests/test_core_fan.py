@@ -58,3 +58,18 @@ def test_no_smaller_fan_closes(p) -> None:
 
 def test_fan_size_of_the_presets() -> None:
     assert fan_size(SIM) == 18 and fan_size(EXP) == 11
+
+
+def test_world_with_more_robots_than_fan_size_is_warned() -> None:
+    from lf_sim.model.world import world_from_mapping
+
+    def world(k: int):
+        x = _fan(k, 0.8)
+        return world_from_mapping({
+            "name": "fan", "params": "experiment",
+            "robots": [{"name": f"r{i}", "x": float(a), "y": float(b), "yaw": 0.0}
+                       for i, (a, b) in enumerate(x)],
+            "leader": "r0", "path": [[0.0, 0.0], [1.0, 0.0]], "finish": {"arc_length": 1.0},
+            "max_steps": 10})
+    assert any(w.startswith("theorem1.fan") for w in world(12).warnings)   # 13 robots > 11
+    assert not any(w.startswith("theorem1.fan") for w in world(10).warnings)  # 11 robots

@@ -59,7 +59,7 @@ def test_group_inputs_equals_the_node_path_on_recorded_states(circles: bool,
                                   path_world=world.path, n_rays=world.n_rays,
                                   use_circles=circles, deactivation=deactivation)
             assert np.array_equal(k0, k1), f"keep differs at step {k}"
-            assert np.abs(u0 - u1).max() <= 1e-12, f"u differs at step {k}"
+            assert np.array_equal(u0, u1), f"u differs at step {k}: {np.abs(u0 - u1).max()}"
             checked += 1
     assert checked >= 60
 

@@ -165,3 +165,48 @@ def test_los_geometry_matches_the_definitions(seed: int) -> None:
             assert in_d[o, j] == (0.0 < t < 1.0) or abs(t) < 1e-12 or abs(t - 1) < 1e-12
             assert_allclose(dist[o, j], np.linalg.norm(perp), atol=1e-12)
             assert_allclose(g[o, j], xs[j][0] * pts[o][1] - xs[j][1] * pts[o][0], atol=1e-15)
+
+
+def _dense_segment(p: np.ndarray, q: np.ndarray, n: int = 4001) -> np.ndarray:
+    return p + np.linspace(0.0, 1.0, n)[:, None] * (q - p)
+
+
+@PROP
+@given(seed=SEEDS)
+def test_point_triangle_dist_matches_barycentric_and_edges(seed: int) -> None:
+    """Inside by barycentric coordinates (a 2x2 solve), else the nearest of dense edge samples."""
+    rng = np.random.default_rng(seed)
+    a, b = rng.uniform(-1.0, 1.0, (2, 2))
+    if abs(a[0] * b[1] - a[1] * b[0]) < 1e-3:
+        return                                      # degenerate: documented, never called so
+    for p in rng.uniform(-1.5, 1.5, (20, 2)):
+        lam = np.linalg.solve(np.column_stack([a, b]), p)
+        inside = lam.min() >= 0.0 and lam.sum() <= 1.0
+        edges = np.vstack([_dense_segment(np.zeros(2), a), _dense_segment(a, b),
+                           _dense_segment(b, np.zeros(2))])
+        ref = 0.0 if inside else np.linalg.norm(edges - p, axis=1).min()
+        got = K.point_triangle_dist(p[0], p[1], a[0], a[1], b[0], b[1])
+        assert abs(got - ref) <= 1e-3, (seed, p.tolist(), got, ref)
+
+
+@PROP
+@given(seed=SEEDS)
+def test_nearest_obstacle_point_to_a_segment(seed: int) -> None:
+    """circle_point_near_segment / segment_point_near_segment return a point of the obstacle
+    whose distance to L(p, q) is the exact segment-obstacle distance."""
+    rng = np.random.default_rng(seed)
+    p, q, a, b = rng.uniform(-1.0, 1.0, (4, 2))
+    if rng.integers(0, 4) == 0:
+        q = p.copy()                                # a zero-length segment
+    c, r = rng.uniform(-1.0, 1.0, 2), float(rng.uniform(0.05, 0.8))
+    x, y = K.circle_point_near_segment(p[0], p[1], q[0], q[1], c[0], c[1], r)
+    assert abs(math.hypot(x - c[0], y - c[1]) - r) <= 1e-12          # on the circle
+    d = K.point_segment_dist(x, y, p[0], p[1], q[0], q[1])
+    assert abs(d - K.segment_circle_dist(p[0], p[1], q[0], q[1], c[0], c[1], r)) <= 1e-9
+    x, y = K.segment_point_near_segment(p[0], p[1], q[0], q[1], a[0], a[1], b[0], b[1])
+    assert K.point_segment_dist(x, y, a[0], a[1], b[0], b[1]) <= 1e-12   # on L(a, b)
+    d = K.point_segment_dist(x, y, p[0], p[1], q[0], q[1])
+    ref = np.linalg.norm(_dense_segment(p, q)[:, None, :] - _dense_segment(a, b, 801)[None],
+                         axis=2).min()
+    assert abs(d - K.segment_segment_dist(p[0], p[1], q[0], q[1], a[0], a[1], b[0], b[1])
+               ) <= 1e-9 and d <= ref + 1e-9

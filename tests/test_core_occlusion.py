@@ -17,6 +17,7 @@ from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 from core_helpers import SIM, pairwise
+from lf_nav.core.controller import group_inputs
 from lf_nav.core.deactivation import in_T
 from lf_nav.core.geometry import point_segment_distance, rotation
 from lf_nav.core.graph import is_connected, keep_matrix
@@ -64,13 +65,39 @@ def test_example_is_a_valid_theorem1_case() -> None:
     assert _circle_hidden(EXAMPLE_OB.circles[1], EXAMPLE_OB.circles[0])
 
 
+def _keep(x: np.ndarray, yaws: np.ndarray, ob: Obstacles, p: Params, n_rays: int,
+          circles: bool) -> np.ndarray:
+    """Every robot's own N_i^sigma: points mode through `keep_matrix`, circles mode (Appendix
+    D) through the batch path `group_inputs` (robot 0 leads a dummy path: sigma is the same)."""
+    if not circles:
+        return keep_matrix(x, yaws, ob, p, n_rays)
+    return group_inputs(x, yaws, ob, p, leader=0, path_world=np.array([[0.0, 0.0], [1.0, 0.0]]),
+                        n_rays=n_rays, use_circles=True)[1]
+
+
 @pytest.mark.parametrize("mode,n_rays,circles", MODES, ids=[m[0] for m in MODES])
 def test_example_keeps_g_sigma_connected(mode: str, n_rays: int, circles: bool) -> None:
     """Regression (issue 10, 1.): i used to drop (i, j) through the blocked (j, m)."""
-    del mode, circles                          # deactivation reads the points in both modes
-    keep = keep_matrix(EXAMPLE_X, np.zeros(3), EXAMPLE_OB, SIM, n_rays)
-    assert keep[0, 1] and keep[1, 0], f"robot i or j dropped (i, j): keep={keep.tolist()}"
+    keep = _keep(EXAMPLE_X, np.zeros(3), EXAMPLE_OB, SIM, n_rays, circles)
+    assert keep[0, 1] and keep[1, 0], f"{mode}: robot i or j dropped (i, j): {keep.tolist()}"
     assert is_connected(keep & keep.T)
+
+
+def test_polygon_edge_blocker_hidden_by_a_circle() -> None:
+    """The same triangle with a short wall (polygon edge) blocking L_jm behind O1."""
+    wall = np.array([[[0.70, 0.150], [0.73, 0.141]]])
+    ob = Obstacles(circles=EXAMPLE_OB.circles[:1], segments=wall)
+    _assert_theorem1_assumptions(EXAMPLE_X, ob, SIM)
+    assert not _g_n(EXAMPLE_X, ob, SIM)[1, 2]                       # the wall blocks (j, m)
+    tp, tid = targeted_points(np.zeros(2), ob, SIM.d_s, EXAMPLE_X[1:], 0.0,
+                              pair_len=SIM.d_n, pair_reach=SIM.d_l)
+    on_wall = [q for q, c in zip(tp, tid) if c == -1
+               and point_segment_distance(q, wall[0, 0], wall[0, 1]) < 1e-12
+               and point_segment_distance(q, EXAMPLE_X[1], EXAMPLE_X[2]) < SIM.d_l]
+    assert on_wall, "no targeted ray at the wall's point nearest to L_jm"
+    for n_rays in (360, 0):
+        keep = keep_matrix(EXAMPLE_X, np.zeros(3), ob, SIM, n_rays)
+        assert keep[0, 1] and is_connected(keep & keep.T), (n_rays, keep.tolist())
 
 
 def test_example_blocker_is_targeted() -> None:
@@ -140,7 +167,7 @@ SETTINGS = settings(max_examples=300, deadline=None,
 def test_theorem1_holds_under_occlusion(case, mode) -> None:
     """Assumptions 1)-4) with an occluded blocker of (j, m) => G_sigma connected."""
     p, x, ob, yaws = case
-    _, n_rays, _ = mode
+    _, n_rays, circles = mode
     # Theorem 1's assumptions
     assume(is_connected(_g_n(x, ob, p)))
     assume(pairwise(x)[np.triu_indices(len(x), 1)].min() >= p.d_c)
@@ -156,7 +183,7 @@ def test_theorem1_holds_under_occlusion(case, mode) -> None:
     body = (x - x[0]) @ rotation(yaws[0])
     seen = [point_segment_distance(q, body[1], body[2]) for q in obs.obstacle_points]
     assume(min(seen, default=np.inf) >= p.d_l)
-    keep = keep_matrix(x, yaws, ob, p, n_rays)
+    keep = _keep(x, yaws, ob, p, n_rays, circles)
     assert is_connected(keep & keep.T), (
         f"G_sigma disconnected: x={x.tolist()}, circles={ob.circles.tolist()}, "
         f"yaws={yaws.tolist()}, n_rays={n_rays}, keep={keep.astype(int).tolist()}")

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 from lf_nav.core.leader import arc_length_of
@@ -87,7 +87,7 @@ def test_lone_leader_passes_the_sec6_l_corridor() -> None:
 
 @st.composite
 def clear_paths(draw: st.DrawFn):
-    """A random polyline (2-5 turns of up to 150 deg) and circles > d_o + 1 mm from it."""
+    """A random polyline (2-5 turns of 20-150 deg) and circles off its segments' sides."""
     k = draw(st.integers(2, 5))
     heading = draw(st.floats(-math.pi, math.pi))
     pts = [np.zeros(2)]
@@ -101,24 +101,24 @@ def clear_paths(draw: st.DrawFn):
     circles = []
     for _ in range(draw(st.integers(2, 8))):
         seg = draw(st.integers(0, k - 1))
-        f = draw(st.floats(0.0, 1.0))
-        base = path[seg] + f * (path[seg + 1] - path[seg])
-        ang = draw(st.floats(-math.pi, math.pi))
+        f = draw(st.floats(0.1, 0.9))
+        t = path[seg + 1] - path[seg]
+        normal = np.array([-t[1], t[0]]) / np.linalg.norm(t) * draw(st.sampled_from([-1, 1]))
         r = draw(st.floats(0.01, 0.3))
         gap = draw(st.floats(0.101, 0.3))
-        circles.append([*(base + (gap + r) * np.array([math.cos(ang), math.sin(ang)])), r])
+        circles.append([*(path[seg] + f * t + (gap + r) * normal), r])
     return path, np.array(circles)
 
 
-@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=25, deadline=None,
+          suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
 @given(case=clear_paths())
 def test_lone_leader_never_deadlocks_on_a_clear_path(case) -> None:
     """Path clear of obstacles by more than d_o, no neighbours: the leader reaches the end."""
     path, circles = case
     clear = segments_obstacle_distance(path[:-1], path[1:],              # exact
                                        make_obstacles(circles, np.zeros((0, 2, 2))))
-    if clear.min() <= 0.1005:      # a circle placed near one segment came close to another
-        return
+    assume(clear.min() > 0.1005)   # a circle placed beside one segment may cut another
     total = float(np.sum(np.linalg.norm(np.diff(path, axis=0), axis=1)))
     m = {"name": "clear_path", "params": "simulation",
          "robots": [{"name": "L", "x": 0.0, "y": 0.0, "yaw": 0.0}],

@@ -450,7 +450,9 @@ def summarize(study: str, rows: Sequence[dict[str, str]], labels: dict[str, str]
               f"{g4('min_fiedler')}; min robot distance {g4('min_robot_distance')} m; "
               f"min obstacle distance {g4('min_obstacle_distance')} m; "
               f"min LOS clearance {g4('min_los_clearance')} m",
-              f"violations (steps with one, per pair or robot; along every step): "
+              f"violations (steps with one, per pair or robot; "
+              + ("along every step" if t["along_step"] else "at x(k) only: older CSV rows")
+              + "): "
               f"d_c {viol['v_d_c']}, d_o {viol['v_d_o']}, d_n {viol['v_d_n']}, "
               f"los {viol['v_los']}",
               f"steps per run: mean {np.mean(steps):.0f}, max {max(steps)}; "

@@ -80,7 +80,10 @@ def segment_circle_dist(px: float, py: float, qx: float, qy: float, cx: float, c
 @njit(cache=True, inline="always", error_model="numpy")
 def point_triangle_dist(px: float, py: float, ax: float, ay: float, bx: float, by: float
                         ) -> float:
-    """Distance of the point p to the closed triangle co{0, a, b} [m] (0 inside it)."""
+    """Distance of the point p to the closed triangle co{0, a, b} [m] (0 inside it).
+
+    A degenerate triangle (0, a, b collinear) gives 0 for every point of its line: on the
+    safe side for `deactivated`, which never calls it so (it needs cross(a, b) != 0)."""
     c1 = ax * py - ay * px                      # cross(a - 0, p - 0)
     c2 = (bx - ax) * (py - ay) - (by - ay) * (px - ax)
     c3 = -bx * (py - by) + by * (px - bx)       # cross(0 - b, p - b)
@@ -1102,9 +1105,9 @@ def batch_inputs(x: np.ndarray, yaws: np.ndarray, circles: np.ndarray, segs: np.
                  u_max_leader: float):
     """Every robot's u_i (N, 2) [m; world frame] and keep matrix (N, N) for one step.
 
-    The per-robot path of the batch simulator and the ROS stack, fused: E_s (7)-(8) as
-    `sensing.sensing_graph`, each robot's `observe` (no obstacles for a robot farther than d_s
-    from all of them, as `lf_sim.model.batch.observations`), then `control_step` with the
+    The per-robot path of the ROS stack, fused: E_s (7)-(8) as `sensing.sensing_graph`, each
+    robot's `observe` (no obstacles for a robot farther than d_s from all of them: every ray,
+    d_s long, would miss), then `control_step` with the
     leader's body-frame direction ``v_leader`` (2,). Returns (status (N,), u, keep); status as
     `control_step` (0 = ok)."""
     n = x.shape[0]

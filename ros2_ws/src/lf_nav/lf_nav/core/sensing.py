@@ -225,8 +225,8 @@ def ray_cast(origin: NDArray[np.float64], obstacles: Obstacles, d_s: float,
         Also cast one ray at each point of `targeted_points(origin, obstacles, d_s, partners,
         reach, pair_len, pair_reach)` (the obstacle points the control law's critical points
         can be). Each such ray returns its first hit, like any other ray: the target itself,
-        or the boundary point that occludes it. Off here by default (plain evenly spaced rays); `observe`
-        turns it on.
+        or the boundary point that occludes it. Off here by default (plain evenly spaced
+        rays); `observe` turns it on.
     partners, reach, pair_len, pair_reach
         See `targeted_points` (only used with ``targeted``).
 

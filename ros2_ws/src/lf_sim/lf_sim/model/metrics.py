@@ -52,7 +52,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from lf_nav.core.graph import fiedler_value, sigma_graph
-from lf_nav.core.sensing import Obstacles, segments_obstacle_distance
+from lf_nav.core.sensing import Obstacles
 from lf_sim.model.along_step import step_extremes
 
 TOL = 1e-9
@@ -63,10 +63,6 @@ METRIC_KEYS = ("outcome", "steps", "min_fiedler", "min_robot_distance", "min_obs
                "min_los_clearance", "violations", "along_step")
 VIOLATION_KEYS = ("d_c", "d_o", "d_n", "los")
 SERIES_KEYS = ("fiedler", "min_robot_distance", "min_obstacle_distance", "min_los_clearance")
-
-def _has_obstacles(obstacles: Obstacles) -> bool:
-    return len(obstacles.circles) + len(obstacles.segments) > 0
-
 
 def preserved_links(sigma: NDArray[np.bool_]) -> NDArray[np.int64]:
     """Pairs (L, 2) i < j of the preserved graph G_sigma (an (N, N) bool adjacency)."""
@@ -80,17 +76,6 @@ def pair_indices(n: int) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
     """The pairs (i, j), i < j, in the order of :attr:`StepCheck.robot_distance`."""
     i, j = np.triu_indices(n, k=1)
     return i.astype(np.int64), j.astype(np.int64)
-
-
-def links_clearance(p: NDArray[np.float64], q: NDArray[np.float64],
-                    obstacles: Obstacles) -> NDArray[np.float64]:
-    """Clearance [m] of each segment L(p_k, q_k), (K, 2) each, to the obstacles: (K,).
-
-    The vectorized form of ``lf_nav.core.sensing.segment_obstacle_distance`` (the same core
-    geometry functions, all links in one call). For p = x_i(k), q = x_i(k+1) it is the
-    distance of the step P_i(k) to the obstacles.
-    """
-    return segments_obstacle_distance(p, q, obstacles)
 
 
 @dataclass(frozen=True)
