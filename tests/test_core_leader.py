@@ -125,3 +125,12 @@ def test_arc_lengths_of_is_arc_length_of_per_point_and_brute_force(seed: int, k:
     for p, a in zip(pts, arcs):                             # the point at arc a is closest
         d_min = np.linalg.norm(dense - p, axis=1).min()
         assert abs(np.linalg.norm(point_at_arc_length(path, a) - p) - d_min) < 1e-3, (seed, p)
+
+
+def test_vertex_tolerance_is_the_actuation_resolution() -> None:
+    """3.7e-5 m before the vertex (where the ROS demo's leader once stalled): model (1) takes
+    the 3.7e-5 m step; with a 1 mm tolerance the vertex counts as reached and the leader turns."""
+    pos = L_PATH - [1.0 - 3.7e-5, 0.0]
+    assert_allclose(leader_direction(pos, SIM), [3.7e-5, 0.0], atol=1e-15)
+    v = leader_direction(pos, SIM, vertex_tolerance=1e-3)
+    assert v[1] > 0.99 * SIM.u_max_leader and abs(v[0]) < 1e-3 * SIM.u_max_leader

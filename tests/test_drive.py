@@ -272,3 +272,39 @@ def test_catch_ups_within_the_declared_latency_keep_the_prefix(length, angle, ya
     traj, cmds, base, _ = run_period_catch_up(u, yaw0, period, dt, gaps, delay_ticks,
                                               (delay_ticks + max_gap) * dt, limits)
     check_prefix(u, yaw0, traj, cmds, base, tol)
+
+
+def _leader_on_the_base(vertex_tolerance: float, steps: int = 900) -> float:
+    """A lone Sec. VI leader on an L path whose steps are executed as the drive executes them:
+    not at all below min_segment, else arriving arrive_tolerance short and off by the heading
+    tolerance. Returns the leader's final arc length [m] (the path is 2 m long)."""
+    from lf_nav.core.controller import compute_input
+    from lf_nav.core.leader import arc_length_of, path_to_body
+    from lf_nav.core.observation import LocalObservation
+    from lf_nav.core.params import PRESETS
+
+    p, lim = PRESETS["experiment"], drive.DriveLimits()
+    path = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0]])
+    x, yaw = np.array([0.013, 0.0]), 0.0
+    for k in range(steps):
+        u = compute_input(LocalObservation(), p, path_body=path_to_body(path, x, yaw),
+                          vertex_tolerance=vertex_tolerance).u
+        length = float(np.hypot(*u))
+        if length < lim.min_segment:
+            continue                                          # not executed
+        heading = yaw + math.atan2(u[1], u[0]) + (lim.heading_tolerance if k % 2 else
+                                                  -lim.heading_tolerance)
+        travel = length - lim.arrive_tolerance
+        x = x + travel * np.array([math.cos(heading), math.sin(heading)])
+        yaw = heading
+    return arc_length_of(x, path)
+
+
+def test_leader_passes_a_corner_on_the_kobuki_drive():
+    """With the drive's vertex tolerance the leader turns at the vertex and reaches the end;
+    with model (1)'s 1e-9 m it would creep at the vertex for ever (the demo's stall)."""
+    lim = drive.DriveLimits()
+    tol = drive.vertex_tolerance(lim, 0.04 * 2 / 3)
+    assert tol > lim.min_segment + lim.arrive_tolerance
+    assert _leader_on_the_base(tol) > 1.95
+    assert _leader_on_the_base(1e-9) < 1.0 + 1e-3

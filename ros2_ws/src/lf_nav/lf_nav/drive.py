@@ -155,6 +155,19 @@ class TrackerState:
     phase: str
 
 
+def vertex_tolerance(limits: DriveLimits, u_max_leader: float) -> float:
+    """The leader's vertex tolerance on this base [m] (`lf_nav.core.leader.leader_direction`).
+
+    The drive does not execute a segment shorter than ``min_segment`` and ends a straight drive
+    within ``arrive_tolerance`` of its target, off its line by at most the heading tolerance
+    times the step: a leader left closer than that to a path vertex could not reach it, and
+    would creep at it for ever. Twice the sum, so that where a step towards the vertex ends
+    counts as reached.
+    """
+    return 2.0 * (limits.min_segment + limits.arrive_tolerance
+                  + math.sin(limits.heading_tolerance) * u_max_leader)
+
+
 def wrap_angle(angle: float) -> float:
     """Return `angle` wrapped to [-pi, pi) [rad]."""
     return (angle + math.pi) % (2.0 * math.pi) - math.pi

@@ -22,7 +22,7 @@ from numpy.typing import NDArray
 
 from . import _kernels
 from .geometry import ROUNDOFF
-from .leader import leader_direction, path_to_body
+from .leader import VERTEX_TOL, leader_direction, path_to_body
 from .observation import LocalObservation
 from .params import Params
 from .sensing import LOS_ROUNDOFF, Obstacles, los_reach
@@ -83,7 +83,8 @@ def _checked(value: object, cols: int, name: str, min_rows: int = 0) -> NDArray[
 
 def compute_input(obs: LocalObservation, params: Params, *, path_body: NDArray[np.float64]
                   | None = None, deactivation: bool = True,
-                  use_circles: bool = False) -> ControlResult:
+                  use_circles: bool = False, vertex_tolerance: float = VERTEX_TOL
+                  ) -> ControlResult:
     """Return robot i's input for this step from its local observation.
 
     Parameters
@@ -100,6 +101,9 @@ def compute_input(obs: LocalObservation, params: Params, *, path_body: NDArray[n
         If True, u_bar_obs uses Appendix D (104)-(108) for ``obs.obstacle_circles`` and (44)
         only for the detected points that do not lie on one of those circles. The potentials
         (28)-(29), (31) and the LOS bound always use the points O_i.
+    vertex_tolerance : float
+        The leader's: a path vertex closer than this [m] counts as reached
+        (`leader.leader_direction`; the default suits model (1)).
 
     Returns
     -------
@@ -116,7 +120,7 @@ def compute_input(obs: LocalObservation, params: Params, *, path_body: NDArray[n
     p = params
     if path_body is not None:
         path = _checked(path_body, 2, "path_body", min_rows=1)
-        v_leader, limit = leader_direction(path, p), p.u_max_leader
+        v_leader, limit = leader_direction(path, p, vertex_tolerance), p.u_max_leader
     else:
         v_leader, limit = np.zeros(0), p.u_max
     if use_circles:

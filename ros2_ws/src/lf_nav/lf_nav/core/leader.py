@@ -7,9 +7,12 @@ end of the path). Its direction is v = min(u_max_leader, ||c||) c / ||c|| for th
 (body frame): never a step past the carrot, so the leader reaches each vertex on the path and
 turns there instead of cutting the corner (pure pursuit with an unclamped carrot cuts a 90 deg
 corner by 0.061 m at a 0.2 m lookahead, which brings the leader within d_o of the Fig. 6
-inside-corner obstacles, placed eta from the path, and deadlocks it). A vertex within
-`VERTEX_TOL` of the leader counts as reached (the carrot moves on to the next segment), so a
-bounded approach cannot creep towards it for ever. v = 0 once s* reaches the end of the path.
+inside-corner obstacles, placed eta from the path, and deadlocks it). A vertex closer to the
+leader than the actuation's resolution counts as reached (the carrot moves on to the next
+segment), so the leader cannot creep towards it for ever: `VERTEX_TOL` = 1e-9 m for model (1),
+which executes every step exactly; a base that cannot execute steps below some length (the
+controller node's rotate-then-drive, `lf_nav.drive.vertex_tolerance`) passes its own, larger
+``vertex_tolerance``, and then cuts a corner by at most that much. v = 0 once s* reaches the end of the path.
 The magnitude is then bounded by the same (36)-(50) as for the followers (Sec. IV-C), with
 u_max_leader in (49). On the path, the leader moves along it: its direction only turns at the
 vertices, and it never leaves the path by more than it started off it.
@@ -95,7 +98,9 @@ def point_at_arc_length(path: F, s: float) -> F:
 
 _SMALL_PATH = 32
 
-#: A vertex closer than this to the leader [m] is reached: the carrot moves past it.
+#: A vertex closer than this to the leader [m] is reached: the carrot moves past it. The
+#: default suits model (1), whose steps land exactly; see `leader_direction`'s
+#: ``vertex_tolerance``.
 VERTEX_TOL = 1e-9
 
 
@@ -105,7 +110,8 @@ def _carrot_arc(s_star: float, s0: list[float] | F, lookahead: float) -> float:
     return min(s_star + lookahead, float(s0[k]))
 
 
-def _direction_small(path: list[list[float]], lookahead: float) -> tuple[float, float] | None:
+def _direction_small(path: list[list[float]], lookahead: float, vertex_tol: float
+                     ) -> tuple[float, float] | None:
     """Plain-Python projection + clamped carrot for short polylines (same rules as numpy)."""
     best_d, best_s, total = math.inf, 0.0, 0.0
     segs = []
@@ -136,12 +142,12 @@ def _direction_small(path: list[list[float]], lookahead: float) -> tuple[float, 
 
     s_c = _carrot_arc(best_s, s0, lookahead)
     cx, cy = point(s_c)
-    if math.hypot(cx, cy) <= VERTEX_TOL and s_c < total - _TIE:     # vertex reached: turn
+    if math.hypot(cx, cy) <= vertex_tol and s_c < total - _TIE:     # vertex reached: turn
         cx, cy = point(_carrot_arc(s_c, s0, lookahead))
     return cx, cy
 
 
-def leader_direction(path_body: F, params: Params) -> F:
+def leader_direction(path_body: F, params: Params, vertex_tolerance: float = VERTEX_TOL) -> F:
     """Return the leader's v (2,) [m; body frame]: towards the carrot, at most u_max_leader.
 
     Parameters
@@ -150,6 +156,9 @@ def leader_direction(path_body: F, params: Params) -> F:
         Target path in the leader's body frame (the leader is the origin) [m].
     params : Params
         Uses leader_lookahead and u_max_leader.
+    vertex_tolerance : float
+        A vertex closer than this [m] counts as reached: the resolution of the actuation
+        (`VERTEX_TOL` for model (1); `lf_nav.drive.vertex_tolerance` for the Kobuki drive).
 
     Returns
     -------
@@ -161,7 +170,7 @@ def leader_direction(path_body: F, params: Params) -> F:
     if path.shape[0] < 2:
         return np.zeros(2)
     if path.shape[0] <= _SMALL_PATH:
-        tgt = _direction_small(path.tolist(), params.leader_lookahead)
+        tgt = _direction_small(path.tolist(), params.leader_lookahead, vertex_tolerance)
         if tgt is None:
             return np.zeros(2)
         tx, ty = tgt
@@ -174,7 +183,7 @@ def leader_direction(path_body: F, params: Params) -> F:
             return np.zeros(2)
         s_c = _carrot_arc(s_star, s0, params.leader_lookahead)
         c = _point_at(*geo, s_c)
-        if math.hypot(c[0], c[1]) <= VERTEX_TOL and s_c < total - _TIE:
+        if math.hypot(c[0], c[1]) <= vertex_tolerance and s_c < total - _TIE:
             c = _point_at(*geo, _carrot_arc(s_c, s0, params.leader_lookahead))
         tx, ty = float(c[0]), float(c[1])
     dist = math.hypot(tx, ty)

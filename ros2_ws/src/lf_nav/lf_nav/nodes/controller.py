@@ -356,7 +356,9 @@ class Controller(Node):
                          if self._leader else None)
             result = compute_input(obs, self._params, path_body=path_body,
                                    deactivation=self._deactivation,
-                                   use_circles=self._use_circles)
+                                   use_circles=self._use_circles,
+                                   vertex_tolerance=drive.vertex_tolerance(
+                                       self._limits, self._params.u_max_leader))
         except conv.ObservationError as exc:
             return self._stop(f"observation rejected: {exc.reason}")
         except (ValueError, FloatingPointError) as exc:
