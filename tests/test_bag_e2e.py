@@ -54,10 +54,15 @@ def test_stack_bag_opens_in_rosbags_with_only_its_embedded_definitions(stack_run
     status = json.loads((stack_run / "status.json").read_text())
     store = typestore_from_bag(bag)
     counts: dict[str, int] = {}
+    stamps: dict[str, set] = {}                 # distinct header / clock stamps per topic
     with Reader(bag) as reader:
         for conn, _, data in reader.messages():
-            store.deserialize_cdr(data, conn.msgtype)
+            msg = store.deserialize_cdr(data, conn.msgtype)
             counts[conn.topic] = counts.get(conn.topic, 0) + 1
+            t = msg.clock if conn.topic == "/clock" else getattr(msg, "header", None)
+            t = getattr(t, "stamp", t)
+            if t is not None:
+                stamps.setdefault(conn.topic, set()).add((t.sec, t.nanosec))
         types = {c.topic: c.msgtype for c in reader.connections}
     info = read_metadata(bag)
     assert sum(counts.values()) == info["message_count"]
@@ -69,9 +74,11 @@ def test_stack_bag_opens_in_rosbags_with_only_its_embedded_definitions(stack_run
         assert types[f"/{robot}/observation"] == "lf_msgs/msg/LocalObservation"
         assert types[f"/{robot}/control_state"] == "lf_msgs/msg/ControlState"
         # every ground truth the simulator published is in the bag (lockstep: nothing may be
-        # missed): the states at 0, 1, 2, ... ground-truth periods up to the final state
-        assert counts[f"/{robot}/ground_truth"] == status["ticks"] // gt_ticks + 1
-    assert counts["/clock"] == counts["/robot_1/ground_truth"]
+        # missed): the states at 0, 1, 2, ... ground-truth periods up to the final state. A
+        # lockstep wait longer than republish_after (a loaded machine) republishes the current
+        # state, so a stamp may be recorded twice: count distinct stamps.
+        assert len(stamps[f"/{robot}/ground_truth"]) == status["ticks"] // gt_ticks + 1
+    assert stamps["/clock"] == stamps["/robot_1/ground_truth"]
 
 
 def test_stack_bag_decodes_in_mcap_ros2(stack_run):
