@@ -91,3 +91,11 @@ def test_contacts():
     assert inside.tolist() == [True, False, True]
     assert obstacle_contacts(np.array([0.5, 0.1, 1.0]), np.array([True, False, False]),
                              0.175).tolist() == [0, 1]
+
+
+def test_kobuki_limits_are_defined_once():
+    """The simulator's base model, the controller's drive and their defaults: one definition."""
+    from lf_nav.drive import KOBUKI, DriveLimits
+    d = DriveLimits()
+    for name in ("v_max", "w_max", "a_max", "alpha_max"):
+        assert getattr(LIM, name) == getattr(d, name) == getattr(KOBUKI, name), name

@@ -26,6 +26,7 @@ from visualization_msgs.msg import MarkerArray  # noqa: E402
 from lf_nav import conversions as conv  # noqa: E402
 from lf_nav.core import PRESETS, LocalObservation, compute_input, params_from_mapping  # noqa
 from lf_nav.core.leader import path_to_body  # noqa: E402
+from lf_nav.drive import KOBUKI  # noqa: E402
 from lf_nav.core.params import PARAMETER_TABLE, ParameterError  # noqa: E402
 from lf_nav.nodes.controller import QOS, Controller  # noqa: E402
 from ros_helpers import spin_until  # noqa: E402
@@ -37,14 +38,15 @@ NEIGHBOUR = np.array([[0.3, 0.85]])   # left-ahead, beyond d_r: the follower mov
 
 
 class Base:
-    """Unicycle behind Kobuki's limiter (a_max 0.3, alpha_max 3.5), semi-implicit Euler."""
+    """Unicycle behind Kobuki's limiter (`drive.KOBUKI`), semi-implicit Euler."""
 
     def __init__(self, yaw: float = 0.0) -> None:
         self.xy, self.yaw, self.v, self.w = np.zeros(2), yaw, 0.0, 0.0
 
     def tick(self, cmd: Twist) -> None:
-        self.v += float(np.clip(cmd.linear.x - self.v, -0.3 * DT, 0.3 * DT))
-        self.w += float(np.clip(cmd.angular.z - self.w, -3.5 * DT, 3.5 * DT))
+        a, alpha = KOBUKI.a_max * DT, KOBUKI.alpha_max * DT
+        self.v += float(np.clip(cmd.linear.x - self.v, -a, a))
+        self.w += float(np.clip(cmd.angular.z - self.w, -alpha, alpha))
         mid = self.yaw + 0.5 * self.w * DT
         self.xy = self.xy + self.v * DT * np.array([math.cos(mid), math.sin(mid)])
         self.yaw += self.w * DT

@@ -34,10 +34,26 @@ import numpy as np
 from numpy.typing import NDArray
 
 __all__ = [
-    "DriveLimits", "Segment", "DriveCommand", "TrackerState", "ROTATE", "DRIVE", "DONE",
-    "plan_segment", "start", "step", "brake_speed", "wrap_angle", "free_running_lag",
-    "lockstep_lag",
+    "KOBUKI", "BaseLimits", "DriveLimits", "Segment", "DriveCommand", "TrackerState", "ROTATE",
+    "DRIVE", "DONE", "plan_segment", "start", "step", "brake_speed", "wrap_angle",
+    "free_running_lag", "lockstep_lag", "vertex_tolerance",
 ]
+
+
+@dataclass(frozen=True)
+class BaseLimits:
+    """Speed and acceleration limits of a differential-drive base."""
+
+    v_max: float      #: linear speed [m/s]
+    w_max: float      #: yaw rate [rad/s]
+    a_max: float      #: linear acceleration of the base's velocity smoother [m/s^2]
+    alpha_max: float  #: angular acceleration of the base's velocity smoother [rad/s^2]
+
+
+#: The Kobuki's limits (its velocity smoother's defaults): the one definition behind the drive's
+#: `DriveLimits`, the simulator's base model (`lf_sim.kinematics.KobukiLimits`) and both nodes'
+#: parameter defaults.
+KOBUKI = BaseLimits(v_max=0.7, w_max=math.pi, a_max=0.3, alpha_max=3.5)
 
 #: Tracker phases: rotating in place, driving straight, finished (at rest).
 ROTATE, DRIVE, DONE = "rotate", "drive", "done"
@@ -73,10 +89,10 @@ class DriveLimits:
         |w| below which the robot counts as at rest [rad/s].
     """
 
-    v_max: float = 0.7
-    w_max: float = math.pi
-    a_max: float = 0.3
-    alpha_max: float = 3.5
+    v_max: float = KOBUKI.v_max
+    w_max: float = KOBUKI.w_max
+    a_max: float = KOBUKI.a_max
+    alpha_max: float = KOBUKI.alpha_max
     heading_tolerance: float = 0.01
     kp_heading: float = 10.0
     brake_fraction: float = 0.8

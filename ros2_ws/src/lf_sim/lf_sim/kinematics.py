@@ -25,6 +25,8 @@ from typing import Sequence
 import numpy as np
 from numpy.typing import NDArray
 
+from lf_nav.drive import KOBUKI
+
 __all__ = [
     "KobukiLimits", "UnicycleState", "step", "pairwise_distances", "robot_contacts",
     "points_inside_obstacles", "obstacle_contacts", "world_to_odom",
@@ -51,10 +53,10 @@ class KobukiLimits:
         Angular acceleration limit [rad/s^2] (Kobuki velocity smoother: 3.5); inf = none.
     """
 
-    v_max: float = 0.7
-    w_max: float = math.pi
-    a_max: float = 0.3
-    alpha_max: float = 3.5
+    v_max: float = KOBUKI.v_max
+    w_max: float = KOBUKI.w_max
+    a_max: float = KOBUKI.a_max
+    alpha_max: float = KOBUKI.alpha_max
 
     def __post_init__(self) -> None:
         """Check that every limit is > 0 (inf allowed for the accelerations)."""

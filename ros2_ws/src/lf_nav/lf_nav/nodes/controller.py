@@ -189,12 +189,14 @@ class Controller(Node):
                  "error|", "1/s", 1e-3, math.inf),
                 ("brake_fraction", 0.8, "fraction of a_max / alpha_max the braking plan uses "
                  "(margin for the base's limiter)", "-", 0.05, 1.0),
-                ("v_max", 0.7, "forward speed limit (Kobuki)", "m/s", 1e-3, math.inf),
-                ("w_max", math.pi, "yaw rate limit (Kobuki)", "rad/s", 1e-3, math.inf),
-                ("a_max", 0.3, "linear acceleration limit (Kobuki smoother)", "m/s^2", 1e-3,
+                ("v_max", drive.KOBUKI.v_max, "forward speed limit (Kobuki)", "m/s", 1e-3,
                  math.inf),
-                ("alpha_max", 3.5, "angular acceleration limit (Kobuki smoother)", "rad/s^2",
-                 1e-3, math.inf)):
+                ("w_max", drive.KOBUKI.w_max, "yaw rate limit (Kobuki)", "rad/s", 1e-3,
+                 math.inf),
+                ("a_max", drive.KOBUKI.a_max, "linear acceleration limit (Kobuki smoother)",
+                 "m/s^2", 1e-3, math.inf),
+                ("alpha_max", drive.KOBUKI.alpha_max, "angular acceleration limit (Kobuki "
+                 "smoother)", "rad/s^2", 1e-3, math.inf)):
             limits[name] = declare(self, name, default, descriptor(text, unit, lo, hi))
         try:
             self._limits = drive.DriveLimits(**limits)

@@ -46,6 +46,7 @@ from lf_nav.core.graph import is_connected
 from lf_nav.core.leader import arc_length_of
 from lf_nav.core.sensing import neighbor_graph, point_obstacle_distance, sensing_graph
 from lf_sim import conversions as conv
+from lf_nav.drive import KOBUKI
 from lf_sim.kinematics import (KOBUKI_DIAMETER, KobukiLimits, UnicycleState,
                                points_inside_obstacles, step, world_to_odom)
 from lf_sim.model.metrics import below, check_step, pair_indices, violated
@@ -222,13 +223,14 @@ class Simulator(Node):
                               'backlog is dropped. Each caught-up tick is a tick of command '
                               'latency for the controllers', lo=0.0, hi=10.0, unit='s')
         self.limits = KobukiLimits(
-            v_max=d(self, 'v_max', 0.7, 'linear speed limit', lo=1e-6, hi=100.0, unit='m/s'),
-            w_max=d(self, 'w_max', math.pi, 'angular speed limit', lo=1e-6, hi=100.0,
+            v_max=d(self, 'v_max', KOBUKI.v_max, 'linear speed limit', lo=1e-6, hi=100.0,
+                    unit='m/s'),
+            w_max=d(self, 'w_max', KOBUKI.w_max, 'angular speed limit', lo=1e-6, hi=100.0,
                     unit='rad/s'),
-            a_max=d(self, 'a_max', 0.3, 'linear acceleration limit (velocity smoother)',
-                    lo=1e-6, hi=math.inf, unit='m/s^2'),
-            alpha_max=d(self, 'alpha_max', 3.5, 'angular acceleration limit', lo=1e-6,
-                        hi=math.inf, unit='rad/s^2'))
+            a_max=d(self, 'a_max', KOBUKI.a_max, 'linear acceleration limit (velocity '
+                    'smoother)', lo=1e-6, hi=math.inf, unit='m/s^2'),
+            alpha_max=d(self, 'alpha_max', KOBUKI.alpha_max, 'angular acceleration limit',
+                        lo=1e-6, hi=math.inf, unit='rad/s^2'))
         self.cmd_timeout_ns = int(round(_NS * d(
             self, 'cmd_vel_timeout', 0.6, 'a robot without cmd_vel for this long stops '
             '(sim time)', lo=0.0, hi=1e6, unit='s')))
