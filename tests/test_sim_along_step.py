@@ -202,14 +202,19 @@ def random_obstacles(rng: np.random.Generator) -> Obstacles:
     return Obstacles(circles=circles, segments=rng.uniform(-1.5, 1.5, (n_s, 2, 2)))
 
 
+def dense_separation(x0: np.ndarray, x1: np.ndarray) -> np.ndarray:
+    """||p_0(lambda) - p_1(lambda)|| on the dense lambda grid, robots 0 and 1 moving together."""
+    lam = lam_grid()[:, None]
+    return np.linalg.norm((x0[0] - x0[1]) + lam * ((x1[0] - x1[1]) - (x0[0] - x0[1])), axis=1)
+
+
 @PROP
 @given(SEEDS)
 def test_robot_distance_is_the_minimum_of_the_quadratic(seed):
     rng = np.random.default_rng(seed)
     x0, x1 = random_step(rng, 2)
     got = check_step(x0, None, NONE, x1).robot_distance[0]
-    lam = lam_grid()[:, None]
-    dense = np.linalg.norm((x0[0] - x0[1]) + lam * ((x1[0] - x1[1]) - (x0[0] - x0[1])), axis=1)
+    dense = dense_separation(x0, x1)
     slack = np.linalg.norm((x1[0] - x1[1]) - (x0[0] - x0[1])) / (2 * DENSE)
     assert dense.min() - slack - 1e-12 <= got <= dense.min() + 1e-12, (seed, got, dense.min())
 
@@ -240,8 +245,7 @@ def test_link_length_is_the_dense_maximum(seed):
     rng = np.random.default_rng(seed)
     x0, x1 = random_step(rng, 2)
     got = check_step(x0, PAIR, NONE, x1).link_length[0]
-    lam = lam_grid()[:, None]
-    dense = np.linalg.norm((x0[0] - x0[1]) + lam * ((x1[0] - x1[1]) - (x0[0] - x0[1])), axis=1)
+    dense = dense_separation(x0, x1)
     assert got == pytest.approx(dense.max(), abs=1e-12)
 
 
