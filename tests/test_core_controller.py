@@ -54,8 +54,11 @@ def test_malformed_input_raises_naming_the_field(field, obs, path) -> None:
 
 def test_circles_mode_validates_and_uses_appendix_d() -> None:
     bad = LocalObservation(obstacle_circles=np.array([[1.0, 0.0, np.nan]]))
-    with pytest.raises(ValueError, match="obstacle_circles"):
+    with pytest.raises(ValueError, match="obstacle_circles contains NaN"):
         compute_input(bad, SIM, use_circles=True)
+    flat = LocalObservation(obstacle_circles=np.array([[1.0, 0.0, 0.0]]))
+    with pytest.raises(ValueError, match=r"obstacle_circles radii must be > 0"):
+        compute_input(flat, SIM, use_circles=True)
     path = np.array([[0.0, 0.0], [5.0, 0.0]])
     circ = LocalObservation(obstacle_circles=np.array([[0.6, 0.0, 0.495]]))
     res = compute_input(circ, SIM, path_body=path, use_circles=True)

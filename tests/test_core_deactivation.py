@@ -7,7 +7,8 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from core_helpers import EXP, SIM, pairwise, random_connected_config
-from lf_nav.core.deactivation import in_T, in_T_bar, preserved_neighbors
+from core_oracles import in_T, in_T_bar
+from lf_nav.core.deactivation import preserved_neighbors
 from lf_nav.core.geometry import rotation
 from lf_nav.core.graph import asymmetry_count, is_connected, keep_matrix
 from lf_nav.core.sensing import Obstacles

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from lf_nav.core.controller import compute_input, group_inputs
-from lf_nav.core.leader import path_to_body
+from lf_nav.core.leader import arc_lengths_of, path_to_body
 from lf_nav.core.sensing import Obstacles, observe_from, point_obstacle_distance, sensing_graph
 from lf_sim.model.batch import simulate
 from lf_sim.model.envgen import Fig6Spec, fig6_world
@@ -55,11 +55,14 @@ def test_group_inputs_equals_the_node_path_on_recorded_states(circles: bool,
         for yaws in yaw_sets:
             x = run.positions[k]
             u0, k0 = _node_path(world, x, yaws, deactivation)
-            u1, k1 = group_inputs(x, yaws, world.obstacles, world.params, leader=world.leader,
-                                  path_world=world.path, n_rays=world.n_rays,
-                                  use_circles=circles, deactivation=deactivation)
+            u1, k1, x1, arc1 = group_inputs(
+                x, yaws, world.obstacles, world.params, leader=world.leader,
+                path_world=world.path, n_rays=world.n_rays, use_circles=circles,
+                deactivation=deactivation)
             assert np.array_equal(k0, k1), f"keep differs at step {k}"
             assert np.array_equal(u0, u1), f"u differs at step {k}: {np.abs(u0 - u1).max()}"
+            assert np.array_equal(x1, x + u0), f"x(k + 1) != x(k) + u(k) at step {k}"
+            assert np.array_equal(arc1, arc_lengths_of(x, world.path)), f"arc at step {k}"
             checked += 1
     assert checked >= 60
 

@@ -18,7 +18,7 @@ from hypothesis import strategies as st
 
 from core_helpers import SIM, pairwise
 from lf_nav.core.controller import group_inputs
-from lf_nav.core.deactivation import in_T
+from core_oracles import in_T
 from lf_nav.core.geometry import point_segment_distance, rotation
 from lf_nav.core.graph import is_connected, keep_matrix
 from lf_nav.core.params import Params

@@ -12,7 +12,7 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from core_helpers import EXP, SIM, pairwise, with_
-from lf_nav.core.deactivation import in_T, in_T_bar, triple_geometry
+from core_oracles import in_T, in_T_bar, triple_geometry
 from lf_nav.core.params import (PARAMETER_TABLE, PRESETS, ParameterError, Params, check,
                                 params_from_mapping, validate)
 
@@ -344,3 +344,18 @@ def test_occlusion_rule_iff_a_point_near_a_neighbour_segment_is_beyond_d_s(d_n, 
     r_q = np.linalg.norm(q, axis=1)
     assert r_q.max() <= d_n + p.d_l + 1e-12
     assert ("theorem1.occlusion" in rules(p)) == bool(np.any(r_q > p.d_s))
+
+
+def test_kernel_record_holds_every_parameter_once() -> None:
+    """`Params.kernel`: the one typed record the compiled kernels read, built once per Params."""
+    from lf_nav.core.params import KERNEL_DTYPE
+    for p in PRESETS.values():
+        rec = p.kernel
+        assert rec.dtype == KERNEL_DTYPE and rec.shape == (1,)
+        assert rec is p.kernel                                   # built once
+        assert not rec.flags.writeable
+        for f in dataclasses.fields(p):
+            assert rec[f.name][0] == getattr(p, f.name), f.name
+        assert rec["los_reach"][0] == max(p.d_o, p.d_lr) == p.los_reach
+        q = dataclasses.replace(p, d_o=p.d_o * 0.9)
+        assert q.kernel["d_o"][0] == q.d_o and p.kernel["d_o"][0] == p.d_o

@@ -9,6 +9,7 @@ from hypothesis import strategies as st
 from numpy.testing import assert_allclose
 
 from core_helpers import EXP, SIM, central_gradient
+import core_oracles as orc
 from lf_nav.core import potentials as pt
 from lf_nav.core.geometry import phi_norm
 
@@ -18,12 +19,12 @@ PAR = st.sampled_from([SIM, EXP])
 
 def test_fig2_phi_col_shape() -> None:
     p = SIM
-    assert_allclose(pt.phi_col(p.d_c, p), p.kappa1, rtol=1e-12)
-    assert_allclose(pt.phi_col(p.d_n, p), p.kappa2, rtol=1e-12)
-    assert_allclose(pt.phi_col(p.d_r, p), 0.0, atol=1e-15)
+    assert_allclose(orc.phi_col(p.d_c, p), p.kappa1, rtol=1e-12)
+    assert_allclose(orc.phi_col(p.d_n, p), p.kappa2, rtol=1e-12)
+    assert_allclose(orc.phi_col(p.d_r, p), 0.0, atol=1e-15)
     assert_allclose(pt.dphi_col(p.d_r, p), 0.0, atol=1e-12)
     z = np.linspace(p.d_c, p.d_n, 2001)
-    f = pt.phi_col(z, p)
+    f = orc.phi_col(z, p)
     k = int(np.argmin(f))
     assert abs(z[k] - p.d_r) <= 1e-3, z[k]
     assert np.all(np.diff(f[: k + 1]) < 0) and np.all(np.diff(f[k:]) > 0), "not monotone"
@@ -33,7 +34,7 @@ def test_fig2_phi_col_shape() -> None:
 @pytest.mark.parametrize("name", ["obs", "los"])
 def test_fig3_barrier_shapes(name: str) -> None:
     p = SIM
-    f, d0, dr = (pt.phi_obs, p.d_o, p.d_or) if name == "obs" else (pt.phi_los, p.d_l, p.d_lr)
+    f, d0, dr = (orc.phi_obs, p.d_o, p.d_or) if name == "obs" else (orc.phi_los, p.d_l, p.d_lr)
     top = 0.5 * (1 / p.delta - 1 / (1 + p.delta)) ** 2
     assert_allclose(f(d0, p), top, rtol=1e-12)
     assert f(dr, p) == 0.0 and f(dr + 1.0, p) == 0.0
@@ -44,19 +45,19 @@ def test_fig3_barrier_shapes(name: str) -> None:
 
 def test_phi_coh_only_beyond_d_n_and_without_obstacles() -> None:
     p = SIM
-    assert pt.phi_coh(1.5, p) == pytest.approx(0.125)
-    assert pt.phi_coh(0.9, p) == 0.0
-    assert pt.phi_coh(1.5, p, obstacles_detected=True) == 0.0
+    assert orc.phi_coh(1.5, p) == pytest.approx(0.125)
+    assert orc.phi_coh(0.9, p) == 0.0
+    assert orc.phi_coh(1.5, p, obstacles_detected=True) == 0.0
 
 
 @FD
 @given(p=PAR, u=st.floats(0.02, 0.98))
 def test_scalar_derivatives_match_central_differences(p, u: float) -> None:
     h = 1e-7
-    for f, df, lo, hi in [(pt.phi_col, pt.dphi_col, p.d_c, p.d_n),
-                          (pt.phi_obs, pt.dphi_obs, p.d_o, p.d_or),
-                          (pt.phi_los, pt.dphi_los, p.d_l, p.d_lr),
-                          (pt.phi_coh, pt.dphi_coh, p.d_n, p.d_n + 1.0)]:
+    for f, df, lo, hi in [(orc.phi_col, pt.dphi_col, p.d_c, p.d_n),
+                          (orc.phi_obs, pt.dphi_obs, p.d_o, p.d_or),
+                          (orc.phi_los, pt.dphi_los, p.d_l, p.d_lr),
+                          (orc.phi_coh, orc.dphi_coh, p.d_n, p.d_n + 1.0)]:
         z = lo + u * (hi - lo)
         fd = (f(z + h, p) - f(z - h, p)) / (2 * h)
         assert_allclose(df(z, p), fd, rtol=1e-5, atol=1e-6 * max(1.0, abs(fd)),
@@ -74,12 +75,12 @@ def test_gradients_of_psi_match_central_differences(p, seed: int) -> None:
     x_i = rng.uniform(-0.1, 0.1, 2)
     xs = x_i + np.array([_vec(rng.uniform(p.d_c + 0.02, p.d_n - 0.02), rng.uniform(0, 7))
                          for _ in range(3)])
-    g = pt.grad_psi_col(x_i, xs, p)
-    fd = central_gradient(lambda y: pt.psi_col(y, xs, p), x_i)
+    g = orc.grad_psi_col(x_i, xs, p)
+    fd = central_gradient(lambda y: orc.psi_col(y, xs, p), x_i)
     assert_allclose(g, fd, rtol=1e-5, atol=1e-5, err_msg="Psi_col")
 
     o = x_i + _vec(rng.uniform(p.d_o + 0.005, p.d_or), rng.uniform(0, 7))
-    fd = central_gradient(lambda y: pt.psi_obs(y, o, p), x_i)
+    fd = central_gradient(lambda y: orc.psi_obs(y, o, p), x_i)
     assert_allclose(pt.grad_psi_obs(x_i, o, p), fd, rtol=1e-5, atol=1e-5, err_msg="Psi_obs")
 
     x_j = xs[0]
@@ -87,14 +88,14 @@ def test_gradients_of_psi_match_central_differences(p, seed: int) -> None:
     line = x_j - x_i
     nrm = np.array([-line[1], line[0]]) / np.linalg.norm(line)
     o_l = x_i + t * line + off * nrm
-    fd = central_gradient(lambda y: pt.psi_los(y, x_j, o_l, p), x_i)
+    fd = central_gradient(lambda y: orc.psi_los(y, x_j, o_l, p), x_i)
     assert_allclose(pt.grad_psi_los(x_i, x_j, o_l, p), fd, rtol=1e-5, atol=1e-5,
                     err_msg="Psi_los")
 
     far = x_i + np.array([_vec(rng.uniform(p.d_n, p.d_s), rng.uniform(0, 7))
                           for _ in range(3)])
-    fd = central_gradient(lambda y: pt.psi_coh(y, far, p, False), x_i)
-    assert_allclose(pt.grad_psi_coh(x_i, far, p, False), fd, rtol=1e-5, atol=1e-6,
+    fd = central_gradient(lambda y: orc.psi_coh(y, far, p, False), x_i)
+    assert_allclose(orc.grad_psi_coh(x_i, far, p, False), fd, rtol=1e-5, atol=1e-6,
                     err_msg="Psi_coh")
 
 
@@ -123,13 +124,13 @@ def test_direction_is_minus_gradient_of_the_weighted_sum_26(p, seed: int,
         o_obs, tgt = None, None
 
     def psi(y):
-        total = p.c1 * pt.psi_col(y, xs, p)
+        total = p.c1 * orc.psi_col(y, xs, p)
         if o_obs is not None:
-            total += p.c2 * pt.psi_obs(y, o_obs, p)
+            total += p.c2 * orc.psi_obs(y, o_obs, p)
             if tgt is not None:
-                total += p.c3 * pt.psi_los(y, xs[tgt[0]], pts[tgt[1]], p)
+                total += p.c3 * orc.psi_los(y, xs[tgt[0]], pts[tgt[1]], p)
         else:
-            total += p.c4 * pt.psi_coh(y, robots, p, False)
+            total += p.c4 * orc.psi_coh(y, robots, p, False)
         return total
 
     fd = -central_gradient(psi, np.zeros(2), h=1e-7)

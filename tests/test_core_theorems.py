@@ -9,7 +9,7 @@ from hypothesis import strategies as st
 from core_helpers import (EXP, SIM, boundary_points, pairwise, random_connected_config,
                           random_obstacles, with_)
 from lf_nav.core.controller import compute_input
-from lf_nav.core.deactivation import in_T
+from core_oracles import in_T
 from lf_nav.core.geometry import point_segment_distance, rotation
 from lf_nav.core.graph import is_connected, keep_matrix
 from lf_nav.core.leader import path_to_body

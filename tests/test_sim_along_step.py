@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import math
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -352,12 +354,21 @@ def test_bag_resample_keeps_every_ground_truth_sample_between_grid_points():
     assert [len(b) for b in stamps.between] == [1, 0, 0]
 
 
-def test_core_distances_compiled_in_are_the_current_ones():
-    """numba caches along_step's kernels keyed on its own file; they are cached only while the
-    core scalar distances they compile in are unchanged (module docstring)."""
-    from lf_sim.model import along_step
-    assert along_step.core_source_hash() == along_step.CORE_SOURCE_HASH, (
-        "lf_nav.core._kernels' point_segment_dist / segment_segment_dist / segment_circle_dist "
-        "changed: check that lf_sim.model.along_step still computes (32)-(35) with them, then "
-        f"set CORE_SOURCE_HASH = {along_step.core_source_hash()!r} (this refreshes its cache)")
-    assert along_step._CACHE
+def test_compiled_cache_is_keyed_by_the_core_sources(tmp_path):
+    """numba stamps a cached kernel with its own file only; along_step's kernels compile in the
+    core's distances, so the cache directory must change with any edit of the core."""
+    import shutil
+
+    import numba
+
+    from lf_nav.core import _jit
+    core = Path(_jit.__file__).resolve().parent
+    assert Path(numba.config.CACHE_DIR).name == _jit.CACHE_PREFIX + _jit.SOURCE_HASH
+    copy = tmp_path / "core"
+    shutil.copytree(core, copy, ignore=shutil.ignore_patterns("__pycache__"))
+    assert _jit.source_hash(copy) == _jit.SOURCE_HASH
+    geometry = copy / "geometry.py"
+    geometry.write_text(geometry.read_text().replace("return math.sqrt(dx * dx + dy * dy)",
+                                                     "return math.sqrt(dx * dx + dy * dy) + 0.0",
+                                                     1))
+    assert _jit.source_hash(copy) != _jit.SOURCE_HASH

@@ -1,9 +1,10 @@
-"""Pure numpy implementation of the paper's control law (no ROS imports).
+"""The paper's control law, pure (numpy and numba kernels, no ROS imports).
 
 Sakai, Fukushima, Matsuno, *Leader-Follower Navigation in Obstacle Environments While
-Preserving Connectivity Without Data Transmission*. One module per equation group:
+Preserving Connectivity Without Data Transmission*. One module per equation group, each with
+its own compiled kernels (`_jit`) beside the equation numbers:
 
-- `params`: parameters, presets, validation (Theorems 1-3 conditions).
+- `params`: parameters, presets, validation (Theorems 1-3 conditions), the kernels' record.
 - `observation`: `LocalObservation`, robot i's body-frame view (Remark 1).
 - `geometry`: phi (17) and exact distances.
 - `sensing`: E_s, E_n, ray casting and observations, (7)-(12).
@@ -11,7 +12,7 @@ Preserving Connectivity Without Data Transmission*. One module per equation grou
 - `potentials`: direction of the input, (25)-(31).
 - `bounds`: magnitude of the input, (36)-(50) and Appendix D.
 - `leader`: the leader's direction along its target path.
-- `controller`: `compute_input`, the whole step for one robot.
+- `controller`: `compute_input` (one robot) and `group_inputs` (one step of a group).
 - `graph`: Laplacian, Fiedler value (54), connectivity and G_sigma.
 """
 

@@ -1,15 +1,13 @@
 """One robot's step: link deactivation, direction and magnitude (Sec. IV of the paper).
 
-Step 1: sigma_ij by (24) (`deactivation.preserved_neighbors`). Step 2: v_i by (25)-(31) for a
-follower (`potentials.follower_direction`) or along the target path for the leader
-(`leader.leader_direction`). Step 3: ||u_i|| by (36)-(50) (`bounds`), identical for leader and
-followers (Sec. IV-C) except u_max_leader in (49) (Remark 3). Everything is computed from the
-local observation in robot i's body frame (Remark 1). The three steps run in one compiled call,
-`_kernels.control_step`, built from the kernels behind those public functions.
-
-`group_inputs` runs one synchronous step of a whole group (the batch simulator): sensing and
-every robot's `control_step` in one compiled call (`_kernels.batch_inputs`), the same kernels
-as `sensing.observe_from` + `compute_input` per robot (tested equal).
+Step 1: sigma_ij by (24) (`deactivation.deactivated`). Step 2: v_i by (25)-(31) for a follower
+(`potentials.follower_direction_kernel`) or along the target path for the leader
+(`leader.leader_direction_kernel`). Step 3: ||u_i|| by (36)-(50) (`bounds`), identical for
+leader and followers (Sec. IV-C) except u_max_leader in (49) (Remark 3). Everything is computed
+from the local observation in robot i's body frame (Remark 1). `control_step` is the compiled
+step; `compute_input` (the controller node) and `group_step` (the batch simulator: sensing,
+every robot's `control_step`, the leader's direction and the integration x + u of a whole
+group in one call) both run it.
 """
 
 from __future__ import annotations
@@ -20,17 +18,162 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from . import _kernels
+from ._jit import kernel
+from .bounds import (input_from_bound_xy, u_bar_col, u_bar_con1, u_bar_con2, u_bar_los,
+                     u_bar_obs_circles, u_bar_obs_points)
+from .deactivation import deactivated
 from .geometry import ROUNDOFF
-from .leader import VERTEX_TOL, leader_direction, path_to_body
+from .leader import (TIE, VERTEX_TOL, leader_direction_kernel, path_to_body_kernel,
+                     project_on_polyline)
 from .observation import LocalObservation
 from .params import Params
-from .sensing import LOS_ROUNDOFF, Obstacles, los_reach
+from .potentials import follower_direction_kernel
+from .sensing import Obstacles, observe_kernel, points_clearance, ray_table, sensing_edges
 
-__all__ = ["ControlResult", "compute_input", "group_inputs", "BOUND_KEYS"]
+__all__ = ["ControlResult", "compute_input", "group_inputs", "group_step", "control_step",
+           "BOUND_KEYS", "ON_CIRCLE_TOL"]
 
 BOUND_KEYS = ("u_bar_con1", "u_bar_con2", "u_bar_col", "u_bar_obs", "u_bar_los", "u_bar")
-_ON_CIRCLE_TOL = 1e-9
+#: A detected point within this distance [m] of a circle's boundary lies on it (Appendix D:
+#: such points are covered by (104)-(108) and left out of (44)).
+ON_CIRCLE_TOL = 1e-9
+
+
+@kernel
+def control_step(robots: np.ndarray, points: np.ndarray, circles: np.ndarray,
+                 use_circles: bool, deactivation: bool, v_leader: np.ndarray, limit: float,
+                 prm: np.ndarray):
+    """One robot's step (Sec. IV) from its body-frame view; see `compute_input`.
+
+    ``v_leader`` (2,) is the leader's direction, or empty (0,) for a follower; ``limit`` is
+    u_max or u_max_leader (49); ``prm`` is `Params.kernel`. Returns (status, u (2,), v (2,),
+    neighbors (n,), sigma (n,), bounds (6,) in `BOUND_KEYS` order); status 0 = ok, 1 = a robot
+    at the origin, 2 = v not finite, 3 = u not finite, 4 / 5 / 6 = NaN or inf in robots /
+    points / circles, 7 = a circle radius <= 0 (the caller raises; a robot never moves on
+    malformed data).
+    """
+    p = prm[0]
+    n = robots.shape[0]
+    r = np.empty(n)
+    neighbors = np.zeros(n, dtype=np.bool_)
+    u = np.zeros(2)
+    v = np.zeros(2)
+    bounds = np.full(6, math.inf)
+    for o in range(points.shape[0]):
+        if not (math.isfinite(points[o, 0]) and math.isfinite(points[o, 1])):
+            return 5, u, v, neighbors, neighbors.copy(), bounds
+    if use_circles:
+        for c in range(circles.shape[0]):
+            if not (math.isfinite(circles[c, 0]) and math.isfinite(circles[c, 1])
+                    and math.isfinite(circles[c, 2])):
+                return 6, u, v, neighbors, neighbors.copy(), bounds
+            if not circles[c, 2] > 0.0:
+                return 7, u, v, neighbors, neighbors.copy(), bounds
+    lim2 = (p.d_n + ROUNDOFF) ** 2
+    n_nb = 0
+    for j in range(n):
+        if not (math.isfinite(robots[j, 0]) and math.isfinite(robots[j, 1])):
+            return 4, u, v, neighbors, neighbors.copy(), bounds
+        r2 = robots[j, 0] * robots[j, 0] + robots[j, 1] * robots[j, 1]
+        if r2 == 0.0:
+            return 1, u, v, neighbors, neighbors.copy(), bounds
+        r[j] = math.sqrt(r2)
+        neighbors[j] = r2 <= lim2                                     # (11), (12)
+        n_nb += neighbors[j]
+    sigma = neighbors.copy()
+    if deactivation and n_nb >= 2:                                    # (24)
+        idx = np.flatnonzero(neighbors)
+        drop = deactivated(robots[idx], points, prm)
+        for a in range(idx.size):
+            if drop[a]:
+                sigma[idx[a]] = False
+    if v_leader.shape[0] == 2:
+        v[0], v[1] = v_leader[0], v_leader[1]
+    else:                                                             # (25)-(31)
+        v = follower_direction_kernel(robots, r, sigma, points, prm)
+    if not (math.isfinite(v[0]) and math.isfinite(v[1])):
+        return 2, u, v, neighbors, sigma, bounds
+    kept = robots[sigma]                                              # N_i^sigma
+    con1 = u_bar_con1(kept, v, p.d_n)                                 # (36)
+    con2 = u_bar_con2(kept, v)                                        # (40)
+    col = u_bar_col(robots, v, p.d_c)                                 # (43)
+    if use_circles:                                                   # (104)-(108), (44)
+        b_obs = u_bar_obs_circles(circles, v, p.d_o)
+        keep = np.ones(points.shape[0], dtype=np.bool_)
+        for o in range(points.shape[0]):
+            for c in range(circles.shape[0]):
+                gap = abs(math.sqrt((points[o, 0] - circles[c, 0]) ** 2
+                                    + (points[o, 1] - circles[c, 1]) ** 2) - circles[c, 2])
+                if gap <= ON_CIRCLE_TOL:
+                    keep[o] = False
+                    break
+        b_obs = min(b_obs, u_bar_obs_points(points[keep], v, p.d_o, p.u_obs_resolution))
+    else:                                                             # (44)
+        b_obs = u_bar_obs_points(points, v, p.d_o, p.u_obs_resolution)
+    b_los = u_bar_los(kept, points, v, p.d_l)                         # (45)-(48)
+    u_bar = min(con1, con2, col, b_obs, b_los, limit)                 # (49)
+    u[0], u[1] = input_from_bound_xy(v[0], v[1], u_bar)               # (50)
+    bounds[0], bounds[1], bounds[2], bounds[3], bounds[4], bounds[5] = (con1, con2, col,
+                                                                        b_obs, b_los, u_bar)
+    if not (math.isfinite(u[0]) and math.isfinite(u[1])):
+        return 3, u, v, neighbors, sigma, bounds
+    return 0, u, v, neighbors, sigma, bounds
+
+
+@kernel
+def group_step(x: np.ndarray, yaws: np.ndarray, circles: np.ndarray, segs: np.ndarray,
+               dirs: np.ndarray, leader: int, path: np.ndarray, vertex_tol: float,
+               use_circles: bool, deactivation: bool, prm: np.ndarray):
+    """One synchronous step of a whole group of model (1); see `group_inputs`.
+
+    E_s (7)-(8) by `sensing.sensing_edges`; for each robot i its `observe_kernel` (no
+    obstacles for a robot farther than d_s from all of them: every ray, d_s long, would miss)
+    and its `control_step` (the leader with `leader_direction_kernel` of its path in its body
+    frame); u_i = R(yaw_i) ^i u_i (Remark 1); x(k + 1) = x(k) + u(k). Returns (status (N,),
+    u (N, 2) [m; world], keep (N, N) with keep[i, j] = j in N_i^sigma, x(k + 1) (N, 2),
+    arc (N,): the arc length of each x_i(k) on the path [m]); status as `control_step`.
+    """
+    p = prm[0]
+    n = x.shape[0]
+    e_s = sensing_edges(x, circles, segs, p.d_s, p.d_l)
+    near = points_clearance(x, circles, segs) <= p.d_s
+    none_c = np.zeros((0, 3))
+    none_s = np.zeros((0, 2, 2))
+    status = np.zeros(n, dtype=np.int64)
+    u = np.zeros((n, 2))
+    keep = np.zeros((n, n), dtype=np.bool_)
+    x_next = x.copy()
+    follower = np.zeros(0)
+    for i in range(n):
+        idx = np.flatnonzero(e_s[i])
+        if near[i]:
+            robots, pts, circ = observe_kernel(x, i, idx, yaws[i], circles, segs, dirs,
+                                               use_circles, True, prm)
+        else:
+            robots, pts, circ = observe_kernel(x, i, idx, yaws[i], none_c, none_s, dirs,
+                                               use_circles, True, prm)
+        if i == leader:
+            v_l = leader_direction_kernel(path_to_body_kernel(path, x[i, 0], x[i, 1], yaws[i]),
+                                          prm, vertex_tol)
+            st, ub, _, _, sigma, _ = control_step(robots, pts, circ, use_circles, deactivation,
+                                                  v_l, p.u_max_leader, prm)
+        else:
+            st, ub, _, _, sigma, _ = control_step(robots, pts, circ, use_circles, deactivation,
+                                                  follower, p.u_max, prm)
+        status[i] = st
+        c, s = math.cos(yaws[i]), math.sin(yaws[i])                  # u_i = R(yaw_i) ^i u_i
+        u[i, 0] = c * ub[0] - s * ub[1]
+        u[i, 1] = s * ub[0] + c * ub[1]
+        x_next[i, 0] += u[i, 0]
+        x_next[i, 1] += u[i, 1]
+        for a in range(idx.shape[0]):
+            if sigma[a]:
+                keep[i, idx[a]] = True
+    if path.shape[0] >= 2:
+        arc = project_on_polyline(x, path, TIE)[0]
+    else:
+        arc = np.zeros(n)
+    return status, u, keep, x_next, arc
 
 
 @dataclass(frozen=True)
@@ -59,12 +202,14 @@ class ControlResult:
     bounds: dict[str, float]
 
 
-def _checked(value: object, cols: int, name: str, min_rows: int = 0) -> NDArray[np.float64]:
+def _checked(value: object, cols: int, name: str, min_rows: int = 0, finite: bool = True
+             ) -> NDArray[np.float64]:
+    """``value`` as a C-contiguous float64 (n, cols) array with n >= min_rows, else ValueError
+    naming ``name``. ``finite=False``: the caller's kernel checks NaN/inf itself."""
     if (type(value) is np.ndarray and value.dtype == np.float64 and value.ndim == 2
             and value.shape[1] == cols and value.shape[0] >= min_rows
             and value.flags.c_contiguous):                # the kernels' layout
-        # fast path: NaN/inf propagate through the sum; a huge finite sum re-checks exactly
-        if value.size == 0 or math.isfinite(float(value.sum())) or np.isfinite(value).all():
+        if not finite or np.isfinite(value).all():
             return value
         raise ValueError(f"{name} contains NaN or inf")
     try:
@@ -115,52 +260,74 @@ def compute_input(obs: LocalObservation, params: Params, *, path_body: NDArray[n
         On NaN/inf, a wrong shape, a robot at the origin or a circle radius <= 0; the message
         names the field. A robot never moves on malformed data.
     """
-    robots = _checked(obs.robots, 2, "obs.robots")
-    points = _checked(obs.obstacle_points, 2, "obs.obstacle_points")
+    robots = _checked(obs.robots, 2, "obs.robots", finite=False)          # control_step checks
+    points = _checked(obs.obstacle_points, 2, "obs.obstacle_points", finite=False)
     p = params
     if path_body is not None:
         path = _checked(path_body, 2, "path_body", min_rows=1)
-        v_leader, limit = leader_direction(path, p, vertex_tolerance), p.u_max_leader
+        v_leader = leader_direction_kernel(path, p.kernel, float(vertex_tolerance))
+        limit = p.u_max_leader
     else:
-        v_leader, limit = np.zeros(0), p.u_max
-    if use_circles:
-        circles = _checked(obs.obstacle_circles, 3, "obs.obstacle_circles")
-        if circles.shape[0] and np.any(circles[:, 2] <= 0.0):
-            raise ValueError("obs.obstacle_circles radii must be > 0")
-    else:
-        circles = np.zeros((0, 3))
+        v_leader, limit = _FOLLOWER, p.u_max
+    circles = (_checked(obs.obstacle_circles, 3, "obs.obstacle_circles", finite=False)
+               if use_circles else _NO_CIRCLES)
     # (11), (12) N_i; (24) sigma; (25)-(31) v (follower); (36)-(48) bounds; (49), (50) u
-    status, u, v, neighbors, sigma, b = _kernels.control_step(
-        robots, points, circles, use_circles, deactivation, v_leader, limit, _ON_CIRCLE_TOL,
-        ROUNDOFF, p.d_n, p.d_c, p.d_o, p.d_l, p.d_del, p.eps_n, p.eps_c, p.c1, p.c2, p.c3,
-        p.c4, p.d_r, p.kappa1, p.kappa2, p.d_or, p.d_lr, p.delta, p.u_obs_resolution)
-    if status == 1:
-        raise ValueError("obs.robots contains a robot at the origin (x_ji = 0)")
-    if status == 2:
-        raise FloatingPointError(f"direction v is not finite: {v}")
-    if status == 3:
-        raise FloatingPointError(f"input u is not finite: {u}")
+    status, u, v, neighbors, sigma, b = control_step(robots, points, circles, use_circles,
+                                                     deactivation, v_leader, limit, p.kernel)
+    if status:
+        _raise(int(status), u, v)
     return ControlResult(u=u, v=v, neighbors=neighbors, sigma=sigma,
                          bounds=dict(zip(BOUND_KEYS, b.tolist())))
+
+
+_INPUT_ERRORS = {1: "obs.robots contains a robot at the origin (x_ji = 0)",
+                 4: "obs.robots contains NaN or inf",
+                 5: "obs.obstacle_points contains NaN or inf",
+                 6: "obs.obstacle_circles contains NaN or inf",
+                 7: "obs.obstacle_circles radii must be > 0"}
+
+
+def _raise(status: int, u: NDArray[np.float64] | None = None,
+           v: NDArray[np.float64] | None = None, prefix: str = "") -> None:
+    """Raise the error of a `control_step` status (ValueError on bad input, FloatingPointError
+    when v or u is not finite)."""
+    if status in _INPUT_ERRORS:
+        raise ValueError(prefix + _INPUT_ERRORS[status])
+    what, value = ("direction v", v) if status == 2 else ("input u", u)
+    raise FloatingPointError(f"{prefix}{what} is not finite"
+                             + ("" if value is None else f": {value}"))
+
+
+_FOLLOWER = np.zeros(0)
+_NO_CIRCLES = np.zeros((0, 3))
 
 
 def group_inputs(positions: NDArray[np.float64], yaws: NDArray[np.float64],
                  obstacles: Obstacles, params: Params, *, leader: int,
                  path_world: NDArray[np.float64], n_rays: int, use_circles: bool = False,
-                 deactivation: bool = True) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
-    """Return every robot's u_i (N, 2) [m; world frame] and the keep matrix (N, N) of a step.
+                 deactivation: bool = True, vertex_tolerance: float = VERTEX_TOL
+                 ) -> tuple[NDArray[np.float64], NDArray[np.bool_], NDArray[np.float64],
+                            NDArray[np.float64]]:
+    """Return one synchronous step of model (1) for a group, in one compiled call.
 
     The same as, for each robot i, `sensing.observe_from` with S_i from
-    `sensing.sensing_graph` (no obstacles for a robot farther than d_s from all of them),
-    then `compute_input` (the leader with `path_world` in its body frame), u rotated to the
-    world frame by R(yaw_i) (Remark 1) -- in one compiled call. keep[i, j] is j in N_i^sigma.
+    `sensing.sensing_graph`, then `compute_input` (the leader with `path_world` in its body
+    frame, `leader.path_to_body`), u rotated to the world frame by R(yaw_i) (Remark 1)
+    (`group_step`; tests/test_core_group_inputs.py checks the two paths agree bit for bit).
 
     Parameters
     ----------
-    positions : (N, 2) [m; world frame]; yaws : (N,) [rad; world frame];
+    positions : (N, 2) x(k) [m; world frame]; yaws : (N,) [rad; world frame];
     obstacles : world frame; params : validated Params; leader : index of the leader;
     path_world : (K, 2) the leader's target path [m; world frame]; n_rays : evenly spaced
-    rays; use_circles : Appendix D obstacle model; deactivation : rule (24) on.
+    rays; use_circles : Appendix D obstacle model; deactivation : rule (24) on;
+    vertex_tolerance : see `leader.leader_direction`.
+
+    Returns
+    -------
+    u : (N, 2) u_i(k) [m; world frame]; keep : (N, N) bool, keep[i, j] = j in N_i^sigma;
+    x_next : (N, 2) x(k + 1) = x(k) + u(k) [m]; arc : (N,) arc length of each x_i(k) on the
+    path [m].
 
     Raises
     ------
@@ -169,19 +336,12 @@ def group_inputs(positions: NDArray[np.float64], yaws: NDArray[np.float64],
     """
     x = np.ascontiguousarray(positions, dtype=np.float64).reshape(-1, 2)
     yaw = np.ascontiguousarray(yaws, dtype=np.float64).reshape(-1)
-    p = params
-    v_leader = leader_direction(path_to_body(path_world, x[leader], float(yaw[leader])), p)
-    status, u, keep = _kernels.batch_inputs(
-        x, yaw, obstacles.circles, obstacles.segments, int(leader), v_leader, int(n_rays),
-        bool(use_circles), bool(deactivation), LOS_ROUNDOFF, los_reach(p), _ON_CIRCLE_TOL,
-        ROUNDOFF, p.d_s, p.d_n, p.d_c, p.d_o, p.d_l, p.d_del, p.eps_n, p.eps_c, p.c1, p.c2,
-        p.c3, p.c4, p.d_r, p.kappa1, p.kappa2, p.d_or, p.d_lr, p.delta, p.u_obs_resolution,
-        p.u_max, p.u_max_leader)
+    path = np.ascontiguousarray(path_world, dtype=np.float64).reshape(-1, 2)
+    status, u, keep, x_next, arc = group_step(
+        x, yaw, obstacles.circles, obstacles.segments, ray_table(int(n_rays)), int(leader),
+        path, float(vertex_tolerance), bool(use_circles), bool(deactivation), params.kernel)
     bad = np.flatnonzero(status)
     if bad.size:
         i = int(bad[0])
-        if status[i] == 1:
-            raise ValueError(f"robot {i}: obs.robots contains a robot at the origin (x_ji = 0)")
-        raise FloatingPointError(f"robot {i}: {'direction v' if status[i] == 2 else 'input u'}"
-                                 " is not finite")
-    return u, keep
+        _raise(int(status[i]), prefix=f"robot {i}: ")
+    return u, keep, x_next, arc

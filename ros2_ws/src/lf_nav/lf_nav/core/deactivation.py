@@ -28,8 +28,9 @@ x_i = 0, x_ji = robots[j]).
   L_jm. The argument and its cost: docs/CONTROL_LAW.md, "Theorem 1 under occlusion".
 - (23)/(24): sigma_ij = 0 if (i, j, m) or (j, i, m) is in T or in T-bar for some m.
 
-`preserved_neighbors` runs compiled (`_kernels.deactivated`); `triple_geometry`, `in_T`,
-`in_T_bar` are the vectorized statements of the same sets, for tests and analysis.
+`deactivated` is the compiled rule; `preserved_neighbors` its Python entry point. The
+vectorized statements of T and T-bar that the tests check it against are in
+tests/core_oracles.py.
 """
 
 from __future__ import annotations
@@ -37,72 +38,64 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from . import _kernels
-from .geometry import ROUNDOFF, cross2, within_d_n
+from ._jit import kernel
+from .geometry import ROUNDOFF, point_triangle_dist, within_d_n
 from .params import Params
 
-__all__ = ["preserved_neighbors", "in_T", "in_T_bar", "triple_geometry"]
+__all__ = ["preserved_neighbors", "deactivated"]
 
 
-def triple_geometry(x_ji: NDArray[np.float64], x_mi: NDArray[np.float64], params: Params
-                    ) -> tuple[NDArray[np.bool_], NDArray[np.bool_], NDArray[np.bool_],
-                               NDArray[np.bool_], NDArray[np.float64]]:
-    """Evaluate the geometric parts of (18) and (22) for broadcast arrays of x_ji and x_mi.
+@kernel
+def deactivated(xn: np.ndarray, points: np.ndarray, prm: np.ndarray) -> np.ndarray:
+    """For the neighbours xn (k, 2) of N_i, True where sigma_ij = 0 by (21), (23), (24).
 
-    Parameters
-    ----------
-    x_ji, x_mi : NDArray[np.float64], shape (..., 2)
-        x_j - x_i and x_m - x_i [m; any frame centred at x_i].
-    params : Params
-        Uses d_del, d_n, d_c, eps_n, eps_c.
-
-    Returns
-    -------
-    T_ijm, T_jim, Tbar_ijm, Tbar_jim : NDArray[np.bool_]
-        (18) for (i, j, m) and (j, i, m); Remark 2's (22) for (i, j, m) and (j, i, m).
-    d_jm : NDArray[np.float64]
-        ||x_jm|| [m], needed for (19).
+    Row a is j, column b is m; ``prm`` is `Params.kernel` (d_n, d_c, d_l, d_del, eps_n,
+    eps_c). (18): ||phi(x_mi, x_ji)|| <= d_del, x_m in D_ij (16), strictly off the line
+    (either orientation, (i, j, m) or (j, i, m)); Remark 2's (22) for both triples; (19):
+    ||x_jm|| <= d_n (+ ROUNDOFF) and, for (j, m) in E_n as judged by i, the triangle
+    co{x_i, x_j, x_m} at least d_l from every detected point (sound under occlusion, see the
+    module docstring). A point farther than d_l (+ 1e-9 m) from the triangle's bounding box
+    is skipped before the exact test (it cannot be within d_l).
     """
-    cr = cross2(x_ji, x_mi)                       # cross(x_im, x_jm): sin alpha_m sign
-    dot = (x_ji * x_mi).sum(axis=-1)
-    r_j2 = (x_ji * x_ji).sum(axis=-1)
-    r_m2 = (x_mi * x_mi).sum(axis=-1)
-    r_j, r_m = np.sqrt(r_j2), np.sqrt(r_m2)
-    d_jm = np.sqrt(np.maximum(r_j2 + r_m2 - 2.0 * dot, 0.0))
-    near = (np.abs(cr) <= params.d_del * r_j) & (dot > 0.0) & (dot < r_j2)   # (18), (16)
-    T_ijm = near & (cr > 0.0)
-    T_jim = near & (cr < 0.0)
-    lo_n = params.d_n - params.eps_n
-    hi_c = params.d_c + params.eps_c
-    hi_n = params.d_n + ROUNDOFF
-    ij_long = (r_j >= lo_n) & (r_j <= hi_n)
-    Tbar_ijm = (ij_long & (d_jm >= lo_n) & (d_jm <= hi_n) & (r_m > params.d_c)
-                & (r_m < hi_c) & (cr > 0.0))
-    Tbar_jim = (ij_long & (r_m >= lo_n) & (r_m <= hi_n) & (d_jm > params.d_c)
-                & (d_jm < hi_c) & (cr < 0.0))
-    return T_ijm, T_jim, Tbar_ijm, Tbar_jim, d_jm
-
-
-def _edges_n(x_i: NDArray[np.float64], x_j: NDArray[np.float64], x_m: NDArray[np.float64],
-             params: Params) -> bool:
-    d = [np.linalg.norm(x_i - x_j), np.linalg.norm(x_j - x_m), np.linalg.norm(x_m - x_i)]
-    return bool(max(d) <= params.d_n + ROUNDOFF)
-
-
-def in_T(x_i: NDArray[np.float64], x_j: NDArray[np.float64], x_m: NDArray[np.float64],
-         params: Params) -> bool:
-    """Return (i, j, m) in T, (18) and (19), for positions in one frame without obstacles [m]."""
-    x_i, x_j, x_m = (np.asarray(v, dtype=np.float64) for v in (x_i, x_j, x_m))
-    t_ijm = triple_geometry(x_j - x_i, x_m - x_i, params)[0]
-    return bool(t_ijm) and _edges_n(x_i, x_j, x_m, params)
-
-
-def in_T_bar(x_i: NDArray[np.float64], x_j: NDArray[np.float64], x_m: NDArray[np.float64],
-             params: Params) -> bool:
-    """Return (i, j, m) in T-bar, Remark 2's (22) and (19), without obstacles [m]."""
-    x_i, x_j, x_m = (np.asarray(v, dtype=np.float64) for v in (x_i, x_j, x_m))
-    tb_ijm = triple_geometry(x_j - x_i, x_m - x_i, params)[2]
-    return bool(tb_ijm) and _edges_n(x_i, x_j, x_m, params)
+    p = prm[0]
+    d_l = p.d_l
+    k = xn.shape[0]
+    r2 = np.empty(k)
+    for a in range(k):
+        r2[a] = xn[a, 0] * xn[a, 0] + xn[a, 1] * xn[a, 1]
+    lo_n2, hi_c2 = (p.d_n - p.eps_n) ** 2, (p.d_c + p.eps_c) ** 2
+    d_n2, d_c2 = (p.d_n + ROUNDOFF) ** 2, p.d_c * p.d_c
+    dd2 = p.d_del * p.d_del
+    box = d_l + 1e-9
+    drop = np.zeros(k, dtype=np.bool_)
+    for a in range(k):
+        rj2 = r2[a]
+        long_a = rj2 >= lo_n2                           # ||x_ij|| in [d_n - eps_n, d_n]
+        for b in range(k):
+            dot = xn[a, 0] * xn[b, 0] + xn[a, 1] * xn[b, 1]          # x_ji . x_mi
+            cr = xn[a, 0] * xn[b, 1] - xn[a, 1] * xn[b, 0]            # sin alpha_m sign
+            d2 = (rj2 + r2[b]) - 2.0 * dot                            # ||x_jm||^2
+            cand = cr * cr <= dd2 * rj2 and dot > 0.0 and dot < rj2 and cr != 0.0   # (18)
+            if not cand and long_a:                                   # (22), both triples
+                cand = ((cr > 0.0 and d2 >= lo_n2 and r2[b] > d_c2 and r2[b] < hi_c2)
+                        or (cr < 0.0 and r2[b] >= lo_n2 and d2 > d_c2 and d2 < hi_c2))
+            if not cand or not d2 <= d_n2:                            # (19): ||x_jm|| <= d_n
+                continue
+            ax, ay, bx, by = xn[a, 0], xn[a, 1], xn[b, 0], xn[b, 1]
+            lo_x, hi_x = min(0.0, ax, bx) - box, max(0.0, ax, bx) + box
+            lo_y, hi_y = min(0.0, ay, by) - box, max(0.0, ay, by) + box
+            clear = True              # (19), occlusion-sound: co{x_i, x_j, x_m} clear by d_l
+            for o in range(points.shape[0]):
+                ox, oy = points[o, 0], points[o, 1]
+                if ox < lo_x or ox > hi_x or oy < lo_y or oy > hi_y:
+                    continue
+                if point_triangle_dist(ox, oy, ax, ay, bx, by) < d_l:
+                    clear = False
+                    break
+            if clear:
+                drop[a] = True                                        # (21), (23), (24)
+                break
+    return drop
 
 
 def preserved_neighbors(robots: NDArray[np.float64], obstacle_points: NDArray[np.float64],
@@ -133,10 +126,8 @@ def preserved_neighbors(robots: NDArray[np.float64], obstacle_points: NDArray[np
     idx = np.flatnonzero(sigma)
     if idx.size < 2:
         return sigma
-    p = params
     xn = np.ascontiguousarray(robots[idx], dtype=np.float64)
     pts = np.ascontiguousarray(obstacle_points, dtype=np.float64).reshape(-1, 2)
-    drop = _kernels.deactivated(xn, pts, p.d_n, p.d_c, p.d_l, p.d_del, p.eps_n, p.eps_c,
-                                ROUNDOFF)                      # (18), (19), (21)-(24)
+    drop = deactivated(xn, pts, params.kernel)                # (18), (19), (21)-(24)
     sigma[idx[drop]] = False
     return sigma

@@ -20,49 +20,176 @@ vertices, and it never leaves the path by more than it started off it.
 
 from __future__ import annotations
 
-import bisect
 import math
 
 import numpy as np
 from numpy.typing import NDArray
 
-from . import _kernels
-from .geometry import rotation
+from ._jit import INF, kernel
 from .params import Params
 
 __all__ = ["path_to_body", "arc_length_of", "arc_lengths_of", "project_on_path",
-           "point_at_arc_length", "leader_direction", "VERTEX_TOL"]
+           "point_at_arc_length", "leader_direction", "leader_direction_kernel",
+           "path_to_body_kernel", "VERTEX_TOL"]
 
 F = NDArray[np.float64]
-_TIE = 1e-12
+#: Ties of the projection within this distance [m] go to the larger arc length.
+TIE = 1e-12
+
+#: A vertex closer than this to the leader [m] is reached: the carrot moves past it. The
+#: default suits model (1), whose steps land exactly; see `leader_direction`'s
+#: ``vertex_tolerance``.
+VERTEX_TOL = 1e-9
+
+
+@kernel
+def path_to_body_kernel(path: np.ndarray, x: float, y: float, yaw: float) -> np.ndarray:
+    """The path (K, 2) [m; world frame] in the body frame of a robot at (x, y), heading yaw:
+    R(-yaw) (p - x) per vertex."""
+    c, s = math.cos(yaw), math.sin(yaw)
+    out = np.empty(path.shape)
+    for k in range(path.shape[0]):
+        rx, ry = path[k, 0] - x, path[k, 1] - y
+        out[k, 0], out[k, 1] = rx * c + ry * s, rx * -s + ry * c
+    return out
+
+
+@kernel
+def project_on_polyline(points: np.ndarray, path: np.ndarray, tie: float
+                        ) -> tuple[np.ndarray, np.ndarray]:
+    """(arc length, distance) (n,) each of the closest point of the polyline path (K >= 2,
+    2) to each point (n, 2); ties (within ``tie`` [m]) go to the larger arc length."""
+    n_seg = path.shape[0] - 1
+    length = np.empty(n_seg)
+    s0 = np.empty(n_seg)
+    total = 0.0
+    for k in range(n_seg):
+        sx, sy = path[k + 1, 0] - path[k, 0], path[k + 1, 1] - path[k, 1]
+        length[k] = math.sqrt(sx * sx + sy * sy)
+        s0[k] = total
+        total += length[k]
+    arcs = np.empty(points.shape[0])
+    dists = np.empty(points.shape[0])
+    d = np.empty(n_seg)
+    arc = np.empty(n_seg)
+    for i in range(points.shape[0]):
+        px, py = points[i, 0], points[i, 1]
+        dmin = INF
+        for k in range(n_seg):
+            ax, ay = path[k, 0], path[k, 1]
+            sx, sy = path[k + 1, 0] - ax, path[k + 1, 1] - ay
+            l2 = length[k] * length[k]
+            t = 0.0
+            if l2 > 0.0:
+                t = min(max(((px - ax) * sx + (py - ay) * sy) / l2, 0.0), 1.0)
+            dx, dy = (ax + t * sx) - px, (ay + t * sy) - py
+            d[k] = math.sqrt(dx * dx + dy * dy)
+            arc[k] = s0[k] + t * length[k]
+            dmin = min(dmin, d[k])
+        kb = -1
+        for k in range(n_seg):
+            if d[k] <= dmin + tie and (kb < 0 or arc[k] > arc[kb]):
+                kb = k
+        arcs[i], dists[i] = arc[kb], d[kb]
+    return arcs, dists
+
+
+@kernel
+def _vertex_arcs(path: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Arc length (K,) of each vertex and length (K - 1,) of each segment [m]."""
+    s0 = np.empty(path.shape[0])
+    length = np.empty(path.shape[0] - 1)
+    s0[0] = 0.0
+    for k in range(path.shape[0] - 1):
+        length[k] = math.hypot(path[k + 1, 0] - path[k, 0], path[k + 1, 1] - path[k, 1])
+        s0[k + 1] = s0[k] + length[k]
+    return s0, length
+
+
+@kernel
+def point_on(path: np.ndarray, s0: np.ndarray, length: np.ndarray, s: float
+             ) -> tuple[float, float]:
+    """The point of the polyline (K >= 2) at arc length s (clamped to [0, total]); s0, length
+    from `_vertex_arcs`. At a vertex: the end of the segment before it."""
+    s = min(max(s, 0.0), s0[-1])
+    for k in range(path.shape[0] - 1):
+        ln = length[k]
+        if s <= s0[k] + ln and ln > 0.0:
+            f = (s - s0[k]) / ln
+            return (path[k, 0] + f * (path[k + 1, 0] - path[k, 0]),
+                    path[k, 1] + f * (path[k + 1, 1] - path[k, 1]))
+    return path[-1, 0], path[-1, 1]
+
+
+@kernel
+def _carrot_arc(s_star: float, s0: np.ndarray, lookahead: float) -> float:
+    """Arc length of the carrot: s* + lookahead, clamped at the first vertex beyond s* (+TIE)."""
+    k = s0.shape[0] - 1
+    for m in range(s0.shape[0]):
+        if s0[m] > s_star + TIE:
+            k = m
+            break
+    return min(s_star + lookahead, s0[k])
+
+
+@kernel
+def leader_direction_kernel(path: np.ndarray, prm: np.ndarray, vertex_tol: float
+                            ) -> np.ndarray:
+    """The leader's v (2,) [m; body frame] for its path (K, 2) in its body frame; see
+    `leader_direction`."""
+    p = prm[0]
+    v = np.zeros(2)
+    n_seg = path.shape[0] - 1
+    if n_seg < 1:
+        return v
+    s0, length = _vertex_arcs(path)
+    total = s0[-1]
+    best_d, best_s = INF, 0.0                 # s*: projection of the origin (ties: larger s)
+    for k in range(n_seg):
+        ax, ay = path[k, 0], path[k, 1]
+        ex, ey = path[k + 1, 0] - ax, path[k + 1, 1] - ay
+        ln = length[k]
+        t = 0.0
+        if ln > 0.0:
+            t = min(max(-(ax * ex + ay * ey) / (ln * ln), 0.0), 1.0)
+        d = math.hypot(ax + t * ex, ay + t * ey)
+        s = s0[k] + t * ln
+        if d < best_d - TIE or (d <= best_d + TIE and s > best_s):
+            best_d, best_s = min(d, best_d), s
+    if best_s >= total - TIE:                                         # end of the path
+        return v
+    s_c = _carrot_arc(best_s, s0, p.leader_lookahead)
+    cx, cy = point_on(path, s0, length, s_c)
+    if math.hypot(cx, cy) <= vertex_tol and s_c < total - TIE:        # vertex reached: turn
+        cx, cy = point_on(path, s0, length, _carrot_arc(s_c, s0, p.leader_lookahead))
+    dist = math.hypot(cx, cy)
+    if dist <= TIE:
+        return v
+    k = min(p.u_max_leader, dist) / dist
+    v[0], v[1] = k * cx, k * cy
+    return v
+
+
+def _path(path: F) -> F:
+    return np.ascontiguousarray(path, dtype=np.float64).reshape(-1, 2)
 
 
 def path_to_body(path_world: F, x_world: F, yaw: float) -> F:
     """Return the path (K,2) in the body frame of a robot at `x_world` [m] with heading `yaw`."""
-    path = np.asarray(path_world, dtype=np.float64).reshape(-1, 2)
-    return (path - np.asarray(x_world, dtype=np.float64).reshape(1, 2)) @ rotation(yaw)
-
-
-def _segments(path: F) -> tuple[F, F, F, F]:
-    a = path[:-1]
-    seg = path[1:] - a
-    length = np.sqrt((seg * seg).sum(axis=1))
-    s0 = np.empty(length.size + 1)
-    s0[0] = 0.0
-    np.cumsum(length, out=s0[1:])
-    return a, seg, length, s0
+    x = np.asarray(x_world, dtype=np.float64).reshape(2)
+    return path_to_body_kernel(_path(path_world), float(x[0]), float(x[1]), float(yaw))
 
 
 def project_on_path(point: F, path: F) -> tuple[float, float]:
     """Return (arc length, distance) of the closest point of the polyline to `point`.
 
-    Ties (within 1e-12 m) go to the larger arc length. A one-point path has arc length 0.
+    Ties (within `TIE`) go to the larger arc length. A one-point path has arc length 0.
     """
-    path = np.asarray(path, dtype=np.float64).reshape(-1, 2)
+    path = _path(path)
     point = np.asarray(point, dtype=np.float64).reshape(2)
     if path.shape[0] == 1:
         return 0.0, float(np.linalg.norm(point - path[0]))
-    arc, dist = _kernels.project_on_polyline(point.reshape(1, 2), path, _TIE)
+    arc, dist = project_on_polyline(point.reshape(1, 2), path, TIE)
     return float(arc[0]), float(dist[0])
 
 
@@ -74,77 +201,18 @@ def arc_length_of(point: F, path: F) -> float:
 def arc_lengths_of(points: F, path: F) -> F:
     """Return `arc_length_of` for each of the points (n,2) at once: (n,) [m]."""
     pts = np.ascontiguousarray(points, dtype=np.float64).reshape(-1, 2)
-    path = np.ascontiguousarray(path, dtype=np.float64).reshape(-1, 2)
+    path = _path(path)
     if path.shape[0] == 1:
         return np.zeros(pts.shape[0])
-    return _kernels.project_on_polyline(pts, path, _TIE)[0]
-
-
-def _point_at(a: F, seg: F, length: F, s0: F, s: float) -> F:
-    s = min(max(s, 0.0), float(s0[-1]))
-    k = min(max(int(np.searchsorted(s0, s, side="right")) - 1, 0), a.shape[0] - 1)
-    if length[k] == 0.0:
-        return a[k].copy()
-    return a[k] + ((s - s0[k]) / length[k]) * seg[k]
+    return project_on_polyline(pts, path, TIE)[0]
 
 
 def point_at_arc_length(path: F, s: float) -> F:
-    """Return the point of the polyline at arc length s (clamped to [0, total])."""
-    path = np.asarray(path, dtype=np.float64).reshape(-1, 2)
+    """Return the point of the polyline at arc length s (clamped to [0, total]) (`point_on`)."""
+    path = _path(path)
     if path.shape[0] == 1:
         return path[0].copy()
-    return _point_at(*_segments(path), s)
-
-
-_SMALL_PATH = 32
-
-#: A vertex closer than this to the leader [m] is reached: the carrot moves past it. The
-#: default suits model (1), whose steps land exactly; see `leader_direction`'s
-#: ``vertex_tolerance``.
-VERTEX_TOL = 1e-9
-
-
-def _carrot_arc(s_star: float, s0: list[float] | F, lookahead: float) -> float:
-    """Arc length of the carrot: s* + lookahead, clamped at the first vertex beyond s*."""
-    k = min(bisect.bisect_right(s0, s_star + _TIE), len(s0) - 1)
-    return min(s_star + lookahead, float(s0[k]))
-
-
-def _direction_small(path: list[list[float]], lookahead: float, vertex_tol: float
-                     ) -> tuple[float, float] | None:
-    """Plain-Python projection + clamped carrot for short polylines (same rules as numpy)."""
-    best_d, best_s, total = math.inf, 0.0, 0.0
-    segs = []
-    s0 = [0.0]
-    for (ax, ay), (bx, by) in zip(path[:-1], path[1:]):
-        ex, ey = bx - ax, by - ay
-        ln = math.hypot(ex, ey)
-        t = 0.0
-        if ln > 0.0:
-            t = min(max(-(ax * ex + ay * ey) / (ln * ln), 0.0), 1.0)
-        d = math.hypot(ax + t * ex, ay + t * ey)
-        s = total + t * ln
-        if d < best_d - _TIE or (d <= best_d + _TIE and s > best_s):
-            best_d, best_s = min(d, best_d), s
-        segs.append((ax, ay, ex, ey, ln, total))
-        total += ln
-        s0.append(total)
-    if best_s >= total - _TIE:
-        return None
-
-    def point(s: float) -> tuple[float, float]:
-        for ax, ay, ex, ey, ln, start in segs:
-            if s <= start + ln and ln > 0.0:
-                f = (s - start) / ln
-                return ax + f * ex, ay + f * ey
-        ax, ay, ex, ey, _, _ = segs[-1]
-        return ax + ex, ay + ey
-
-    s_c = _carrot_arc(best_s, s0, lookahead)
-    cx, cy = point(s_c)
-    if math.hypot(cx, cy) <= vertex_tol and s_c < total - _TIE:     # vertex reached: turn
-        cx, cy = point(_carrot_arc(s_c, s0, lookahead))
-    return cx, cy
+    return np.array(point_on(path, *_vertex_arcs(path), float(s)))
 
 
 def leader_direction(path_body: F, params: Params, vertex_tolerance: float = VERTEX_TOL) -> F:
@@ -164,30 +232,6 @@ def leader_direction(path_body: F, params: Params, vertex_tolerance: float = VER
     -------
     NDArray[np.float64], shape (2,)
         min(u_max_leader, ||c||) c / ||c|| for the carrot c (module docstring); zeros at the
-        end of the path or for a path of fewer than two points.
+        end of the path or for a path of fewer than two points (`leader_direction_kernel`).
     """
-    path = np.asarray(path_body, dtype=np.float64).reshape(-1, 2)
-    if path.shape[0] < 2:
-        return np.zeros(2)
-    if path.shape[0] <= _SMALL_PATH:
-        tgt = _direction_small(path.tolist(), params.leader_lookahead, vertex_tolerance)
-        if tgt is None:
-            return np.zeros(2)
-        tx, ty = tgt
-    else:
-        geo = _segments(path)
-        s0 = geo[3]
-        total = float(s0[-1])
-        s_star = arc_length_of(np.zeros(2), path)
-        if s_star >= total - _TIE:
-            return np.zeros(2)
-        s_c = _carrot_arc(s_star, s0, params.leader_lookahead)
-        c = _point_at(*geo, s_c)
-        if math.hypot(c[0], c[1]) <= vertex_tolerance and s_c < total - _TIE:
-            c = _point_at(*geo, _carrot_arc(s_c, s0, params.leader_lookahead))
-        tx, ty = float(c[0]), float(c[1])
-    dist = math.hypot(tx, ty)
-    if dist <= _TIE:
-        return np.zeros(2)
-    k = min(params.u_max_leader, dist) / dist
-    return np.array([k * tx, k * ty])
+    return leader_direction_kernel(_path(path_body), params.kernel, float(vertex_tolerance))

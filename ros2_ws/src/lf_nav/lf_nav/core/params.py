@@ -15,9 +15,13 @@ tolerances, d_n + d_l <= d_s so that (19) can be judged from O_i (9), (51) with 
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from dataclasses import dataclass
 from typing import Any, Mapping
+
+import numpy as np
+from numpy.typing import NDArray
 
 __all__ = [
     "Params",
@@ -31,6 +35,7 @@ __all__ = [
     "params_from_mapping",
     "ASSUMPTION4_TOL",
     "fan_size",
+    "KERNEL_DTYPE",
 ]
 
 #: Tolerance of Theorem 1 assumption 4: pi / asin(d_c / (2 d_n)) is treated as an integer when
@@ -108,6 +113,25 @@ class Params:
     u_obs_resolution: float
     leader_lookahead: float
 
+    @property
+    def los_reach(self) -> float:
+        """Distance from L_ij [m] within which obstacles get LOS-targeted rays: max(d_o, d_lr).
+
+        Points farther than d_o from L_ij are not needed by the proof of Theorem 2, 4) (and
+        never bind (48) since u_max <= d_o - d_l); up to d_lr they still shape Psi_los (29)."""
+        return max(self.d_o, self.d_lr)
+
+    @functools.cached_property
+    def kernel(self) -> NDArray[np.void]:
+        """The parameters as the compiled kernels take them: a read-only record array of
+        shape (1,) with dtype `KERNEL_DTYPE` (every field, then ``los_reach``), built once."""
+        rec = np.zeros(1, dtype=KERNEL_DTYPE)
+        for name in _FIELDS:
+            rec[name] = getattr(self, name)
+        rec["los_reach"] = self.los_reach
+        rec.setflags(write=False)
+        return rec
+
 
 @dataclass(frozen=True)
 class ParamSpec:
@@ -177,6 +201,11 @@ STRICTLY_POSITIVE = frozenset(s.name for s in PARAMETER_TABLE) - {"u_obs_resolut
 
 _FIELDS = tuple(f.name for f in dataclasses.fields(Params))
 assert tuple(s.name for s in PARAMETER_TABLE) == _FIELDS, "PARAMETER_TABLE must match Params"
+
+#: Layout of `Params.kernel`, the one parameter record of the compiled kernels: every field of
+#: `Params` [SI units of the table], then the derived ``los_reach`` [m]. A kernel reads
+#: ``p = prm[0]`` and then ``p.d_n`` & co.
+KERNEL_DTYPE = np.dtype([(name, np.float64) for name in _FIELDS] + [("los_reach", np.float64)])
 
 
 def _simulation() -> Params:

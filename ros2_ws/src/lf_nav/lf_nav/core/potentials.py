@@ -13,142 +13,151 @@
 - Psi_coh = sum_{j in S_i} Phi_coh(||x_i - x_j||), Phi_coh = (z - d_n)^2 / 2 for z > d_n, only
   when O_i is empty (31).
 
-All gradients are analytic; the hot path (`follower_direction`, the gradients of (28), (29))
-runs compiled (`_kernels`). Functions take x_i explicitly (the controller passes x_i = 0 in
-robot i's body frame) so they can be checked against finite differences.
-
-Domain: Phi_col is the paper's rational function on [d_c, d_n]; outside it (states excluded by
-(2) and (32)) z is clamped to the interval, so value and slope are those of the nearest end.
-Phi_obs and Phi_los are clamped the same way below d_o and d_l; the push away stays finite.
+Only the gradients run (the controller never needs a potential's value); they are analytic,
+compiled, and take x_i explicitly (the controller passes x_i = 0 in robot i's body frame), so
+tests/core_oracles.py can check them against finite differences of the potentials written
+there. Domain: Phi_col is the paper's rational function on [d_c, d_n]; outside it (states
+excluded by (2) and (32)) z is clamped to the interval, so value and slope are those of the
+nearest end. Phi_obs and Phi_los are clamped the same way below d_o and d_l.
 """
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numpy.typing import NDArray
 
-from . import _kernels
-from .geometry import cross2
+from ._jit import INF, inline, kernel
 from .params import Params
 
 __all__ = [
-    "phi_col", "dphi_col", "phi_obs", "dphi_obs", "phi_los", "dphi_los", "phi_coh",
-    "dphi_coh", "psi_col", "grad_psi_col", "psi_obs", "grad_psi_obs", "psi_los",
-    "grad_psi_los", "psi_coh", "grad_psi_coh", "los_geometry", "los_target",
-    "follower_direction",
+    "dphi_col", "dphi_obs", "dphi_los", "grad_psi_obs", "grad_psi_los", "los_geometry",
+    "los_target", "follower_direction", "follower_direction_kernel",
 ]
 
 F = NDArray[np.float64]
 
 
-def _col_terms(z: F, p: Params) -> tuple[F, F]:
-    z = np.clip(np.asarray(z, dtype=np.float64), p.d_c, p.d_n)
-    a = (p.d_n - p.d_c) ** 2
-    b = (p.d_r - p.d_c) ** 2 / p.kappa1
-    e = (p.d_n - p.d_r) ** 2 / p.kappa2
-    n1 = (z - p.d_r) ** 2 * (p.d_n - z)
-    d1 = a * (z - p.d_c) + b * (p.d_n - z)
-    n2 = (z - p.d_c) * (z - p.d_r) ** 2
-    d2 = a * (p.d_n - z) + e * (z - p.d_c)
-    dn1 = 2.0 * (z - p.d_r) * (p.d_n - z) - (z - p.d_r) ** 2
-    dn2 = (z - p.d_r) ** 2 + 2.0 * (z - p.d_c) * (z - p.d_r)
-    val = n1 / d1 + n2 / d2
-    der = (dn1 * d1 - n1 * (a - b)) / d1 ** 2 + (dn2 * d2 - n2 * (e - a)) / d2 ** 2
-    return val, der
+# ---------------------------------------------------------------------------------------------
+# Phi' of (27) and of the Phi_obs / Phi_los barriers (Sec. IV-B, Fig. 3)
+
+@inline
+def dphi_col_z(z: float, d_c: float, d_n: float, d_r: float, kappa1: float, kappa2: float
+               ) -> float:
+    """dPhi_col/dz of (27) at z [1/m], z clamped to [d_c, d_n].
+
+    Phi_col(z) = n1 / d1 + n2 / d2, n1 = (z - d_r)^2 (d_n - z), d1 = a (z - d_c) + b (d_n - z),
+    n2 = (z - d_c) (z - d_r)^2, d2 = a (d_n - z) + e (z - d_c), with a = (d_n - d_c)^2,
+    b = (d_r - d_c)^2 / kappa1, e = (d_n - d_r)^2 / kappa2 (so Phi_col(d_c) = kappa1,
+    Phi_col(d_r) = 0, Phi_col(d_n) = kappa2).
+    """
+    z = min(max(z, d_c), d_n)
+    a = (d_n - d_c) ** 2
+    b = (d_r - d_c) ** 2 / kappa1
+    e = (d_n - d_r) ** 2 / kappa2
+    zr, zc, nz = z - d_r, z - d_c, d_n - z
+    zr2 = zr * zr
+    d1 = a * zc + b * nz
+    d2 = a * nz + e * zc
+    return (((2.0 * zr * nz - zr2) * d1 - zr2 * nz * (a - b)) / (d1 * d1)
+            + ((zr2 + 2.0 * zc * zr) * d2 - zc * zr2 * (e - a)) / (d2 * d2))
 
 
-def phi_col(z: F, params: Params) -> F:
-    """Return Phi_col(z) of (27): kappa1 at d_c, 0 at d_r, kappa2 at d_n. z [m]."""
-    return _col_terms(z, params)[0]
+@inline
+def dbarrier(z: float, d0: float, dr: float, delta: float) -> float:
+    """dPhi/dz of the barrier Phi(z) = (1 / w - 1 / (1 + delta))^2 / 2 for z < dr (0 beyond),
+    w = (z - d0) / (dr - d0) + delta, z clamped below at d0 [1/m]: Phi_obs (d0, dr) =
+    (d_o, d_or), Phi_los (d0, dr) = (d_l, d_lr)."""
+    if z >= dr:
+        return 0.0
+    w = (max(z, d0) - d0) / (dr - d0) + delta
+    return -(1.0 / w - 1.0 / (1.0 + delta)) / (w * w * (dr - d0))
+
+
+@kernel
+def _dphi_many(z: np.ndarray, which: int, prm: np.ndarray) -> np.ndarray:
+    """dphi_col_z (which 0), dbarrier of Phi_obs (1) or of Phi_los (2) at each z (n,)."""
+    p = prm[0]
+    out = np.empty(z.shape[0])
+    for k in range(z.shape[0]):
+        if which == 0:
+            out[k] = dphi_col_z(z[k], p.d_c, p.d_n, p.d_r, p.kappa1, p.kappa2)
+        elif which == 1:
+            out[k] = dbarrier(z[k], p.d_o, p.d_or, p.delta)
+        else:
+            out[k] = dbarrier(z[k], p.d_l, p.d_lr, p.delta)
+    return out
+
+
+def _dphi(z: F, which: int, params: Params) -> F:
+    z = np.asarray(z, dtype=np.float64)
+    return _dphi_many(np.ascontiguousarray(z.reshape(-1)), which, params.kernel).reshape(z.shape)
 
 
 def dphi_col(z: F, params: Params) -> F:
-    """Return dPhi_col/dz of (27) [1/m]."""
-    return _col_terms(z, params)[1]
-
-
-def _barrier(z: F, d0: float, dr: float, delta: float) -> tuple[F, F]:
-    z = np.maximum(np.asarray(z, dtype=np.float64), d0)
-    w = (z - d0) / (dr - d0) + delta
-    h = 1.0 / w - 1.0 / (1.0 + delta)
-    inside = z < dr
-    val = np.where(inside, 0.5 * h * h, 0.0)
-    der = np.where(inside, -h / (w * w * (dr - d0)), 0.0)
-    return val, der
-
-
-def phi_obs(z: F, params: Params) -> F:
-    """Return Phi_obs(z) (Sec. IV-B): 0 for z >= d_or, rising towards d_o. z [m]."""
-    return _barrier(z, params.d_o, params.d_or, params.delta)[0]
+    """Return dPhi_col/dz of (27) at z [m] (any shape) [1/m] (`dphi_col_z`)."""
+    return _dphi(z, 0, params)
 
 
 def dphi_obs(z: F, params: Params) -> F:
-    """Return dPhi_obs/dz [1/m]."""
-    return _barrier(z, params.d_o, params.d_or, params.delta)[1]
-
-
-def phi_los(z: F, params: Params) -> F:
-    """Return Phi_los(z) (Sec. IV-B): 0 for z >= d_lr, rising towards d_l. z [m]."""
-    return _barrier(z, params.d_l, params.d_lr, params.delta)[0]
+    """Return dPhi_obs/dz at z [m] [1/m]: 0 for z >= d_or (`dbarrier`)."""
+    return _dphi(z, 1, params)
 
 
 def dphi_los(z: F, params: Params) -> F:
-    """Return dPhi_los/dz [1/m]."""
-    return _barrier(z, params.d_l, params.d_lr, params.delta)[1]
+    """Return dPhi_los/dz at z [m] [1/m]: 0 for z >= d_lr (`dbarrier`)."""
+    return _dphi(z, 2, params)
 
 
-def phi_coh(z: F, params: Params, obstacles_detected: bool = False) -> F:
-    """Return Phi_coh(z) of (31): (z - d_n)^2 / 2 if z > d_n and O_i is empty, else 0."""
-    z = np.asarray(z, dtype=np.float64)
-    if obstacles_detected:
-        return np.zeros_like(z)
-    return np.where(z > params.d_n, 0.5 * (z - params.d_n) ** 2, 0.0)
+# ---------------------------------------------------------------------------------------------
+# gradients of (28) and (29)
+
+@inline
+def grad_psi_obs_xy(xx: float, xy: float, ox: float, oy: float, d_o: float, d_or: float,
+                    delta: float) -> tuple[float, float]:
+    """grad_{x_i} Psi_obs (28) with o_obs fixed [1/m]."""
+    dx, dy = xx - ox, xy - oy
+    z = math.hypot(dx, dy)
+    k = dbarrier(z, d_o, d_or, delta) / z
+    return k * dx, k * dy
 
 
-def dphi_coh(z: F, params: Params, obstacles_detected: bool = False) -> F:
-    """Return dPhi_coh/dz of (31) [-]."""
-    z = np.asarray(z, dtype=np.float64)
-    if obstacles_detected:
-        return np.zeros_like(z)
-    return np.where(z > params.d_n, z - params.d_n, 0.0)
+@inline
+def grad_psi_los_xy(xx: float, xy: float, jx: float, jy: float, ox: float, oy: float,
+                    d_l: float, d_lr: float, delta: float) -> tuple[float, float]:
+    """grad_{x_i} Psi_los (29) with x_j* and o fixed [1/m]; see `grad_psi_los`."""
+    px, py = xx - ox, xy - oy
+    qx, qy = xx - jx, xy - jy
+    g = qx * py - qy * px                                   # p^T H q
+    nq = math.hypot(qx, qy)
+    wx, wy = qx - px, qy - py                               # o - x_j
+    sg = (g > 0.0) - (g < 0.0)
+    k = dbarrier(abs(g) / nq, d_l, d_lr, delta)
+    c1, c2 = k * sg / nq, k * abs(g) / nq ** 3.0
+    return -c1 * wy - c2 * qx, c1 * wx - c2 * qy
 
 
-def _radial_sum(x_i: F, pts: F, dfun: F) -> F:
-    """Return sum_k dfun_k (x_i - pts_k) / ||x_i - pts_k|| (the gradient of sum f(||.||))."""
-    diff = x_i[None, :] - pts
-    z = np.sqrt(np.sum(diff * diff, axis=1))
-    return np.sum((dfun / z)[:, None] * diff, axis=0)
+@kernel
+def _grad_psi(which: int, x_i: np.ndarray, x_j: np.ndarray, o: np.ndarray, prm: np.ndarray
+              ) -> np.ndarray:
+    p = prm[0]
+    out = np.empty(2)
+    if which == 0:
+        out[0], out[1] = grad_psi_obs_xy(x_i[0], x_i[1], o[0], o[1], p.d_o, p.d_or, p.delta)
+    else:
+        out[0], out[1] = grad_psi_los_xy(x_i[0], x_i[1], x_j[0], x_j[1], o[0], o[1], p.d_l,
+                                         p.d_lr, p.delta)
+    return out
 
 
-def psi_col(x_i: F, x_js: F, params: Params) -> float:
-    """Return Psi_col (27) of robot i at x_i for preserved neighbours x_js (k,2) [-]."""
-    return float(np.sum(phi_col(np.linalg.norm(x_i[None] - x_js, axis=1), params)))
-
-
-def grad_psi_col(x_i: F, x_js: F, params: Params) -> F:
-    """Return grad_{x_i} Psi_col (27) [1/m]."""
-    if x_js.shape[0] == 0:
-        return np.zeros(2)
-    z = np.linalg.norm(x_i[None] - x_js, axis=1)
-    return _radial_sum(x_i, x_js, dphi_col(z, params))
-
-
-def psi_obs(x_i: F, o_obs: F, params: Params) -> float:
-    """Return Psi_obs = Phi_obs(||x_i - o_obs||) for the closest detected point o_obs (28)."""
-    return float(phi_obs(np.linalg.norm(x_i - o_obs), params))
+def _v2(a: F) -> F:
+    return np.ascontiguousarray(a, dtype=np.float64).reshape(2)
 
 
 def grad_psi_obs(x_i: F, o_obs: F, params: Params) -> F:
     """Return grad_{x_i} Psi_obs with o_obs (28) fixed [1/m]."""
-    return np.array(_kernels.grad_psi_obs(float(x_i[0]), float(x_i[1]), float(o_obs[0]),
-                                          float(o_obs[1]), params.d_o, params.d_or,
-                                          params.delta))
-
-
-def psi_los(x_i: F, x_j: F, o: F, params: Params) -> float:
-    """Return Psi_los = Phi_los(||phi(x_i - o, x_i - x_j)||) for j = j*, o = o_ij*^los."""
-    p, q = x_i - o, x_i - x_j
-    return float(phi_los(abs(float(cross2(q, p))) / float(np.sqrt(q @ q)), params))
+    return _grad_psi(0, _v2(x_i), _v2(x_i), _v2(o_obs), params.kernel)
 
 
 def grad_psi_los(x_i: F, x_j: F, o: F, params: Params) -> F:
@@ -157,24 +166,45 @@ def grad_psi_los(x_i: F, x_j: F, o: F, params: Params) -> F:
     With p = x_i - o, q = x_i - x_j, g = p^T H q: grad g = H (o - x_j) and
     grad ||phi(p, q)|| = sign(g) H (o - x_j) / ||q|| - |g| q / ||q||^3.
     """
-    return np.array(_kernels.grad_psi_los(float(x_i[0]), float(x_i[1]), float(x_j[0]),
-                                          float(x_j[1]), float(o[0]), float(o[1]), params.d_l,
-                                          params.d_lr, params.delta))
+    return _grad_psi(1, _v2(x_i), _v2(x_j), _v2(o), params.kernel)
 
 
-def psi_coh(x_i: F, x_js: F, params: Params, obstacles_detected: bool) -> float:
-    """Return Psi_coh (31) over all sensed robots x_js (S_i) [m^2]."""
-    z = np.linalg.norm(x_i[None] - x_js, axis=1)
-    return float(np.sum(phi_coh(z, params, obstacles_detected)))
+# ---------------------------------------------------------------------------------------------
+# the LOS geometry of (16), (17), (29)-(30)
 
+@inline
+def los_pair(ox: float, oy: float, jx: float, jy: float) -> tuple[bool, float, float]:
+    """For a detected point x_oi and a neighbour x_ji: x_o in D_ij (16), g = x_oi^T H x_ji
+    (signed) and ||phi(x_oi, x_ji)|| = |g| / ||x_ji|| (17), its distance from the line."""
+    proj = ox * jx + oy * jy
+    r2 = jx * jx + jy * jy
+    g = ox * -jy + oy * jx
+    return proj > 0.0 and proj < r2, g, abs(g) / math.sqrt(r2)
 
-def grad_psi_coh(x_i: F, x_js: F, params: Params, obstacles_detected: bool) -> F:
-    """Return grad_{x_i} Psi_coh (31) [-]."""
-    if obstacles_detected or x_js.shape[0] == 0:
-        return np.zeros(2)
-    z = np.linalg.norm(x_i[None] - x_js, axis=1)
-    return _radial_sum(x_i, x_js, dphi_coh(z, params))
+@kernel
+def los_matrices(x_js: np.ndarray, points: np.ndarray
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """`los_pair` for every (point, neighbour): in_D, g, dist, each (p, k)."""
+    p, k = points.shape[0], x_js.shape[0]
+    in_d = np.empty((p, k), dtype=np.bool_)
+    g = np.empty((p, k))
+    dist = np.empty((p, k))
+    for o in range(p):
+        for j in range(k):
+            in_d[o, j], g[o, j], dist[o, j] = los_pair(points[o, 0], points[o, 1], x_js[j, 0],
+                                                       x_js[j, 1])
+    return in_d, g, dist
 
+@kernel
+def masked_argmin(in_d: np.ndarray, dist: np.ndarray) -> tuple[int, int, float]:
+    """(o index, j, dist) of the smallest dist (p, k) where in_d, first in row-major order;
+    (-1, -1, inf) if in_d is nowhere true. The choice of (29)-(30)."""
+    best, ob, jb = INF, -1, -1
+    for o in range(dist.shape[0]):
+        for j in range(dist.shape[1]):
+            if in_d[o, j] and dist[o, j] < best:
+                best, ob, jb = dist[o, j], o, j
+    return ob, jb, best
 
 def _rows(a: F) -> F:
     """Points as a C-contiguous float64 (n, 2) array (the kernels' layout)."""
@@ -187,32 +217,97 @@ def los_geometry(x_js: F, points: F) -> tuple[NDArray[np.bool_], F, F]:
     in_D (p,k): x_o in D_ij (16); g (p,k): x_oi^T H x_ji (signed); dist (p,k):
     ||phi(x_oi, x_ji)|| = |g| / ||x_ji|| (17), the distance of x_o from the line of L_ij [m].
     """
-    return _kernels.los_matrices(_rows(x_js), _rows(points))
+    return los_matrices(_rows(x_js), _rows(points))
 
 
 def los_target(in_d: NDArray[np.bool_], dist: F) -> tuple[int, int] | None:
     """Return (j*, o index) of (29)-(30) (intent of (30), see module docstring) or None."""
     if in_d.size == 0:
         return None
-    o_idx, j, _ = _kernels.masked_argmin(np.ascontiguousarray(in_d, dtype=bool),
-                                         np.ascontiguousarray(dist, dtype=np.float64))
+    o_idx, j, _ = masked_argmin(np.ascontiguousarray(in_d, dtype=bool),
+                                np.ascontiguousarray(dist, dtype=np.float64))
     return None if j < 0 else (j, o_idx)
 
 
+# ---------------------------------------------------------------------------------------------
+# v_i (25)-(31)
+
+@kernel
+def follower_direction_kernel(robots: np.ndarray, r: np.ndarray, sigma: np.ndarray,
+                              points: np.ndarray, prm: np.ndarray) -> np.ndarray:
+    """v_i = -grad Psi_i (25)-(26) at x_i = 0; see `follower_direction`."""
+    p = prm[0]
+    gx, gy = 0.0, 0.0
+    n_sig = 0
+    sx, sy = 0.0, 0.0
+    for j in range(robots.shape[0]):                                   # (27) over N_i^sigma
+        if sigma[j]:
+            n_sig += 1
+            w = dphi_col_z(r[j], p.d_c, p.d_n, p.d_r, p.kappa1, p.kappa2) / r[j]
+            sx += w * robots[j, 0]
+            sy += w * robots[j, 1]
+    if n_sig:
+        gx, gy = gx - p.c1 * sx, gy - p.c1 * sy
+    if points.shape[0]:
+        kb, d2b = 0, INF
+        for o in range(points.shape[0]):                               # (28): nearest point
+            d2 = points[o, 0] * points[o, 0] + points[o, 1] * points[o, 1]
+            if d2 < d2b:
+                kb, d2b = o, d2
+        if d2b < p.d_or * p.d_or:
+            ox, oy = grad_psi_obs_xy(0.0, 0.0, points[kb, 0], points[kb, 1], p.d_o, p.d_or,
+                                     p.delta)
+            gx, gy = gx + p.c2 * ox, gy + p.c2 * oy
+        if n_sig:
+            # (29), (30): the smallest ||phi(x_oi, x_ji)|| over x_o in D_ij (16), j in
+            # N_i^sigma; ties go to the first (o, j) in o-major order. Per j (`los_pair`'s
+            # formulas), then over j; only values below d_lr matter (the gradient is 0 beyond).
+            best, ot, jt = p.d_lr, points.shape[0], -1
+            for j in range(robots.shape[0]):
+                if not sigma[j]:
+                    continue
+                jx, jy, rj = robots[j, 0], robots[j, 1], r[j]
+                r2 = jx * jx + jy * jy
+                bj, oj = p.d_lr, -1
+                for o in range(points.shape[0]):
+                    ox, oy = points[o, 0], points[o, 1]
+                    proj = ox * jx + oy * jy
+                    if proj > 0.0 and proj < r2:                                  # (16)
+                        g = abs(ox * -jy + oy * jx)
+                        if g < bj * rj * (1.0 + 1e-12):   # else |g| / r_j >= bj, exactly
+                            dist = g / rj                                         # (17)
+                            if dist < bj:
+                                bj, oj = dist, o
+                if oj >= 0 and (bj < best or (bj == best and oj < ot)):
+                    best, ot, jt = bj, oj, j
+            if jt >= 0 and best < p.d_lr:
+                lx, ly = grad_psi_los_xy(0.0, 0.0, robots[jt, 0], robots[jt, 1],
+                                         points[ot, 0], points[ot, 1], p.d_l, p.d_lr,
+                                         p.delta)
+                gx, gy = gx + p.c3 * lx, gy + p.c3 * ly
+    elif robots.shape[0]:                                              # (31), O_i empty
+        fx, fy = 0.0, 0.0
+        far = False
+        for j in range(robots.shape[0]):
+            if r[j] > p.d_n:
+                far = True
+                w = (r[j] - p.d_n) / r[j]
+                fx += w * robots[j, 0]
+                fy += w * robots[j, 1]
+        if far:
+            gx, gy = gx - p.c4 * fx, gy - p.c4 * fy
+    out = np.empty(2)
+    out[0], out[1] = -gx, -gy
+    return out
+
+
 def follower_direction(robots: F, r: F, sigma: NDArray[np.bool_], points: F,
-                       params: Params, los: tuple[NDArray[np.bool_], F, F] | None = None
-                       ) -> F:
+                       params: Params) -> F:
     """Return v_i = -grad Psi_i, (25)-(31), at x_i = 0 in robot i's body frame.
 
-    Parameters
-    ----------
-    robots : (n,2) x_ji of S_i; r : (n,) their norms; sigma : (n,) N_i^sigma mask;
-    points : (p,2) O_i; all [m; body frame of robot i].
-    los : accepted for compatibility and not needed: the compiled kernel
-        (`_kernels.follower_direction`) evaluates `los_geometry` itself.
+    robots (n,2) x_ji of S_i; r (n,) their norms; sigma (n,) N_i^sigma mask; points (p,2)
+    O_i; all [m; body frame of robot i].
     """
-    p = params
-    return _kernels.follower_direction(
+    return follower_direction_kernel(
         _rows(robots), np.ascontiguousarray(r, dtype=np.float64),
-        np.ascontiguousarray(sigma, dtype=bool), _rows(points), p.c1, p.c2, p.c3, p.c4,
-        p.d_c, p.d_n, p.d_r, p.kappa1, p.kappa2, p.d_o, p.d_or, p.d_l, p.d_lr, p.delta)
+        np.ascontiguousarray(sigma, dtype=bool), _rows(points), params.kernel)

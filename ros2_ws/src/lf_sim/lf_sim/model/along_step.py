@@ -29,41 +29,26 @@ The paper writes (32), (33) and (35) for every pair (p_i, p_j) in P_i x P_j, a l
 the synchronous pairs (p_i(lambda), p_j(lambda)) the robots actually occupy; a violation found
 here is therefore one of the paper's conditions too.
 
-The kernels are compiled with numba and call the core's scalar distances, so the geometry
-exists once. numba's disk cache keys a kernel on its own file only, so a change of those core
-functions would leave a stale compiled copy here: the kernels are cached only while the core
-functions' source hashes to ``CORE_SOURCE_HASH`` (compiled afresh in each process otherwise;
-``tests/test_sim_along_step.py`` fails until the hash is updated, which also refreshes the cache).
+The kernels are compiled with the core's decorators (`lf_nav.core._jit`) and call the core's
+scalar distances, so the geometry exists once; the cache they share is keyed by the core's
+sources, so an edit of those distances can never leave a stale compiled copy here.
 """
 
 from __future__ import annotations
 
-import hashlib
-import inspect
 import math
 
 import numpy as np
-from numba import njit
 from numpy.typing import NDArray
 
-from lf_nav.core._kernels import (point_segment_dist, segment_circle_dist, segment_clearance,
-                                  segment_segment_dist)
+from lf_nav.core._jit import inline, kernel
+from lf_nav.core.geometry import point_segment_dist, segment_circle_dist, segment_segment_dist
+from lf_nav.core.sensing import segment_clearance
 
-__all__ = ["step_extremes", "sampling_bound", "CORE_SOURCE_HASH"]
-
-
-def core_source_hash() -> str:
-    """Hash of the source of the core scalar distances compiled into these kernels."""
-    src = "".join(inspect.getsource(f.py_func) for f in (
-        point_segment_dist, segment_segment_dist, segment_circle_dist, segment_clearance))
-    return hashlib.sha256(src.encode()).hexdigest()[:16]
+__all__ = ["step_extremes", "sampling_bound"]
 
 
-CORE_SOURCE_HASH = "736b29cf850c413d"
-_CACHE = core_source_hash() == CORE_SOURCE_HASH
-
-
-@njit(cache=_CACHE, inline="always", error_model="numpy")
+@inline
 def _pair_min(ax: float, ay: float, bx: float, by: float) -> float:
     """min over lambda in [0, 1] of ||a + lambda b|| [m]: the quadratic's clipped vertex."""
     bb = bx * bx + by * by
@@ -74,14 +59,14 @@ def _pair_min(ax: float, ay: float, bx: float, by: float) -> float:
     return math.sqrt(dx * dx + dy * dy)
 
 
-@njit(cache=_CACHE, inline="always", error_model="numpy")
+@inline
 def _segment_clearance(px: float, py: float, qx: float, qy: float, circles: np.ndarray,
                        segs: np.ndarray, best: float) -> float:
     """min(best, distance of L(p, q) to every obstacle boundary) [m], (3) and (8)."""
     return min(best, segment_clearance(px, py, qx, qy, circles, segs))
 
 
-@njit(cache=_CACHE, inline="always", error_model="numpy")
+@inline
 def _box_gap(lo_x: float, lo_y: float, hi_x: float, hi_y: float, a_lo_x: float, a_lo_y: float,
              a_hi_x: float, a_hi_y: float) -> float:
     """Distance between two axis-aligned boxes [m] (0 when they overlap)."""
@@ -90,7 +75,7 @@ def _box_gap(lo_x: float, lo_y: float, hi_x: float, hi_y: float, a_lo_x: float, 
     return math.sqrt(dx * dx + dy * dy)
 
 
-@njit(cache=_CACHE, error_model="numpy")
+@kernel
 def _link_clearance(p0x: float, p0y: float, q0x: float, q0y: float, p1x: float, p1y: float,
                     q1x: float, q1y: float, circles: np.ndarray, segs: np.ndarray,
                     n_samples: int) -> float:
@@ -128,7 +113,7 @@ def _link_clearance(p0x: float, p0y: float, q0x: float, q0y: float, p1x: float, 
     return best
 
 
-@njit(cache=_CACHE, error_model="numpy")
+@kernel
 def _step_extremes(xs: np.ndarray, sigma: np.ndarray, circles: np.ndarray, segs: np.ndarray,
                    n_samples: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray,
                                             np.ndarray, np.ndarray]:

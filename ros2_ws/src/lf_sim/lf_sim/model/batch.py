@@ -9,8 +9,9 @@ robot i, from the positions x(k):
 3. rotated to the world frame, u_i = R(yaw_i) ^i u_i (Remark 1). Yaws keep their initial
    values: model (1) is holonomic, and the body frames still exercise Remark 1.
 
-All three run in one compiled call per step (``lf_nav.core.controller.group_inputs``), the same
-kernels as the sensor node's ``observe_from`` and the controller node's ``compute_input``.
+All three, the integration x(k) + u(k) and the arc lengths of x(k) on the path run in one
+compiled call per step (``lf_nav.core.controller.group_inputs``), the same kernels as the
+sensor node's ``observe`` and the controller node's ``compute_input``.
 
 G_sigma(k) is built from the robots' own decisions: edge (i, j) is preserved iff j is in
 N_i^sigma and i is in N_j^sigma (``ControlResult.sigma``). The run ends with ``success`` when every
@@ -102,9 +103,9 @@ def step(world: World, x: NDArray[np.float64], yaws: NDArray[np.float64], *,
     sigma : (N, N) bool
         G_sigma(k): both ends keep the edge.
     """
-    u, keep = group_inputs(x, yaws, world.obstacles, world.params, leader=world.leader,
-                           path_world=world.path, n_rays=world.n_rays,
-                           use_circles=world.circles_mode, deactivation=deactivation)
+    u, keep, _, _ = group_inputs(x, yaws, world.obstacles, world.params, leader=world.leader,
+                                 path_world=world.path, n_rays=world.n_rays,
+                                 use_circles=world.circles_mode, deactivation=deactivation)
     return u, keep & keep.T
 
 
@@ -146,12 +147,15 @@ def simulate(world: World, *, deactivation: bool = True, record: bool = True,
     outcome = STUCK
     k = 0
     while True:
-        u, sigma = step(world, x, yaws, deactivation=deactivation)
+        # one compiled call: u(k), G_sigma(k), x(k + 1) and the arc lengths of x(k)
+        _, keep, x_next, s = group_inputs(
+            x, yaws, world.obstacles, world.params, leader=world.leader, path_world=world.path,
+            n_rays=world.n_rays, use_circles=world.circles_mode, deactivation=deactivation)
+        sigma = keep & keep.T
         acc.update(x, sigma)
         if record:
-            xs.append(x.copy())
+            xs.append(x)
             sigmas.append(sigma)
-        s = arc_lengths(x, world.path)
         if on_step is not None:
             on_step(k, x)
         if is_success(s, world.finish_arc_length):
@@ -163,7 +167,7 @@ def simulate(world: World, *, deactivation: bool = True, record: bool = True,
         if k >= budget:
             stop = "budget"
             break
-        x = x + u
+        x = x_next
         k += 1
     metrics = acc.result(outcome, k)       # measures the last sample too: series complete
     metrics["stop"] = stop
