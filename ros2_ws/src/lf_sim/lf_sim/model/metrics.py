@@ -44,6 +44,7 @@ do not exist (no obstacles, no preserved link, a single robot) are ``None``.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from typing import Any, Sequence
@@ -177,6 +178,19 @@ def count_violations(check: StepCheck, params: Any) -> dict[str, int]:
     return {k: int(np.count_nonzero(m)) for k, m in violated(check, params).items()}
 
 
+@functools.lru_cache(maxsize=1024)
+def _fiedler_of(n: int, adjacency: bytes) -> float:
+    a = np.frombuffer(adjacency, dtype=bool).reshape(n, n)
+    return float(fiedler_value(a.astype(np.float64)))
+
+
+def _fiedler(sigma: NDArray[np.bool_]) -> float:
+    """`lf_nav.core.graph.fiedler_value` of G_sigma, memoized on the adjacency (a run keeps
+    the same G_sigma for many steps; the value depends on the adjacency only)."""
+    s = np.ascontiguousarray(sigma, dtype=bool)
+    return _fiedler_of(s.shape[0], s.tobytes())
+
+
 def _min_or_none(a: NDArray[np.float64]) -> float | None:
     if a.size == 0:
         return None
@@ -213,7 +227,7 @@ def step_metrics(x: NDArray[np.float64], sigma: NDArray[np.bool_], obstacles: Ob
     check = check_step(x, sigma, obstacles, x_next, between=between, inside=inside)
     n = check.obstacle_distance.shape[0]
     out: dict[str, Any] = {
-        "fiedler": float(fiedler_value(np.asarray(sigma, dtype=float))) if n >= 2 else None,
+        "fiedler": _fiedler(np.asarray(sigma, dtype=bool)) if n >= 2 else None,
         "min_robot_distance": _min_or_none(check.robot_distance),
         "min_obstacle_distance": _min_or_none(check.obstacle_distance),
         "min_los_clearance": _min_or_none(check.link_clearance),
