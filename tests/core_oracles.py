@@ -194,3 +194,27 @@ def in_T_bar(x_i: NDArray[np.float64], x_j: NDArray[np.float64], x_m: NDArray[np
     x_i, x_j, x_m = (np.asarray(v, dtype=np.float64) for v in (x_i, x_j, x_m))
     tb_ijm = triple_geometry(x_j - x_i, x_m - x_i, params)[2]
     return bool(tb_ijm) and _edges_n(x_i, x_j, x_m, params)
+
+
+# ---------------------------------------------------------------------------------------------
+# analytic gradients of (28) and (29) by numpy (oracles of the compiled ones)
+
+def grad_psi_obs_numpy(x_i: F, o_obs: F, params: Params) -> F:
+    """grad_{x_i} Phi_obs(||x_i - o_obs||) = Phi_obs'(z) (x_i - o_obs) / z."""
+    d = np.asarray(x_i, float) - np.asarray(o_obs, float)
+    z = float(np.hypot(*d))
+    return _barrier(z, params.d_o, params.d_or, params.delta)[1] * d / z
+
+
+def grad_psi_los_numpy(x_i: F, x_j: F, o: F, params: Params) -> F:
+    """grad_{x_i} Phi_los(||phi(x_i - o, x_i - x_j)||) with x_j and o fixed: with p = x_i - o,
+    q = x_i - x_j, g = p^T H q = cross(q, p): grad |g| / ||q|| = sign(g) H (o - x_j) / ||q||
+    - |g| q / ||q||^3, H the rotation by +pi/2 (17)."""
+    x_i, x_j, o = (np.asarray(a, float) for a in (x_i, x_j, o))
+    p, q = x_i - o, x_i - x_j
+    g = float(cross2(q, p))
+    nq = float(np.hypot(*q))
+    w = o - x_j
+    h_w = np.array([-w[1], w[0]])
+    grad_z = np.sign(g) * h_w / nq - abs(g) * q / nq ** 3
+    return _barrier(abs(g) / nq, params.d_l, params.d_lr, params.delta)[1] * grad_z

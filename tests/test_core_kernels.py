@@ -447,3 +447,42 @@ def test_control_step_composes_the_kernels(seed: int, p) -> None:
     nv = np.hypot(*v)
     assert_allclose(u, v if nv <= u_bar else u_bar * v / nv, atol=1e-18)
     assert np.hypot(*u) <= p.u_max * (1 + 1e-12)
+
+
+@PROP
+@given(SEEDS, PARAMS)
+def test_follower_direction_matches_the_numpy_potentials(seed: int, p) -> None:
+    """(25)-(31): v_i = -grad Psi_i at x_i = 0, with o_obs (28) and (j*, o_los) (29)-(30)
+    chosen by numpy (first minimum in o-major order) and the gradients written in numpy
+    (tests/core_oracles.py)."""
+    from core_oracles import (grad_psi_coh, grad_psi_col, grad_psi_los_numpy,
+                              grad_psi_obs_numpy)
+    from lf_nav.core import potentials as pt
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(1, 6))
+    ang, rad = rng.uniform(0, 2 * np.pi, n), rng.uniform(p.d_c + 0.01, 0.9 * p.d_s, n)
+    robots = np.ascontiguousarray(np.column_stack([rad * np.cos(ang), rad * np.sin(ang)]))
+    m = int(rng.integers(0, 30))
+    ang, rad = rng.uniform(0, 2 * np.pi, m), rng.uniform(p.d_o + 0.01, 1.0, m)
+    pts = np.ascontiguousarray(np.column_stack([rad * np.cos(ang), rad * np.sin(ang)]))
+    r = np.hypot(robots[:, 0], robots[:, 1])
+    sig = r <= p.d_n
+    xs = robots[sig]
+    zero = np.zeros(2)
+    expect = -p.c1 * grad_psi_col(zero, xs, p)
+    if m:
+        o_obs = pts[np.argmin(np.hypot(pts[:, 0], pts[:, 1]))]
+        expect -= p.c2 * grad_psi_obs_numpy(zero, o_obs, p)
+        best, tgt = p.d_lr, None
+        for o in range(m):                                   # (29)-(30), o-major
+            for j in range(xs.shape[0]):
+                t = pts[o] @ xs[j] / (xs[j] @ xs[j])
+                d = abs(xs[j][0] * pts[o][1] - xs[j][1] * pts[o][0]) / np.hypot(*xs[j])
+                if 0.0 < t < 1.0 and d < best:
+                    best, tgt = d, (j, o)
+        if tgt is not None:
+            expect -= p.c3 * grad_psi_los_numpy(zero, xs[tgt[0]], pts[tgt[1]], p)
+    else:
+        expect -= p.c4 * grad_psi_coh(zero, robots, p, False)
+    v = pt.follower_direction_kernel(robots, r, sig, pts, p.kernel)
+    assert_allclose(v, expect, rtol=1e-9, atol=1e-12, err_msg=f"seed {seed}")
