@@ -438,7 +438,8 @@ def test_control_step_composes_the_kernels(seed: int, p) -> None:
                                                        p.kernel)]] = False
     assert (sigma == expect_sigma).all()
     from lf_nav.core import potentials as pt
-    assert_allclose(v, pt.follower_direction(robots, r, sigma, pts, p), rtol=1e-12, atol=1e-15)
+    r_k = np.sqrt(robots[:, 0] * robots[:, 0] + robots[:, 1] * robots[:, 1])   # as the kernel
+    assert np.array_equal(v, pt.follower_direction(robots, r_k, sigma, pts, p))
     kept = np.ascontiguousarray(robots[sigma])
     u_bar = min(B.u_bar_con1(kept, v, p.d_n), B.u_bar_con2(kept, v), B.u_bar_col(robots, v, p.d_c),
                 B.u_bar_obs_points(pts, v, p.d_o, p.u_obs_resolution),
