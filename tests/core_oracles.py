@@ -218,3 +218,26 @@ def grad_psi_los_numpy(x_i: F, x_j: F, o: F, params: Params) -> F:
     h_w = np.array([-w[1], w[0]])
     grad_z = np.sign(g) * h_w / nq - abs(g) * q / nq ** 3
     return _barrier(abs(g) / nq, params.d_l, params.d_lr, params.delta)[1] * grad_z
+
+
+# ---------------------------------------------------------------------------------------------
+# the LOS geometry of (16), (17) and the choice (29)-(30)
+
+def los_geometry(x_js: F, points: F) -> tuple[NDArray[np.bool_], F, F]:
+    """For each detected point o (p) and preserved neighbour j (k), body frame (x_i = 0):
+    in_D (p, k): x_o in D_ij (16); g (p, k): x_oi^T H x_ji (signed); dist (p, k):
+    ||phi(x_oi, x_ji)|| = |g| / ||x_ji|| (17), the distance of x_o from the line of L_ij."""
+    x_js = np.asarray(x_js, float).reshape(-1, 2)
+    points = np.asarray(points, float).reshape(-1, 2)
+    proj = points @ x_js.T
+    r2 = (x_js * x_js).sum(axis=1)
+    g = points[:, None, 1] * x_js[None, :, 0] - points[:, None, 0] * x_js[None, :, 1]
+    return (proj > 0.0) & (proj < r2), g, np.abs(g) / np.sqrt(r2)
+
+
+def los_target(in_d: NDArray[np.bool_], dist: F) -> tuple[int, int] | None:
+    """(j*, o index) of (29)-(30): the smallest dist where in_D, first in o-major order."""
+    if not np.any(in_d):
+        return None
+    o, j = np.unravel_index(np.argmin(np.where(in_d, dist, np.inf)), dist.shape)
+    return int(j), int(o)

@@ -15,7 +15,6 @@ from hypothesis import strategies as st
 from numpy.testing import assert_allclose
 
 from lf_nav.core import geometry as G
-from lf_nav.core import potentials as PT
 from lf_nav.core import sensing as S
 
 COORD = st.floats(-2.0, 2.0)
@@ -154,11 +153,13 @@ def test_distances_match_sampling(seed: int) -> None:
 
 @PROP
 @given(SEEDS)
-def test_los_geometry_matches_the_definitions(seed: int) -> None:
-    """(16), (17): x_o in D_ij and ||phi(x_oi, x_ji)|| from the projection formulas."""
+def test_los_geometry_oracle_matches_the_definitions(seed: int) -> None:
+    """(16), (17): the oracle's x_o in D_ij and ||phi(x_oi, x_ji)|| (tests/core_oracles.py,
+    used by the follower tests) against the projection formulas."""
     rng = np.random.default_rng(seed)
     xs, pts = rng.uniform(-1, 1, (3, 2)), rng.uniform(-1, 1, (5, 2))
-    in_d, g, dist = PT.los_matrices(xs, pts)
+    from core_oracles import los_geometry
+    in_d, g, dist = los_geometry(xs, pts)
     for o in range(5):
         for j in range(3):
             t = pts[o] @ xs[j] / (xs[j] @ xs[j])           # x_o = x_i + t x_ji + perp

@@ -115,11 +115,11 @@ def test_direction_is_minus_gradient_of_the_weighted_sum_26(p, seed: int,
     v = pt.follower_direction(robots, r, sig, pts, p)
     xs = robots[sig]
     if pts.shape[0] and xs.shape[0]:      # admissible: (8) holds for the preserved links
-        in_d, _, dist = pt.los_geometry(xs, pts)
+        in_d, _, dist = orc.los_geometry(xs, pts)
         assume(np.all(dist[in_d] > p.d_l + 1e-3))
     if pts.shape[0]:
         o_obs = pts[np.argmin(np.linalg.norm(pts, axis=1))]
-        tgt = pt.los_target(*pt.los_geometry(xs, pts)[::2]) if xs.shape[0] else None
+        tgt = orc.los_target(*orc.los_geometry(xs, pts)[::2]) if xs.shape[0] else None
     else:
         o_obs, tgt = None, None
 
@@ -142,8 +142,8 @@ def test_j_star_is_the_neighbour_whose_los_point_is_closest_to_its_line() -> Non
     xs = np.array([[0.9, 0.0], [0.0, 0.3]])
     pts = np.array([[0.1, 0.07],       # 0.07 from L_i0, ||o|| = 0.122
                     [0.05, 0.2]])      # 0.05 from L_i1, ||o|| = 0.206
-    in_d, _, dist = pt.los_geometry(xs, pts)
-    j, o = pt.los_target(in_d, dist)
+    in_d, _, dist = orc.los_geometry(xs, pts)
+    j, o = orc.los_target(in_d, dist)
     assert (j, o) == (1, 1), (j, o, dist)
     assert np.linalg.norm(pts[1]) > np.linalg.norm(pts[0])     # printed (30) would pick j=0
     assert dist[o, j] == pytest.approx(phi_norm(pts[1], xs[1]))

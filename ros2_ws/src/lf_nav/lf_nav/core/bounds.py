@@ -126,7 +126,7 @@ def u_bar_los(x_js: np.ndarray, points: np.ndarray, v: np.ndarray, d_l: float) -
         r2 = jx * jx + jy * jy
         nj = math.sqrt(r2)
         dmin = INF
-        for o in range(points.shape[0]):                    # `potentials.los_pair`
+        for o in range(points.shape[0]):
             ox, oy = points[o, 0], points[o, 1]
             proj = ox * jx + oy * jy
             if proj > 0.0 and proj < r2:                    # x_o in D_ij (16)

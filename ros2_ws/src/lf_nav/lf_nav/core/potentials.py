@@ -32,8 +32,8 @@ from ._jit import INF, inline, kernel
 from .params import Params
 
 __all__ = [
-    "dphi_col", "dphi_obs", "dphi_los", "grad_psi_obs", "grad_psi_los", "los_geometry",
-    "los_target", "follower_direction", "follower_direction_kernel",
+    "dphi_col", "dphi_obs", "dphi_los", "grad_psi_obs", "grad_psi_los", "follower_direction",
+    "follower_direction_kernel",
 ]
 
 F = NDArray[np.float64]
@@ -151,6 +151,11 @@ def _grad_psi(which: int, x_i: np.ndarray, x_j: np.ndarray, o: np.ndarray, prm: 
     return out
 
 
+def _rows(a: F) -> F:
+    """Points as a C-contiguous float64 (n, 2) array (the kernels' layout)."""
+    return np.ascontiguousarray(a, dtype=np.float64).reshape(-1, 2)
+
+
 def _v2(a: F) -> F:
     return np.ascontiguousarray(a, dtype=np.float64).reshape(2)
 
@@ -167,66 +172,6 @@ def grad_psi_los(x_i: F, x_j: F, o: F, params: Params) -> F:
     grad ||phi(p, q)|| = sign(g) H (o - x_j) / ||q|| - |g| q / ||q||^3.
     """
     return _grad_psi(1, _v2(x_i), _v2(x_j), _v2(o), params.kernel)
-
-
-# ---------------------------------------------------------------------------------------------
-# the LOS geometry of (16), (17), (29)-(30)
-
-@inline
-def los_pair(ox: float, oy: float, jx: float, jy: float) -> tuple[bool, float, float]:
-    """For a detected point x_oi and a neighbour x_ji: x_o in D_ij (16), g = x_oi^T H x_ji
-    (signed) and ||phi(x_oi, x_ji)|| = |g| / ||x_ji|| (17), its distance from the line."""
-    proj = ox * jx + oy * jy
-    r2 = jx * jx + jy * jy
-    g = ox * -jy + oy * jx
-    return proj > 0.0 and proj < r2, g, abs(g) / math.sqrt(r2)
-
-@kernel
-def los_matrices(x_js: np.ndarray, points: np.ndarray
-                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """`los_pair` for every (point, neighbour): in_D, g, dist, each (p, k)."""
-    p, k = points.shape[0], x_js.shape[0]
-    in_d = np.empty((p, k), dtype=np.bool_)
-    g = np.empty((p, k))
-    dist = np.empty((p, k))
-    for o in range(p):
-        for j in range(k):
-            in_d[o, j], g[o, j], dist[o, j] = los_pair(points[o, 0], points[o, 1], x_js[j, 0],
-                                                       x_js[j, 1])
-    return in_d, g, dist
-
-@kernel
-def masked_argmin(in_d: np.ndarray, dist: np.ndarray) -> tuple[int, int, float]:
-    """(o index, j, dist) of the smallest dist (p, k) where in_d, first in row-major order;
-    (-1, -1, inf) if in_d is nowhere true. The choice of (29)-(30)."""
-    best, ob, jb = INF, -1, -1
-    for o in range(dist.shape[0]):
-        for j in range(dist.shape[1]):
-            if in_d[o, j] and dist[o, j] < best:
-                best, ob, jb = dist[o, j], o, j
-    return ob, jb, best
-
-def _rows(a: F) -> F:
-    """Points as a C-contiguous float64 (n, 2) array (the kernels' layout)."""
-    return np.ascontiguousarray(a, dtype=np.float64).reshape(-1, 2)
-
-
-def los_geometry(x_js: F, points: F) -> tuple[NDArray[np.bool_], F, F]:
-    """Return, for each detected point o and preserved neighbour j (body frame, x_i = 0),
-
-    in_D (p,k): x_o in D_ij (16); g (p,k): x_oi^T H x_ji (signed); dist (p,k):
-    ||phi(x_oi, x_ji)|| = |g| / ||x_ji|| (17), the distance of x_o from the line of L_ij [m].
-    """
-    return los_matrices(_rows(x_js), _rows(points))
-
-
-def los_target(in_d: NDArray[np.bool_], dist: F) -> tuple[int, int] | None:
-    """Return (j*, o index) of (29)-(30) (intent of (30), see module docstring) or None."""
-    if in_d.size == 0:
-        return None
-    o_idx, j, _ = masked_argmin(np.ascontiguousarray(in_d, dtype=bool),
-                                np.ascontiguousarray(dist, dtype=np.float64))
-    return None if j < 0 else (j, o_idx)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -260,8 +205,7 @@ def follower_direction_kernel(robots: np.ndarray, r: np.ndarray, sigma: np.ndarr
             gx, gy = gx + p.c2 * ox, gy + p.c2 * oy
         if n_sig:
             # (29), (30): the smallest ||phi(x_oi, x_ji)|| over x_o in D_ij (16), j in
-            # N_i^sigma; ties go to the first (o, j) in o-major order. Per j (`los_pair`'s
-            # formulas), then over j; only values below d_lr matter (the gradient is 0 beyond).
+            # N_i^sigma; ties go to the first (o, j) in o-major order. Per j, then over j; only values below d_lr matter (the gradient is 0 beyond).
             best, ot, jt = p.d_lr, points.shape[0], -1
             for j in range(robots.shape[0]):
                 if not sigma[j]:

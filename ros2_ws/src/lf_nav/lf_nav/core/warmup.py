@@ -27,7 +27,7 @@ from .geometry import (point_segment_distance, segments_circles_distance,
 from .leader import arc_lengths_of, leader_direction, project_on_path
 from .params import PRESETS
 from .potentials import (dphi_col, dphi_los, dphi_obs, follower_direction, grad_psi_los,
-                         grad_psi_obs, los_geometry, los_target)
+                         grad_psi_obs)
 from .sensing import (Obstacles, observe_indexed, point_obstacle_distance, ray_cast,
                       segment_obstacle_distance, sensing_graph)
 
@@ -76,8 +76,6 @@ def warm() -> float:
     point_segment_distance(x, x[:2], x[2:])
     segments_segments_distance(x[:2], x[2:], x[:1], x[3:])
     segments_circles_distance(x[:2], x[2:], obstacles.circles)
-    in_d, _, dist = los_geometry(x[1:], x)
-    los_target(in_d, dist)
     grad_psi_obs(x[0], x[1], p)
     grad_psi_los(x[0], x[1], x[2], p)
     body, pts, v = x[1:] - x[0], x + 0.05, np.array([0.01, 0.002])
