@@ -28,7 +28,8 @@ from lf_nav.core import PRESETS, LocalObservation, compute_input, params_from_ma
 from lf_nav.core.leader import path_to_body  # noqa: E402
 from lf_nav.drive import KOBUKI  # noqa: E402
 from lf_nav.core.params import PARAMETER_TABLE, ParameterError  # noqa: E402
-from lf_nav.nodes.controller import QOS, Controller  # noqa: E402
+from lf_nav.nodes.controller import Controller  # noqa: E402
+from lf_nav.ros_toolkit import DATA_QOS as QOS  # noqa: E402
 from ros_helpers import spin_until  # noqa: E402
 
 NS = "robot_0"

@@ -14,7 +14,7 @@ from rclpy.parameter import Parameter  # noqa: E402
 
 from lf_sim import conversions as conv  # noqa: E402
 from lf_sim.model.world import dump_world  # noqa: E402
-from lf_sim.nodes._common import DATA_QOS, NodeConfigError  # noqa: E402
+from lf_nav.ros_toolkit import DATA_QOS, NodeConfigError  # noqa: E402
 from lf_sim.nodes.sensor import Sensor  # noqa: E402
 from ros_helpers import spin_until  # noqa: E402
 

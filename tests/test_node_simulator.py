@@ -20,7 +20,7 @@ from std_msgs.msg import Header, String  # noqa: E402
 from lf_sim import conversions as conv  # noqa: E402
 from lf_sim.kinematics import KobukiLimits, UnicycleState, step  # noqa: E402
 from lf_sim.model.world import dump_world  # noqa: E402
-from lf_sim.nodes._common import CLOCK_QOS, DATA_QOS, NodeConfigError  # noqa: E402
+from lf_nav.ros_toolkit import CLOCK_QOS, DATA_QOS, NodeConfigError  # noqa: E402
 from lf_sim.nodes.simulator import Simulator, catch_up_plan  # noqa: E402
 from ros_helpers import spin_until  # noqa: E402
 

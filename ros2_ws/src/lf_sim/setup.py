@@ -25,7 +25,7 @@ setup(
             'replay = lf_sim.nodes.replay:main',
             'analyze = lf_sim.nodes.analyze:main',
             'experiment = lf_sim.experiment:main',
-            'composed = lf_sim.nodes._common:run_composed',
+            'composed = lf_sim.nodes.composed:main',
         ],
     },
 )

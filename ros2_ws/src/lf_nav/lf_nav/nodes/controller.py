@@ -23,21 +23,16 @@ from __future__ import annotations
 
 import collections
 import math
-import sys
 import time
 from typing import Deque
 
 import numpy as np
-import rclpy
 from geometry_msgs.msg import PoseStamped, Twist
 from lf_msgs.msg import ControlState
 from lf_msgs.msg import LocalObservation as LocalObservationMsg
 from nav_msgs.msg import Odometry
 from rclpy.clock import Clock, ClockType
-from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
-from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Header
 from visualization_msgs.msg import MarkerArray
 
@@ -46,29 +41,27 @@ from lf_nav import drive
 from lf_nav.core.controller import compute_input
 from lf_nav.core.leader import path_to_body
 from lf_nav.core.observation import LocalObservation
-from lf_nav.core.params import ParameterError
-from lf_nav.ros_params import declare, declare_path, descriptor, load_params
+from lf_nav.config import DEFAULT_DT, ControllerConfig, drive_limits, leader_path, validate
+from lf_nav.core.params import PRESETS
+from lf_nav.param_table import NodeConfigError, require
+from lf_nav.ros_toolkit import (DATA_QOS, declare_all, declare_core, make_publisher,
+                                make_subscription, run_node)
 
 __all__ = ["Controller", "main"]
 
-#: Data topics: reliable, keep last 10 (as the lf_sim nodes).
-QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
-                 history=HistoryPolicy.KEEP_LAST)
 #: Two stamps closer than this are the same instant; a stamp this close to k T is boundary k.
 STAMP_TOL_NS = 1000
-#: Odometry interval assumed until two odometry messages have been seen, unless the parameter
-#: ``odom_interval`` gives it [s].
-DEFAULT_DT = 0.05
 #: Seconds between two warnings of the same kind.
 WARN_PERIOD = 2.0
-ROLES = ("leader", "follower")
 
 
 class Controller(Node):
     """Decentralized leader/follower controller of one robot (see the module docstring)."""
 
+    NODE_NAME = "controller"
+
     def __init__(self, **kwargs) -> None:
-        super().__init__("controller", **kwargs)
+        super().__init__(self.NODE_NAME, **kwargs)
         self._robot = self.get_namespace().strip("/")
         self._frame = f"{self._robot}/base_link" if self._robot else "base_link"
         self._warned: dict[str, float] = {}
@@ -124,84 +117,30 @@ class Controller(Node):
             pass                       # only the loading matters
 
     def _publisher(self, msg_type, topic: str):
-        """A publisher without rclpy's default QoS-event handlers.
-
-        Each handler is a waitable that the executor adds to its wait set at every spin; at one
-        odometry message per exchange that was a large share of a controller's CPU (and of the
-        composed process's), see docs/ROS_STACK.md "Performance".
-        """
-        return self.create_publisher(msg_type, topic, QOS, event_callbacks=PublisherEventCallbacks(
-            use_default_callbacks=False))
+        return make_publisher(self, msg_type, topic, DATA_QOS)
 
     def _subscription(self, msg_type, topic: str, callback) -> None:
-        """A subscription without rclpy's default QoS-event handlers (see `_publisher`)."""
-        self.create_subscription(msg_type, topic, callback, QOS,
-                                 event_callbacks=SubscriptionEventCallbacks(
-                                     use_default_callbacks=False))
+        make_subscription(self, msg_type, topic, callback, DATA_QOS)
 
     # ---------------------------------------------------------------- parameters
     def _declare_parameters(self) -> None:
-        """Declare and check everything; raise ParameterError naming the culprit."""
-        self._params = load_params(self)
-        self._role = declare(self, "role", "follower", descriptor("'leader' or 'follower'"))
-        if self._role not in ROLES:
-            raise ParameterError(f"parameter 'role' must be one of {ROLES}, got {self._role!r}")
+        """Declare and check everything; raise NodeConfigError naming the culprit."""
+        cfg = self.config = declare_all(self, ControllerConfig)
+        require(validate(cfg))
+        self._params = declare_core(self, PRESETS[cfg.preset],
+                                    outside_guarantees=cfg.outside_guarantees,
+                                    strict=cfg.strict)
+        self._role = cfg.role
         self._leader = self._role == "leader"
-        flat = declare_path(self)
-        self._path = np.zeros((0, 2))
-        if self._leader:
-            if len(flat) < 2 or len(flat) % 2 or not np.isfinite(flat).all():
-                raise ParameterError(
-                    "parameter 'path' must be a finite [x0, y0, x1, y1, ...] array with at "
-                    f"least one point for role 'leader', got {flat!r}")
-            self._path = np.asarray(flat, dtype=np.float64).reshape(-1, 2)
-        self._deactivation = declare(self, "deactivation", True, descriptor(
-            "link deactivation (24); false keeps every E_n link (Fig. 7 comparison)"))
-        self._use_circles = declare(self, "use_circles", False, descriptor(
-            "u_bar_obs from the observation's circles, Appendix D (104)-(108)"))
-        self._lockstep = declare(self, "lockstep", False, descriptor(
-            "lockstep protocol: wait for the observation stamped t_k at boundaries, publish "
-            "tick_done"))
-        self._observation_timeout = declare(self, "observation_timeout", 1.0, descriptor(
-            "an observation (or the leader's mocap pose) older than this stops the robot",
-            "s; sim time", 1e-3, math.inf))
-        self._wait_timeout = declare(self, "lockstep_wait_timeout", 10.0, descriptor(
-            "lockstep: give up waiting for the boundary observation after this, stop and "
-            "publish tick_done", "s; wall time", 0.1, math.inf))
-        self._latency = declare(self, "command_latency", 0.1, descriptor(
-            "free-running only: extra delay with which the base may apply a cmd_vel; the "
-            "braking plan allows for it (lockstep uses 0)", "s; sim time", 0.0, math.inf))
-        self._physics_tick = declare(self, "physics_tick", 0.02, descriptor(
-            "lockstep: the simulator's physics tick (1 / physics_rate); with the odometry "
-            "interval dt the braking plan allows for a command lag of 1.25 dt + physics_tick "
-            "(lf_nav.drive.lockstep_lag)", "s; sim time", 1e-6, math.inf))
-        self._odom_interval = declare(self, "odom_interval", 0.0, descriptor(
-            "the odometry interval (the simulator's exchange period) assumed until two "
-            f"odometry messages have been seen; 0 = {DEFAULT_DT:g} s", "s; sim time", 0.0,
-            math.inf))
-        if self._lockstep:
-            self._latency = 0.0
-        limits = {}
-        for name, default, text, unit, lo, hi in (
-                ("heading_tolerance", 0.01, "largest heading error when the straight drive "
-                 "starts", "rad", 1e-4, 1.5),
-                ("kp_heading", 10.0, "cap on the rotation rate, w <= kp_heading |heading "
-                 "error|", "1/s", 1e-3, math.inf),
-                ("brake_fraction", 0.8, "fraction of a_max / alpha_max the braking plan uses "
-                 "(margin for the base's limiter)", "-", 0.05, 1.0),
-                ("v_max", drive.KOBUKI.v_max, "forward speed limit (Kobuki)", "m/s", 1e-3,
-                 math.inf),
-                ("w_max", drive.KOBUKI.w_max, "yaw rate limit (Kobuki)", "rad/s", 1e-3,
-                 math.inf),
-                ("a_max", drive.KOBUKI.a_max, "linear acceleration limit (Kobuki smoother)",
-                 "m/s^2", 1e-3, math.inf),
-                ("alpha_max", drive.KOBUKI.alpha_max, "angular acceleration limit (Kobuki "
-                 "smoother)", "rad/s^2", 1e-3, math.inf)):
-            limits[name] = declare(self, name, default, descriptor(text, unit, lo, hi))
-        try:
-            self._limits = drive.DriveLimits(**limits)
-        except ValueError as exc:
-            raise ParameterError(str(exc)) from None
+        self._path = leader_path(cfg.path)[0] if self._leader else np.zeros((0, 2))
+        self._deactivation, self._use_circles = cfg.deactivation, cfg.use_circles
+        self._lockstep = cfg.lockstep
+        self._observation_timeout = cfg.observation_timeout
+        self._wait_timeout = cfg.lockstep_wait_timeout
+        self._latency = 0.0 if cfg.lockstep else cfg.command_latency
+        self._physics_tick = cfg.physics_tick
+        self._odom_interval = cfg.odom_interval
+        self._limits = drive_limits(cfg)
 
     def _mocap_topic(self) -> str:
         """``mocap_pose`` if remapped, else the architecture's ``/mocap/<robot>/pose``."""
@@ -209,7 +148,7 @@ class Controller(Node):
         if remapped != self.resolve_topic_name("mocap_pose", only_expand=True):
             return "mocap_pose"
         if not self._robot:
-            raise ParameterError("the leader needs a namespace /<robot> (for /mocap/<robot>/"
+            raise NodeConfigError("the leader needs a namespace /<robot> (for /mocap/<robot>/"
                                  "pose) or a remap of mocap_pose")
         return f"/mocap/{self._robot}/pose"
 
@@ -411,23 +350,10 @@ class Controller(Node):
                                           frame_id=self._frame))
 
 
-def main(args: list[str] | None = None) -> None:
+def main(args: list[str] | None = None) -> int:
     """Run one controller; exit with status 2 when the parameters are refused."""
-    rclpy.init(args=args)
-    try:
-        node = Controller()
-    except ParameterError as exc:
-        rclpy.logging.get_logger("controller").fatal(f"refusing to start: {exc}")
-        rclpy.try_shutdown()
-        sys.exit(2)
-    try:
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
+    return run_node(Controller, args)
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main())

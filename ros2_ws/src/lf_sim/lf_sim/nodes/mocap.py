@@ -24,8 +24,10 @@ from nav_msgs.msg import Odometry
 from rclpy.node import Node
 
 from lf_sim import conversions as conv
-from lf_sim.nodes._common import (DATA_QOS, NodeConfigError, declare, load_world_param,
-                                  make_publisher, make_subscription, run_node)
+from lf_nav.param_table import require
+from lf_nav.ros_toolkit import DATA_QOS, declare_all, make_publisher, make_subscription, run_node
+from lf_sim.config import MocapConfig, validate_mocap
+from lf_sim.nodes.world_param import declare_world
 
 _NS = 1_000_000_000
 
@@ -37,29 +39,15 @@ class Mocap(Node):
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(self.NODE_NAME, **kwargs)
-        world = load_world_param(self)
+        world = declare_world(self)
+        cfg = self.config = declare_all(self, MocapConfig)
+        require(validate_mocap(cfg))
         self.names = world.names
-        rate = declare(self, 'rate', 20.0, 'publication rate: stamps that are multiples of '
-                       '1 / rate', lo=1e-3, hi=10000.0, unit='Hz')
+        rate, seed = cfg.rate, cfg.seed
         self.period_ns = int(round(_NS / rate))
-        self.std_xy = declare(self, 'noise_std_xy', 0.0, 'std of the Gaussian position noise '
-                              'per axis', lo=0.0, hi=10.0, unit='m')
-        self.std_yaw = declare(self, 'noise_std_yaw', 0.0, 'std of the Gaussian yaw noise',
-                               lo=0.0, hi=10.0, unit='rad')
-        seed = declare(self, 'seed', 0, 'seed of the noise and dropout draws', lo=0,
-                       hi=2 ** 31 - 1)
-        self.latency_ns = int(round(_NS * declare(
-            self, 'latency', 0.0, 'delivery delay (sim time)', lo=0.0, hi=10.0, unit='s')))
-        self.dropout = declare(self, 'dropout', 0.0, 'probability that a pose is dropped',
-                               lo=0.0, hi=1.0)
-        lockstep = declare(self, 'lockstep', False, 'the simulator runs in lockstep: latency '
-                           'and dropout are refused')
-        if lockstep and self.latency_ns > 0:
-            raise NodeConfigError("parameter 'latency' must be 0 in lockstep (a late pose "
-                                  'would stall the lockstep)')
-        if lockstep and self.dropout > 0.0:
-            raise NodeConfigError("parameter 'dropout' must be 0 in lockstep (a dropped pose "
-                                  'would stall the lockstep)')
+        self.std_xy, self.std_yaw = cfg.noise_std_xy, cfg.noise_std_yaw
+        self.latency_ns = int(round(_NS * cfg.latency))
+        self.dropout = cfg.dropout
         self.rngs = [np.random.default_rng([int(seed), i]) for i in range(len(self.names))]
         self.pubs = [make_publisher(self, PoseStamped, f'/mocap/{r}/pose', DATA_QOS)
                      for r in self.names]

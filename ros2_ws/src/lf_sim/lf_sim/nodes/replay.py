@@ -176,7 +176,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``ros2 run lf_sim replay``."""
-    from lf_sim.nodes._common import init_cli
+    from lf_nav.ros_toolkit import init_cli
     args, stop = init_cli(build_parser(), argv)
     node = None
     try:

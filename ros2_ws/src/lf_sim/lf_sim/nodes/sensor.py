@@ -26,8 +26,10 @@ from rclpy.node import Node
 
 from lf_nav.core.sensing import observe
 from lf_sim import conversions as conv
-from lf_sim.nodes._common import (DATA_QOS, declare, declare_core_params, load_world_param,
-                                  make_publisher, make_subscription, run_node)
+from lf_nav.ros_toolkit import (DATA_QOS, declare_all, declare_core, make_publisher,
+                                make_subscription, run_node)
+from lf_sim.config import SensorConfig
+from lf_sim.nodes.world_param import declare_world
 
 _NS = 1_000_000_000
 
@@ -39,23 +41,16 @@ class Sensor(Node):
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(self.NODE_NAME, **kwargs)
-        world = load_world_param(self)
-        self.params = declare_core_params(self, world.params)
+        world = declare_world(self)
+        self.params = declare_core(self, world.params)
+        cfg = self.config = declare_all(self, SensorConfig, defaults={
+            'n_rays': int(world.n_rays), 'circles': bool(world.circles_mode)})
         self.names = world.names
         self.n = len(self.names)
         self.obstacles = world.obstacles
-        self.n_rays = declare(self, 'n_rays', int(world.n_rays), 'rays of the emulated range '
-                              'sensor over 360 deg, (9)-(10)', lo=1, hi=1_000_000)
-        self.circles = declare(self, 'circles', bool(world.circles_mode),
-                               'Appendix D mode: also report the obstacle circles hit')
-        self.lockstep = declare(self, 'lockstep', False,
-                                'never publish an incomplete frame (deterministic runs)')
-        self.max_age_ns = int(round(_NS * declare(
-            self, 'max_pose_age', 0.5, 'free-running: oldest last-known pose used in an '
-            'incomplete frame (sim time)', lo=0.0, hi=1e3, unit='s')))
-        self.timeout_ns = int(round(_NS * declare(
-            self, 'frame_timeout', 0.1, 'free-running: publish an incomplete frame once a pose '
-            'this much newer arrives (sim time)', lo=0.0, hi=1e3, unit='s')))
+        self.n_rays, self.circles, self.lockstep = cfg.n_rays, cfg.circles, cfg.lockstep
+        self.max_age_ns = int(round(_NS * cfg.max_pose_age))
+        self.timeout_ns = int(round(_NS * cfg.frame_timeout))
         self.frames: dict[int, dict[int, tuple[float, float, float]]] = {}
         # The last few poses of each robot, for incomplete frames (free-running only).
         self.history = [collections.deque(maxlen=16) for _ in range(self.n)]

@@ -46,29 +46,16 @@ from lf_nav.core.graph import is_connected
 from lf_nav.core.leader import arc_length_of
 from lf_nav.core.sensing import neighbor_graph, point_obstacle_distance, sensing_graph
 from lf_sim import conversions as conv
-from lf_nav.drive import KOBUKI
-from lf_sim.kinematics import (KOBUKI_DIAMETER, KobukiLimits, UnicycleState,
+from lf_sim.kinematics import (KobukiLimits, UnicycleState,
                                points_inside_obstacles, step, world_to_odom)
 from lf_sim.model.metrics import below, check_step, pair_indices, violated
 from lf_sim.model.stuck import StuckDetector, StuckRule
-from lf_sim.nodes._common import (CLOCK_QOS, DATA_QOS, STATUS_QOS, NodeConfigError, declare,
-                                  declare_core_params, load_world_param, make_publisher,
-                                  make_subscription, run_node)
+from lf_nav.ros_toolkit import (CLOCK_QOS, DATA_QOS, STATUS_QOS, NodeConfigError, declare_all,
+                                declare_core, make_publisher, make_subscription, run_node)
+from lf_sim.config import SimulatorConfig, timing
+from lf_sim.nodes.world_param import declare_world
 
 _NS = 1_000_000_000
-
-
-def _period_ns(name: str, rate: float, default_ns: int, unit_ns: int, unit: str,
-               divides_ns: int | None = None) -> int:
-    """Period [ns] of a rate parameter (0 = ``default_ns``), a multiple of ``unit_ns`` that
-    divides ``divides_ns`` (T) when given; `NodeConfigError` naming the parameter otherwise."""
-    period = int(round(_NS / rate)) if rate > 0 else default_ns
-    if period % unit_ns or (divides_ns is not None and divides_ns % period):
-        raise NodeConfigError(
-            f"parameter {name!r} = {rate:g} Hz: its period must be a whole number of {unit} "
-            f'({unit_ns / _NS:g} s)'
-            + (f' and divide T = {divides_ns / _NS:g} s' if divides_ns is not None else ''))
-    return period
 
 
 def catch_up_plan(elapsed: float, rtf: float, exchange_ns: int, done: int,
@@ -113,8 +100,8 @@ class Simulator(Node):
         if self.get_parameter('use_sim_time').value:
             raise NodeConfigError("parameter 'use_sim_time' must be false for the simulator: "
                                   'it owns /clock')
-        self.world = load_world_param(self)
-        self.params = declare_core_params(self, self.world.params)
+        self.world = declare_world(self)
+        self.params = declare_core(self, self.world.params)
         self._declare_own()
         w = self.world
         self.names = w.names
@@ -208,110 +195,35 @@ class Simulator(Node):
 
     # ---------------------------------------------------------------- parameters
     def _declare_own(self) -> None:
-        d = declare
-        self.physics_rate = d(self, 'physics_rate', 50.0, 'physics rate', lo=1.0, hi=10000.0,
-                              unit='Hz')
-        self.rtf = d(self, 'real_time_factor', 1.0,
-                     'sim seconds per wall second in free-running mode', lo=1e-3, hi=1e4)
-        self.lockstep = d(self, 'lockstep', False,
-                          'advance only when every controller has published tick_done')
-        # 0.06 s: with the controllers' default command_latency of 0.1 s this leaves 0.04 s
-        # for their own response (tests/test_drive.py, docs/ROS_STACK.md "Free-running").
-        self.max_catch_up = d(self, 'max_catch_up', 0.06,
-                              'free-running: most sim time one timer callback integrates to '
-                              'catch up with the wall clock (at least one exchange); a longer '
-                              'backlog is dropped. Each caught-up tick is a tick of command '
-                              'latency for the controllers', lo=0.0, hi=10.0, unit='s')
-        self.limits = KobukiLimits(
-            v_max=d(self, 'v_max', KOBUKI.v_max, 'linear speed limit', lo=1e-6, hi=100.0,
-                    unit='m/s'),
-            w_max=d(self, 'w_max', KOBUKI.w_max, 'angular speed limit', lo=1e-6, hi=100.0,
-                    unit='rad/s'),
-            a_max=d(self, 'a_max', KOBUKI.a_max, 'linear acceleration limit (velocity '
-                    'smoother)', lo=1e-6, hi=math.inf, unit='m/s^2'),
-            alpha_max=d(self, 'alpha_max', KOBUKI.alpha_max, 'angular acceleration limit',
-                        lo=1e-6, hi=math.inf, unit='rad/s^2'))
-        self.cmd_timeout_ns = int(round(_NS * d(
-            self, 'cmd_vel_timeout', 0.6, 'a robot without cmd_vel for this long stops '
-            '(sim time)', lo=0.0, hi=1e6, unit='s')))
-        self.contact_distance = d(self, 'contact_distance', KOBUKI_DIAMETER,
-                                  'robot-robot contact: centre distance below this', lo=0.0,
-                                  hi=100.0, unit='m')
-        self.robot_radius = d(self, 'robot_radius', KOBUKI_DIAMETER / 2.0,
-                              'robot-obstacle contact: centre closer than this to an obstacle',
-                              lo=0.0, hi=100.0, unit='m')
-        max_duration = d(self, 'max_duration', 0.0,
-                         'end after this much sim time; 0 = world max_steps * T', lo=0.0,
-                         hi=1e9, unit='s')
-        window = d(self, 'stuck_window', 0, 'stuck rule window K in control periods; '
-                   '0 = ceil(20 m / u_max)', lo=0, hi=10 ** 9)
-        eps = d(self, 'stuck_eps', 0.0, 'stuck rule progress threshold; 0 = 5 u_max', lo=0.0,
-                hi=1e3, unit='m')
-        self.warn_after = d(self, 'tick_done_warn', 5.0, 'warn when lockstep waits this long '
-                            'for tick_done (wall time)', lo=0.01, hi=1e6, unit='s')
-        self.republish_after = d(self, 'republish_period', 2.0,
-                                 'lockstep: re-send the current tick when nothing happened '
-                                 'for this long (wall time; 0 = never)', lo=0.0, hi=1e6,
-                                 unit='s')
-        self.wait_for_graph = d(self, 'wait_for_graph', True,
-                                'before t = 0, wait until every robot has its mocap, sensor '
-                                'and controller endpoints on the ROS graph')
-        self.startup_timeout = d(self, 'startup_timeout', 120.0, 'give up waiting for the '
-                                 'graph after this long (wall time; 0 = never)', lo=0.0,
-                                 hi=1e6, unit='s')
-        self.startup_delay = d(self, 'startup_delay', 0.5, 'wait this long after the graph '
-                               'is complete, for endpoints to match (wall time)', lo=0.0,
-                               hi=1e3, unit='s')
-        self.wait_for_nodes = [x.strip() for x in d(
-            self, 'wait_for_nodes', '', 'comma-separated node names that must be on the graph '
-            'before t = 0 (e.g. the recorder)').split(',') if x.strip()]
-        self.defer_advance = d(self, 'defer_advance', True,
-                               'lockstep: advance from a guard condition served after the '
-                               'ready cmd_vel messages (false for executors that serve messages '
-                               'in arrival order, e.g. rclpy EventsExecutor)')
-        self.exit_on_end = d(self, 'exit_on_end', True, 'shut down when the run is over')
-        self.status_file = d(self, 'status_file', '', 'write the final status JSON here')
-        self.trajectory_file = d(self, 'trajectory_file', '',
-                                 'append ground truth every control period T to this CSV')
-        exchange_rate = d(self, 'exchange_rate', 0.0,
-                          'rate of the exchange with the controllers: /clock, odom, (lockstep) '
-                          'tick_done and the latching of cmd_vel; a whole number of physics '
-                          'ticks that divides T; 0 = physics_rate', lo=0.0, hi=10000.0,
-                          unit='Hz')
-        gt_rate = d(self, 'ground_truth_rate', 0.0,
-                    'rate of /<robot>/ground_truth (what mocap needs); a whole number of '
-                    'exchanges that divides T; 0 = every exchange', lo=0.0, hi=10000.0,
-                    unit='Hz')
-        clock_rate = d(self, 'clock_rate', 0.0,
-                       'rate of /clock; a whole number of exchanges; 0 = every exchange (the '
-                       'lf nodes take time from message stamps, so a slower /clock only '
-                       'coarsens the other nodes\' ROS time)', lo=0.0, hi=10000.0, unit='Hz')
-        self.dt_ns = int(round(_NS / self.physics_rate))
-        self.T_ns = int(round(_NS * self.params.T))
-        if self.T_ns % self.dt_ns:
-            raise NodeConfigError(
-                f"parameter 'physics_rate' = {self.physics_rate:g} Hz: the control period "
-                f'T = {self.params.T:g} s must be a whole number of physics ticks')
-        self.ticks_per_T = self.T_ns // self.dt_ns
-        self.exchange_ns = _period_ns('exchange_rate', exchange_rate, self.dt_ns, self.dt_ns,
-                                      'physics ticks', self.T_ns)
-        self.substeps = self.exchange_ns // self.dt_ns
-        self.gt_ns = _period_ns('ground_truth_rate', gt_rate, self.exchange_ns,
-                                self.exchange_ns, 'exchanges', self.T_ns)
-        self.clock_ns = _period_ns('clock_rate', clock_rate, self.exchange_ns, self.exchange_ns,
-                                   'exchanges')
-        self.max_catch_exchanges = max(1, int(self.max_catch_up * _NS / self.exchange_ns + 1e-9))
-        if max_duration > 0.0:
-            # Rounded up to a whole number of exchanges: the run ends on an exchange.
-            exchanges = int(math.ceil(max_duration * _NS / self.exchange_ns - 1e-9))
-            self.max_ticks = exchanges * self.substeps
-            self.duration_given = True
-        else:
-            self.max_ticks = self.world.max_steps * self.ticks_per_T
-            self.duration_given = False
+        cfg = self.config = declare_all(self, SimulatorConfig)
+        self.physics_rate = cfg.physics_rate
+        self.rtf = cfg.real_time_factor
+        self.lockstep = cfg.lockstep
+        self.max_catch_up = cfg.max_catch_up
+        self.limits = KobukiLimits(v_max=cfg.v_max, w_max=cfg.w_max, a_max=cfg.a_max,
+                                   alpha_max=cfg.alpha_max)
+        self.cmd_timeout_ns = int(round(_NS * cfg.cmd_vel_timeout))
+        self.contact_distance = cfg.contact_distance
+        self.robot_radius = cfg.robot_radius
+        self.warn_after = cfg.tick_done_warn
+        self.republish_after = cfg.republish_period
+        self.wait_for_graph = cfg.wait_for_graph
+        self.startup_timeout = cfg.startup_timeout
+        self.startup_delay = cfg.startup_delay
+        self.wait_for_nodes = [x.strip() for x in cfg.wait_for_nodes.split(',') if x.strip()]
+        self.defer_advance = cfg.defer_advance
+        self.exit_on_end = cfg.exit_on_end
+        self.status_file = cfg.status_file
+        self.trajectory_file = cfg.trajectory_file
+        tm = timing(cfg, self.params.T, self.world.max_steps)
+        self.dt_ns, self.T_ns, self.ticks_per_T = tm.dt_ns, tm.T_ns, tm.ticks_per_T
+        self.exchange_ns, self.substeps = tm.exchange_ns, tm.substeps
+        self.gt_ns, self.clock_ns = tm.gt_ns, tm.clock_ns
+        self.max_catch_exchanges = tm.max_catch_exchanges
+        self.max_ticks, self.duration_given = tm.max_ticks, tm.duration_given
         base = StuckRule.for_params(self.params)
-        self.stuck_rule = StuckRule(window=int(window) or base.window,
-                                    eps=float(eps) or base.eps)
+        self.stuck_rule = StuckRule(window=int(cfg.stuck_window) or base.window,
+                                    eps=float(cfg.stuck_eps) or base.eps)
 
     # ---------------------------------------------------------------- callbacks
     def _on_cmd_vel(self, i: int, msg: Twist) -> None:

@@ -1,0 +1,108 @@
+"""The controller node's parameter table, its frozen config and its one `validate`.
+
+Pure (no rclpy). The control law's own parameters are `lf_nav.core.params.PARAMETER_TABLE`,
+declared beside these with defaults from ``preset``; docs/CONTROLLER.md shows both tables.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import NDArray
+
+from lf_nav import drive
+from lf_nav.core.params import PRESETS
+from lf_nav.param_table import KOBUKI_SPECS, LOCKSTEP, Spec, config_class
+
+__all__ = ["ROLES", "DEFAULT_DT", "CONTROLLER_PARAMETERS", "ControllerConfig", "validate",
+           "leader_path", "drive_limits"]
+
+ROLES = ("leader", "follower")
+#: Odometry interval assumed until two odometry messages have been seen, unless the parameter
+#: ``odom_interval`` gives it [s].
+DEFAULT_DT = 0.05
+
+CONTROLLER_PARAMETERS = (
+    Spec("preset", "string", "simulation",
+         f"preset providing the control law's defaults: {', '.join(sorted(PRESETS))}"),
+    Spec("outside_guarantees", "bool", False,
+         "run even if orderings or Theorem 1-2 conditions are broken (warn only; ranges always "
+         "refuse)"),
+    Spec("strict", "bool", False, "treat broken Theorem 3 conditions (52), (53) as errors"),
+    Spec("role", "string", "follower", "'leader' or 'follower'; the leader follows `path`, "
+         "followers cannot tell who the leader is"),
+    Spec("path", "numbers", None, "leader's target path [x0, y0, x1, y1, ...] (doubles or "
+         "integers), at least one point, finite", "m; world frame"),
+    Spec("deactivation", "bool", True,
+         "link deactivation (24); false keeps every E_n link (Fig. 7 comparison)"),
+    Spec("use_circles", "bool", False,
+         "u_bar_obs from the observation's circles, Appendix D (104)-(108)"),
+    LOCKSTEP.with_default(False),
+    Spec("observation_timeout", "double", 1.0, "an observation (or the leader's mocap pose) "
+         "older than this stops the robot", "s; sim time", 1e-3, math.inf),
+    Spec("lockstep_wait_timeout", "double", 10.0, "lockstep: give up waiting for the boundary "
+         "observation after this, stop and publish tick_done", "s; wall time", 0.1, math.inf),
+    Spec("command_latency", "double", 0.1, "free-running only: extra delay with which the base "
+         "may apply a cmd_vel; the braking plan allows for it (lockstep uses 0)",
+         "s; sim time", 0.0, math.inf),
+    Spec("physics_tick", "double", 0.02, "lockstep: the simulator's physics tick "
+         "(1 / physics_rate); with the odometry interval dt the braking plan allows for a "
+         "command lag of 1.25 dt + physics_tick (lf_nav.drive.lockstep_lag)", "s; sim time",
+         1e-6, math.inf),
+    Spec("odom_interval", "double", 0.0, "the odometry interval (the simulator's exchange "
+         "period) assumed until two odometry messages have been seen; 0 = "
+         f"{DEFAULT_DT:g} s", "s; sim time", 0.0, math.inf),
+    Spec("heading_tolerance", "double", 0.01, "largest heading error when the straight drive "
+         "starts", "rad", 1e-4, 1.5),
+    Spec("kp_heading", "double", 10.0, "cap on the rotation rate, w <= kp_heading |heading "
+         "error|", "1/s", 1e-3, math.inf),
+    Spec("brake_fraction", "double", 0.8, "fraction of a_max / alpha_max the braking plan "
+         "uses (margin for the base's limiter)", "-", 0.05, 1.0),
+    *KOBUKI_SPECS,
+)
+
+ControllerConfig = config_class("ControllerConfig", CONTROLLER_PARAMETERS,
+                                "The controller node's parameters (`CONTROLLER_PARAMETERS`).")
+
+
+def leader_path(flat: object) -> tuple[NDArray[np.float64] | None, str]:
+    """The leader's path (K, 2) [m; world frame] of a flat array parameter, or a problem."""
+    bad = (None, f"parameter 'path' must be a finite [x0, y0, x1, y1, ...] array with at "
+                 f"least one point for role 'leader', got {flat!r}")
+    if flat is None or isinstance(flat, (str, bytes, bool)) or not hasattr(flat, "__len__"):
+        return bad
+    try:
+        values = np.asarray([float(x) for x in flat], dtype=np.float64)
+    except (TypeError, ValueError):
+        return bad
+    if len(values) < 2 or len(values) % 2 or not np.isfinite(values).all():
+        return bad
+    return values.reshape(-1, 2), ""
+
+
+def drive_limits(cfg: "ControllerConfig") -> drive.DriveLimits:
+    """The tracker's limits of a config (raises ValueError as `drive.DriveLimits` does)."""
+    return drive.DriveLimits(v_max=cfg.v_max, w_max=cfg.w_max, a_max=cfg.a_max,
+                             alpha_max=cfg.alpha_max, heading_tolerance=cfg.heading_tolerance,
+                             kp_heading=cfg.kp_heading, brake_fraction=cfg.brake_fraction)
+
+
+def validate(cfg: "ControllerConfig") -> list[str]:
+    """Every broken rule of a controller config (empty when it can run)."""
+    problems = []
+    if cfg.preset not in PRESETS:
+        problems.append(f"parameter 'preset': unknown preset {cfg.preset!r}; known: "
+                        f"{', '.join(sorted(PRESETS))}")
+    if cfg.path is not None and (isinstance(cfg.path, (str, bytes, bool))
+                                 or not hasattr(cfg.path, "__len__")):
+        problems.append(f"parameter 'path' must be an array of numbers, got {cfg.path!r}")
+    if cfg.role not in ROLES:
+        problems.append(f"parameter 'role' must be one of {ROLES}, got {cfg.role!r}")
+    elif cfg.role == "leader":
+        problems.extend(p for p in leader_path(cfg.path)[1:] if p)
+    try:
+        drive_limits(cfg)
+    except ValueError as exc:
+        problems.append(str(exc))
+    return problems

@@ -1,0 +1,211 @@
+"""The ROS side shared by every lf node: parameters from a table, QoS, the Jazzy main().
+
+- `declare_all` declares a node's table (`lf_nav.param_table.Spec` rows) with descriptors
+  (description with unit, `FloatingPointRange` / `IntegerRange`, read-only) into its frozen
+  config; `declare_core` does the same for the control law's `PARAMETER_TABLE` and runs the
+  core `check` once. Every refusal is a `NodeConfigError` naming the parameter or rule.
+- `DATA_QOS`, `CLOCK_QOS`, `STATUS_QOS`; `make_publisher` / `make_subscription` without
+  rclpy's default QoS-event handlers.
+- `run_node` (the Jazzy main: refusal -> exit status 2), `spin_nodes` (one executor for many
+  nodes, composed mode) and `init_cli` (recorder, replay).
+"""
+
+from __future__ import annotations
+
+import math
+import signal
+import sys
+import threading
+from typing import Any, Callable, Iterable, Mapping, Sequence
+
+import rclpy
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rclpy._rclpy_pybind11 import RCLError
+from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
+from rclpy.exceptions import (InvalidParameterTypeException, InvalidParameterValueException,
+                              ParameterUninitializedException)
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from lf_nav.core.params import ParameterError, Params, check, params_from_mapping
+from lf_nav.param_table import REQUIRED, NodeConfigError, Spec, core_specs
+
+__all__ = ["NodeConfigError", "DATA_QOS", "CLOCK_QOS", "STATUS_QOS", "make_publisher",
+           "make_subscription", "descriptor", "declare", "declare_all", "declare_core",
+           "run_node", "spin_nodes", "init_cli"]
+
+#: Data topics: reliable, keep last 10 (the architecture's QoS).
+DATA_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
+                      history=HistoryPolicy.KEEP_LAST)
+#: /clock: rclpy's own clock subscription profile (TimeSource): best effort, depth 1.
+CLOCK_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
+#: Status topic: the last status is kept for late subscribers.
+STATUS_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                        durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+_TYPE = {"double": Parameter.Type.DOUBLE, "integer": Parameter.Type.INTEGER,
+         "bool": Parameter.Type.BOOL, "string": Parameter.Type.STRING}
+
+
+def make_publisher(node: Node, msg_type: Any, topic: str, qos: QoSProfile = DATA_QOS) -> Any:
+    """Create a publisher without rclpy's default QoS-event handlers.
+
+    Each default handler is a waitable that rclpy's executors rebuild into the wait set at every
+    spin; with 2 N per-robot topics they dominated the simulator's tick time (docs/ROS_STACK.md).
+    """
+    return node.create_publisher(msg_type, topic, qos, event_callbacks=PublisherEventCallbacks(
+        use_default_callbacks=False))
+
+
+def make_subscription(node: Node, msg_type: Any, topic: str, callback: Callable[[Any], None],
+                      qos: QoSProfile = DATA_QOS) -> Any:
+    """Create a subscription without rclpy's default QoS-event handlers (see make_publisher)."""
+    return node.create_subscription(msg_type, topic, callback, qos,
+                                    event_callbacks=SubscriptionEventCallbacks(
+                                        use_default_callbacks=False))
+
+
+def descriptor(spec: Spec) -> ParameterDescriptor:
+    """The descriptor of a table row: description [unit], range, read-only, typing."""
+    desc = ParameterDescriptor(description=spec.text, read_only=spec.read_only)
+    if spec.type == "numbers":
+        desc.dynamic_typing = True
+    if spec.min is not None or spec.max is not None:
+        lo = -math.inf if spec.min is None else spec.min
+        hi = math.inf if spec.max is None else spec.max
+        if spec.type == "integer":
+            big = 2 ** 62
+            desc.integer_range = [IntegerRange(from_value=int(max(lo, -big)),
+                                               to_value=int(min(hi, big)), step=1)]
+        else:
+            desc.floating_point_range = [FloatingPointRange(
+                from_value=float(lo), to_value=float(hi), step=0.0)]
+    return desc
+
+
+def declare(node: Node, spec: Spec) -> Any:
+    """Declare one parameter (or read it if declared already) and return its value.
+
+    Raises `NodeConfigError` naming the parameter when it is out of range, of the wrong type
+    or required and unset.
+    """
+    name = spec.name
+    value = node.get_parameter(name).value if node.has_parameter(name) else _declare(node, spec)
+    if spec.type == "numbers" and value is not None and not isinstance(value, (str, bytes)) \
+            and hasattr(value, "__len__"):
+        value = tuple(value)
+    return value
+
+
+def _declare(node: Node, spec: Spec) -> Any:
+    name = spec.name
+    default = _TYPE[spec.type] if spec.default is REQUIRED else spec.default
+    try:
+        value = node.declare_parameter(name, default, descriptor(spec)).value
+    except ParameterUninitializedException:
+        raise NodeConfigError(f"parameter {name!r} is required ({spec.text})") from None
+    except InvalidParameterValueException as e:
+        raise NodeConfigError(f"parameter {name!r} is out of range: {e}") from None
+    except InvalidParameterTypeException as e:
+        raise NodeConfigError(f"parameter {name!r} has the wrong type: {e} (write floats as "
+                              f"1.0, not 1)") from None
+    if value is None and spec.default is not None:
+        raise NodeConfigError(f"parameter {name!r} is required ({spec.text})")
+    return value
+
+
+def declare_all(node: Node, cls: type, defaults: Mapping[str, Any] | None = None) -> Any:
+    """Declare every row of ``cls.TABLE`` and return the frozen config ``cls``.
+
+    ``defaults`` replaces table defaults by name (e.g. the world's ``sensing.n_rays``).
+    """
+    defaults = defaults or {}
+    values = {s.name: declare(node, s.with_default(defaults[s.name]) if s.name in defaults
+                              else s) for s in cls.TABLE}
+    return cls(**values)
+
+
+def declare_core(node: Node, base: Params, *, outside_guarantees: bool = False,
+                 strict: bool = False) -> Params:
+    """Declare the control law's parameters (defaults from ``base``), read and check them once.
+
+    Theorem 3 warnings (when not ``strict``) are logged; a broken rule raises
+    `NodeConfigError` naming the rule and equation.
+    """
+    values = {s.name: declare(node, s) for s in core_specs(base)}
+    try:
+        params = params_from_mapping(values, base=base)
+        for warning in check(params, outside_guarantees=outside_guarantees, strict=strict):
+            node.get_logger().warning(f"parameters outside the guarantees: {warning}")
+    except ParameterError as e:
+        raise NodeConfigError(str(e)) from None
+    return params
+
+
+def _close(nodes: Iterable[Node]) -> None:
+    for node in nodes:
+        on_exit = getattr(node, "on_exit", None)
+        if on_exit is not None:
+            on_exit()
+        node.destroy_node()
+    rclpy.try_shutdown()
+
+
+def spin_nodes(nodes: Sequence[Node]) -> None:
+    """Spin ``nodes`` in one executor until Ctrl-C or shutdown; then `on_exit`, destroy, shut
+    down."""
+    executor = SingleThreadedExecutor()
+    for node in nodes:
+        executor.add_node(node)
+    try:
+        executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except RCLError:
+        if rclpy.ok():
+            raise
+        # Shut down (Ctrl-C) while a callback was publishing: a normal end.
+    finally:
+        _close(nodes)
+
+
+def refuse(name: str, error: Exception) -> int:
+    """Print the refusal of a node that did not start; return the exit status 2."""
+    print(f"[ERROR] [{name}]: refusing to start: {error}", file=sys.stderr, flush=True)
+    rclpy.try_shutdown()
+    return 2
+
+
+def run_node(factory: Callable[..., Node], args: Sequence[str] | None = None) -> int:
+    """Jazzy main(): init, build, spin until Ctrl-C or shutdown, destroy, shut down.
+
+    A `NodeConfigError` from the constructor is printed and gives exit status 2; otherwise the
+    node's ``exit_code`` (0 by default).
+    """
+    rclpy.init(args=args)
+    try:
+        node = factory()
+    except NodeConfigError as e:
+        return refuse(getattr(factory, "NODE_NAME", getattr(factory, "__name__", "node")), e)
+    spin_nodes([node])
+    return int(getattr(node, "exit_code", 0))
+
+
+def init_cli(parser: Any, argv: Sequence[str] | None = None) -> tuple[Any, threading.Event]:
+    """Start a CLI node that finishes its work itself on SIGINT/SIGTERM (recorder, replay).
+
+    Parses the node's own arguments (ROS arguments removed), initialises rclpy without its
+    signal handlers, and returns ``(args, stop)``: ``stop`` is a ``threading.Event`` set by
+    SIGINT or SIGTERM, so the caller can close its files cleanly instead of being interrupted.
+    """
+    from rclpy.signals import SignalHandlerOptions
+    from rclpy.utilities import remove_ros_args
+    argv = list(sys.argv if argv is None else argv)
+    args = parser.parse_args(remove_ros_args(argv)[1:])
+    stop = threading.Event()
+    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.set())
+    return args, stop
