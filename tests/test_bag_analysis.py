@@ -34,7 +34,7 @@ from rosgraph_msgs.msg import Clock  # noqa: E402
 from std_msgs.msg import Header  # noqa: E402
 
 from lf_sim.bag.analysis import (AnalysisError, Track, analyze_bag, find_world,  # noqa: E402
-                                 ground_truth_tracks, resample, yaw_of)
+                                 ground_truth_tracks, resample)
 from lf_sim.model.metrics import METRIC_KEYS  # noqa: E402
 from lf_sim.nodes.recorder import Recorder  # noqa: E402
 
@@ -115,11 +115,6 @@ def recorded_bag(ros_context, executor, tmp_path):
     node.destroy_node()
     (tmp_path / "run" / "world.yaml").write_text(WORLD)  # where spawn_robots.sh puts it
     return bag
-
-
-def test_yaw_of_quaternion():
-    for yaw in (-3.0, -1.0, 0.0, 0.4, 2.9):
-        assert yaw_of(0.0, 0.0, math.sin(yaw / 2), math.cos(yaw / 2)) == pytest.approx(yaw)
 
 
 def test_resample_to_the_control_period():

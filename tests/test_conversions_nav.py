@@ -30,7 +30,7 @@ def _obs() -> LocalObservation:
 
 def test_observation_round_trip() -> None:
     obs = _obs()
-    msg = conv.observation_to_msg(obs, 1_500_000_000, FRAME)
+    msg = conv.observation_msg(obs, 1_500_000_000, FRAME)
     assert isinstance(msg.robot_x, array.array)
     assert msg.header.stamp.sec == 1 and msg.header.stamp.nanosec == 500_000_000
     back = conv.observation_from_msg(msg, FRAME)
@@ -55,14 +55,14 @@ def test_empty_observation_has_the_core_shapes() -> None:
     ("circle_r", [-0.1], "radius"),
 ])
 def test_malformed_observation_is_rejected_with_a_reason(field, values, reason) -> None:
-    msg = conv.observation_to_msg(_obs(), 0, FRAME)
+    msg = conv.observation_msg(_obs(), 0, FRAME)
     setattr(msg, field, values)
     with pytest.raises(conv.ObservationError, match=reason):
         conv.observation_from_msg(msg, FRAME)
 
 
 def test_wrong_frame_and_robot_at_origin_are_rejected() -> None:
-    msg = conv.observation_to_msg(_obs(), 0, FRAME)
+    msg = conv.observation_msg(_obs(), 0, FRAME)
     with pytest.raises(conv.ObservationError, match="frame_id"):
         conv.observation_from_msg(msg, "robot_4/base_link")
     msg.robot_x[0], msg.robot_y[0] = 0.0, 0.0
@@ -122,3 +122,28 @@ def test_twist_and_time() -> None:
     t = conv.twist_msg(0.1, -0.2)
     assert (t.linear.x, t.angular.z, t.linear.y, t.angular.x) == (0.1, -0.2, 0.0, 0.0)
     assert conv.ns_from_time(conv.time_from_ns(12_345_678_901)) == 12_345_678_901
+
+
+def test_yaw_of_quaternion() -> None:
+    """One quaternion-to-yaw for rclpy messages and the bag tools' decoded ones (duck-typed)."""
+    from types import SimpleNamespace
+    for yaw in (-3.0, -1.0, 0.0, 0.4, 2.9):
+        q = SimpleNamespace(x=0.0, y=0.0, z=math.sin(yaw / 2), w=math.cos(yaw / 2))
+        assert conv.yaw_from_quaternion(q) == pytest.approx(yaw)
+        assert conv.yaw_from_quaternion(conv.yaw_to_quaternion(yaw)) == pytest.approx(yaw)
+
+
+def test_stamped_xy_yaw_and_the_writers_agree() -> None:
+    """Odometry and PoseStamped writers and the one reader of both round-trip exactly."""
+    odom = conv.odometry_msg(3_000_000_007, "world", "r/base_link", 1.5, -0.25, 2.0, 0.1, -0.2)
+    assert (odom.header.frame_id, odom.child_frame_id) == ("world", "r/base_link")
+    ns, x, y, yaw = conv.stamped_xy_yaw(odom)
+    assert (ns, x, y) == (3_000_000_007, 1.5, -0.25) and yaw == pytest.approx(2.0)
+    assert conv.twist_to_command(conv.twist_msg(0.3, -0.4)) == (0.3, -0.4)
+    conv.fill_odometry(odom, conv.time_from_ns(5), 0.5, 0.75, -1.0, 0.0, 0.0)
+    assert conv.stamped_xy_yaw(odom)[:3] == (5, 0.5, 0.75)
+    ps = conv.pose_stamped_msg(9, "world", 2.0, 3.0, 0.5)
+    ns, x, y, yaw = conv.stamped_xy_yaw(ps)
+    assert (ns, x, y) == (9, 2.0, 3.0) and yaw == pytest.approx(0.5)
+    assert conv.seconds_from_time(conv.time_from_ns(2_500_000_000)) == 2.5
+    assert conv.ns_from_time(conv.clock_msg(7_000_000_001).clock) == 7_000_000_001

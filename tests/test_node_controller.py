@@ -88,7 +88,7 @@ class Peer:
     def publish_obs(self, t: float, robots=NEIGHBOUR, frame: str = FRAME,
                     msg: LocalObservationMsg | None = None) -> None:
         if msg is None:
-            msg = conv.observation_to_msg(LocalObservation(robots=np.asarray(robots, float)),
+            msg = conv.observation_msg(LocalObservation(robots=np.asarray(robots, float)),
                                           int(round(t * 1e9)), frame)
         self.obs_pub.publish(msg)
 
@@ -234,14 +234,14 @@ def test_no_observation_at_all_gives_zero_twist(make_peer) -> None:
 
 
 def _bad_observations():
-    nan = conv.observation_to_msg(LocalObservation(robots=np.array([[math.nan, 0.5]])), 0,
+    nan = conv.observation_msg(LocalObservation(robots=np.array([[math.nan, 0.5]])), 0,
                                   FRAME)
-    mismatched = conv.observation_to_msg(LocalObservation(robots=NEIGHBOUR), 0, FRAME)
+    mismatched = conv.observation_msg(LocalObservation(robots=NEIGHBOUR), 0, FRAME)
     mismatched.robot_y = [0.5, 0.6]
-    inf_obstacle = conv.observation_to_msg(
+    inf_obstacle = conv.observation_msg(
         LocalObservation(robots=NEIGHBOUR, obstacle_points=np.array([[math.inf, 0.0]])), 0,
         FRAME)
-    wrong_frame = conv.observation_to_msg(LocalObservation(robots=NEIGHBOUR), 0,
+    wrong_frame = conv.observation_msg(LocalObservation(robots=NEIGHBOUR), 0,
                                           "robot_7/base_link")
     return {"nan": nan, "mismatched": mismatched, "inf_obstacle": inf_obstacle,
             "wrong_frame": wrong_frame}

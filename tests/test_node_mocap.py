@@ -11,7 +11,7 @@ from geometry_msgs.msg import PoseStamped  # noqa: E402
 from nav_msgs.msg import Odometry  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
 
-from lf_sim import conversions as conv  # noqa: E402
+from lf_nav import conversions as conv  # noqa: E402
 from lf_sim.model.world import dump_world  # noqa: E402
 from lf_nav.ros_toolkit import DATA_QOS, NodeConfigError  # noqa: E402
 from lf_sim.nodes.mocap import Mocap  # noqa: E402
@@ -77,7 +77,7 @@ def test_publishes_at_the_rate_with_measurement_stamps(ros_context, executor, wo
     assert stamps == [k * 100_000_000 for k in range(11)]
     p = rig.poses['robot_1'][3]
     assert p.header.frame_id == 'world'
-    _, x, y, yaw = conv.pose_from_pose_stamped(p)
+    _, x, y, yaw = conv.stamped_xy_yaw(p)
     assert (x, y, yaw) == pytest.approx((0.15, 1.0, 0.2))
 
 
@@ -86,7 +86,7 @@ def test_noise_statistics_and_seeded_determinism(ros_context, executor, world_fi
               noise_std_yaw=0.05, seed=7)
     rig.feed(300, pose=lambda n, k: (1.0, 2.0, 0.0))
     assert spin_until(executor, lambda: all(len(rig.poses[n]) == 300 for n in NAMES), 20.0)
-    xyz = np.array([conv.pose_from_pose_stamped(p)[1:] for p in rig.poses['robot_1']])
+    xyz = np.array([conv.stamped_xy_yaw(p)[1:] for p in rig.poses['robot_1']])
     assert abs(xyz[:, 0].mean() - 1.0) < 0.02 and abs(xyz[:, 1].mean() - 2.0) < 0.02
     assert xyz[:, 0].std() == pytest.approx(0.1, rel=0.15)
     assert xyz[:, 2].std() == pytest.approx(0.05, rel=0.15)

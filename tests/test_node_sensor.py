@@ -12,7 +12,7 @@ from geometry_msgs.msg import PoseStamped  # noqa: E402
 from lf_msgs.msg import LocalObservation  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
 
-from lf_sim import conversions as conv  # noqa: E402
+from lf_nav import conversions as conv  # noqa: E402
 from lf_sim.model.world import dump_world  # noqa: E402
 from lf_nav.ros_toolkit import DATA_QOS, NodeConfigError  # noqa: E402
 from lf_sim.nodes.sensor import Sensor  # noqa: E402

@@ -17,7 +17,7 @@ from rclpy.parameter import Parameter  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
 from std_msgs.msg import Header, String  # noqa: E402
 
-from lf_sim import conversions as conv  # noqa: E402
+from lf_nav import conversions as conv  # noqa: E402
 from lf_sim.kinematics import KobukiLimits, UnicycleState, step  # noqa: E402
 from lf_sim.model.world import dump_world  # noqa: E402
 from lf_nav.ros_toolkit import CLOCK_QOS, DATA_QOS, NodeConfigError  # noqa: E402
@@ -113,7 +113,7 @@ def test_cmd_vel_integrates_under_accel_limits(ros_context, executor, tmp_path):
         s = step(s, [0.5], [0.2], DT, KobukiLimits())
     msg = next(m for m in ctl.odom['robot_1']
                if conv.ns_from_time(m.header.stamp) == 2_000_000_000)
-    _, x, y, yaw = conv.pose_from_odometry(msg)
+    _, x, y, yaw = conv.stamped_xy_yaw(msg)
     assert_allclose([x, y, yaw], [s.x[0], s.y[0], s.yaw[0]], atol=1e-9)
     assert_allclose(msg.twist.twist.linear.x, 0.5, atol=1e-9)   # 0.3 m/s^2: reached at 1.67 s
     assert msg.header.frame_id == 'robot_1/odom' and msg.child_frame_id == 'robot_1/base_link'
@@ -137,8 +137,8 @@ def test_odom_is_relative_to_initial_pose_and_ground_truth_is_world(ros_context,
     o, g = ctl.odom['robot_1'][50], gt[50]
     assert o.header.stamp == g.header.stamp
     assert g.header.frame_id == 'world'
-    _, ox, oy, oyaw = conv.pose_from_odometry(o)
-    _, gx, gy, gyaw = conv.pose_from_odometry(g)
+    _, ox, oy, oyaw = conv.stamped_xy_yaw(o)
+    _, gx, gy, gyaw = conv.stamped_xy_yaw(g)
     assert ox > 0.0 and abs(oy) < 1e-9 and abs(oyaw) < 1e-9
     assert_allclose([gx, gy - 2.0, gyaw], [1.0, ox, math.pi / 2], atol=1e-9)
 
@@ -275,7 +275,7 @@ def test_deterministic_in_lockstep(ros_context, executor, tmp_path):
         assert spin_until(executor, lambda: ctl.last_t('robot_1') >= 1.0, 30.0)
         executor.remove_node(sim)
         executor.remove_node(fake)
-        out = np.array([conv.pose_from_odometry(m)[1:] for m in ctl.odom['robot_1'][:51]])
+        out = np.array([conv.stamped_xy_yaw(m)[1:] for m in ctl.odom['robot_1'][:51]])
         sim.destroy_node()
         fake.destroy_node()
         return out
@@ -302,7 +302,7 @@ def test_exchange_rate_holds_commands_over_physics_ticks(ros_context, executor, 
         for _ in range(5):
             s = step(s, [cmd[0]], [cmd[1]], DT, KobukiLimits())
     msg = next(m for m in ctl.odom['robot_1'] if conv.ns_from_time(m.header.stamp) == 2 * 10 ** 9)
-    _, x, y, yaw = conv.pose_from_odometry(msg)
+    _, x, y, yaw = conv.stamped_xy_yaw(msg)
     assert_allclose([x, y, yaw], [s.x[0], s.y[0], s.yaw[0]], atol=1e-9)
 
 
@@ -422,10 +422,10 @@ def test_free_running_catches_up_missed_ticks(ros_context, executor, tmp_path):
     assert [conv.ns_from_time(m.header.stamp) // dt_ns for m in gt] == gt_ticks
     for m in gt:
         want = states[conv.ns_from_time(m.header.stamp) // dt_ns]
-        _, x, y, yaw = conv.pose_from_odometry(m)
+        _, x, y, yaw = conv.stamped_xy_yaw(m)
         assert_allclose([x, y, yaw, m.twist.twist.linear.x, m.twist.twist.angular.z],
                         [want.x[0], want.y[0], want.yaw[0], want.v[0], want.w[0]], atol=1e-9)
-    _, x, y, yaw = conv.pose_from_odometry(ctl.odom['robot_1'][-1])
+    _, x, y, yaw = conv.stamped_xy_yaw(ctl.odom['robot_1'][-1])
     assert_allclose([x, y, yaw], [s.x[0], s.y[0], s.yaw[0]], atol=1e-9)
     st = sim.status('running')
     batches = [min(n, cap) for n in schedule]

@@ -1,13 +1,10 @@
-"""Messages <-> arrays for lf_nav: the only module of the package where the two meet.
+"""Messages <-> arrays: the one module where ROS messages meet numpy, for every lf node and the
+bag tools (the model is ``sensor_msgs_py/point_cloud2.py``).
 
-- lf_msgs/LocalObservation <-> `lf_nav.core.LocalObservation` (body frame of robot i);
-- `lf_nav.core.ControlResult` -> lf_msgs/ControlState;
-- `ControlResult` -> visualization_msgs/MarkerArray (sensing range d_s, preserved and
-  deactivated links, the u_i arrow);
-- nav_msgs/Odometry and geometry_msgs/PoseStamped -> planar pose arrays;
-- (v, w) -> geometry_msgs/Twist.
-
-Array fields of messages arrive as ``array.array('d')``; they are read with `numpy.asarray`.
+Time is carried as integer nanoseconds of sim time, so "t is a multiple of the period" is an
+exact integer test. Planar poses are (x [m], y [m], yaw [rad]) in the frame named by the message;
+readers are duck-typed, so they take rclpy messages and the bag tools' decoded ones alike. Array
+fields of messages arrive as ``array.array('d')``; they are read with `numpy.asarray`.
 """
 
 from __future__ import annotations
@@ -24,6 +21,7 @@ from lf_msgs.msg import ControlState as ControlStateMsg
 from lf_msgs.msg import LocalObservation as LocalObservationMsg
 from nav_msgs.msg import Odometry
 from numpy.typing import NDArray
+from rosgraph_msgs.msg import Clock
 from std_msgs.msg import ColorRGBA, Header
 from visualization_msgs.msg import Marker, MarkerArray
 
@@ -31,10 +29,14 @@ from lf_nav.core.controller import ControlResult
 from lf_nav.core.observation import LocalObservation
 
 __all__ = [
-    "ObservationError", "Pose2D", "ns_from_time", "time_from_ns", "observation_from_msg",
-    "observation_to_msg", "control_state_msg", "markers_msg", "pose_from_odometry",
-    "pose_from_pose_stamped", "yaw_from_quaternion", "twist_msg",
+    "ObservationError", "Pose2D", "ns_from_time", "time_from_ns", "seconds_from_time",
+    "clock_msg", "yaw_to_quaternion", "yaw_from_quaternion", "stamped_xy_yaw",
+    "pose_from_odometry", "pose_from_pose_stamped", "odometry_msg", "fill_odometry",
+    "pose_stamped_msg", "twist_msg", "twist_to_command", "observation_from_msg",
+    "observation_msg", "control_state_msg", "markers_msg",
 ]
+
+_NS = 1_000_000_000
 
 #: Marker colours (RGBA): preserved link, deactivated link, sensing range, u_i.
 COLOR_PRESERVED = (0.1, 0.8, 0.1, 1.0)
@@ -82,13 +84,23 @@ class Pose2D:
 
 def ns_from_time(stamp: Time) -> int:
     """Return a builtin_interfaces/Time as integer nanoseconds."""
-    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+    return int(stamp.sec) * _NS + int(stamp.nanosec)
 
 
 def time_from_ns(ns: int) -> Time:
     """Return integer nanoseconds as builtin_interfaces/Time."""
-    sec, nanosec = divmod(int(ns), 1_000_000_000)
+    sec, nanosec = divmod(int(ns), _NS)
     return Time(sec=sec, nanosec=nanosec)
+
+
+def seconds_from_time(stamp: Time) -> float:
+    """Return a builtin_interfaces/Time as float seconds, sec + nanosec 1e-9 (the bag tools)."""
+    return stamp.sec + stamp.nanosec * 1e-9
+
+
+def clock_msg(ns: int) -> Clock:
+    """Return a rosgraph_msgs/Clock at ``ns`` nanoseconds."""
+    return Clock(clock=time_from_ns(ns))
 
 
 def _column(values: Sequence[float]) -> NDArray[np.float64]:
@@ -142,21 +154,31 @@ def observation_from_msg(msg: LocalObservationMsg,
 
 
 def _doubles(values: NDArray[np.float64]) -> array.array:
-    return array.array("d", np.asarray(values, dtype=np.float64).reshape(-1).tolist())
+    return array.array("d", np.ascontiguousarray(values, dtype=np.float64).tobytes())
 
 
-def observation_to_msg(obs: LocalObservation, stamp_ns: int,
-                       frame_id: str) -> LocalObservationMsg:
-    """Return a LocalObservation message for `obs` [m; body frame `frame_id`]."""
+def observation_msg(obs: LocalObservation, ns: int, frame_id: str) -> LocalObservationMsg:
+    """Return the lf_msgs/LocalObservation of a core observation.
+
+    Parameters
+    ----------
+    obs : LocalObservation
+        Robot i's view [m; body frame of robot i].
+    ns : int
+        Stamp: when the poses behind it were measured [ns of sim time].
+    frame_id : str
+        ``<robot>/base_link``.
+    """
     msg = LocalObservationMsg()
-    msg.header = Header(stamp=time_from_ns(stamp_ns), frame_id=frame_id)
-    robots = np.asarray(obs.robots, dtype=np.float64).reshape(-1, 2)
-    points = np.asarray(obs.obstacle_points, dtype=np.float64).reshape(-1, 2)
-    circles = np.asarray(obs.obstacle_circles, dtype=np.float64).reshape(-1, 3)
-    msg.robot_x, msg.robot_y = _doubles(robots[:, 0]), _doubles(robots[:, 1])
-    msg.obstacle_x, msg.obstacle_y = _doubles(points[:, 0]), _doubles(points[:, 1])
-    msg.circle_x, msg.circle_y = _doubles(circles[:, 0]), _doubles(circles[:, 1])
-    msg.circle_r = _doubles(circles[:, 2])
+    msg.header.stamp = time_from_ns(ns)
+    msg.header.frame_id = frame_id
+    r = np.asarray(obs.robots, dtype=np.float64).reshape(-1, 2)
+    o = np.asarray(obs.obstacle_points, dtype=np.float64).reshape(-1, 2)
+    c = np.asarray(obs.obstacle_circles, dtype=np.float64).reshape(-1, 3)
+    msg.robot_x, msg.robot_y = _doubles(r[:, 0]), _doubles(r[:, 1])
+    msg.obstacle_x, msg.obstacle_y = _doubles(o[:, 0]), _doubles(o[:, 1])
+    msg.circle_x, msg.circle_y, msg.circle_r = _doubles(c[:, 0]), _doubles(c[:, 1]), \
+        _doubles(c[:, 2])
     return msg
 
 
@@ -244,26 +266,76 @@ def markers_msg(result: ControlResult, obs: LocalObservation, d_s: float,
     return out
 
 
+def yaw_to_quaternion(yaw: float) -> Quaternion:
+    """Return the quaternion of a rotation by ``yaw`` [rad] about z."""
+    return Quaternion(x=0.0, y=0.0, z=math.sin(0.5 * yaw), w=math.cos(0.5 * yaw))
+
+
 def yaw_from_quaternion(q: Quaternion) -> float:
     """Return the yaw [rad] of a quaternion (rotation about z; roll and pitch ignored)."""
     return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
 
 
+def stamped_xy_yaw(msg: Odometry | PoseStamped) -> tuple[int, float, float, float]:
+    """Return (stamp [ns], x [m], y [m], yaw [rad]) of an Odometry's or a PoseStamped's pose."""
+    pose = msg.pose.pose if hasattr(msg.pose, "pose") else msg.pose
+    return (ns_from_time(msg.header.stamp), float(pose.position.x), float(pose.position.y),
+            yaw_from_quaternion(pose.orientation))
+
+
 def pose_from_odometry(msg: Odometry) -> Pose2D:
     """Return the planar pose [m, rad; ``header.frame_id``] and body twist of an Odometry."""
-    p = msg.pose.pose
-    return Pose2D(stamp_ns=ns_from_time(msg.header.stamp),
-                  xy=np.array([p.position.x, p.position.y], dtype=np.float64),
-                  yaw=yaw_from_quaternion(p.orientation),
+    ns, x, y, yaw = stamped_xy_yaw(msg)
+    return Pose2D(stamp_ns=ns, xy=np.array([x, y], dtype=np.float64), yaw=yaw,
                   v=float(msg.twist.twist.linear.x), w=float(msg.twist.twist.angular.z))
 
 
 def pose_from_pose_stamped(msg: PoseStamped) -> Pose2D:
     """Return the planar pose [m, rad; ``header.frame_id``] of a PoseStamped (zero twist)."""
-    p = msg.pose
-    return Pose2D(stamp_ns=ns_from_time(msg.header.stamp),
-                  xy=np.array([p.position.x, p.position.y], dtype=np.float64),
-                  yaw=yaw_from_quaternion(p.orientation))
+    ns, x, y, yaw = stamped_xy_yaw(msg)
+    return Pose2D(stamp_ns=ns, xy=np.array([x, y], dtype=np.float64), yaw=yaw)
+
+
+def odometry_msg(ns: int, frame_id: str, child_frame_id: str, x: float, y: float, yaw: float,
+                 v: float, w: float) -> Odometry:
+    """Return an Odometry: pose in ``frame_id``, twist (v, w) in ``child_frame_id``."""
+    msg = Odometry()
+    msg.header.frame_id = frame_id
+    msg.child_frame_id = child_frame_id
+    msg.pose.pose.orientation = yaw_to_quaternion(0.0)
+    fill_odometry(msg, time_from_ns(ns), x, y, yaw, v, w)
+    return msg
+
+
+def fill_odometry(msg: Odometry, stamp: Time, x: float, y: float, yaw: float, v: float,
+                  w: float) -> None:
+    """Refill an Odometry made by `odometry_msg` (frames kept) with a new stamp, pose, twist."""
+    msg.header.stamp = stamp
+    p = msg.pose.pose
+    p.position.x = float(x)
+    p.position.y = float(y)
+    q = p.orientation
+    q.z = math.sin(0.5 * float(yaw))
+    q.w = math.cos(0.5 * float(yaw))
+    t = msg.twist.twist
+    t.linear.x = float(v)
+    t.angular.z = float(w)
+
+
+def pose_stamped_msg(ns: int, frame_id: str, x: float, y: float, yaw: float) -> PoseStamped:
+    """Return a planar PoseStamped."""
+    msg = PoseStamped()
+    msg.header.stamp = time_from_ns(ns)
+    msg.header.frame_id = frame_id
+    msg.pose.position.x = float(x)
+    msg.pose.position.y = float(y)
+    msg.pose.orientation = yaw_to_quaternion(float(yaw))
+    return msg
+
+
+def twist_to_command(msg: Twist) -> tuple[float, float]:
+    """Return (v [m/s], w [rad/s]) of a body-frame Twist (linear.x, angular.z)."""
+    return float(msg.linear.x), float(msg.angular.z)
 
 
 def twist_msg(v: float = 0.0, w: float = 0.0) -> Twist:

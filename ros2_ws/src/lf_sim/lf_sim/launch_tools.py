@@ -21,8 +21,6 @@ from fractions import Fraction
 from pathlib import Path
 from typing import Any, Sequence
 
-import yaml
-
 __all__ = ["resolve_world", "mocap_rate_for", "exchange_rate_for", "ground_truth_rate_for",
            "node_parameters", "leader_arguments",
            "write_params", "main"]
@@ -172,9 +170,10 @@ def leader_arguments(world: Any) -> list[str]:
 
 
 def write_params(mapping: dict, path: str) -> None:
-    """Write a params mapping as a ROS 2 params YAML file."""
-    with open(path, "w") as f:
-        yaml.safe_dump(mapping, f, sort_keys=False, default_flow_style=None, width=99)
+    """Write a params mapping ({node: {"ros__parameters": ...}}) as a ROS 2 params file."""
+    from lf_nav.params_file import write_params_file
+    write_params_file({node: section["ros__parameters"] for node, section in mapping.items()},
+                      path)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

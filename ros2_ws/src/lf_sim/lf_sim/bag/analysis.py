@@ -38,6 +38,7 @@ from typing import Any, Callable, Iterable, Sequence
 import numpy as np
 from numpy.typing import NDArray
 
+from lf_nav.conversions import seconds_from_time, yaw_from_quaternion
 from lf_sim.bag.reader import BagReader, typestore_from_msgdefs
 
 GROUND_TRUTH_SUFFIX = "/ground_truth"
@@ -86,11 +87,6 @@ def ground_truth_topics(topics: dict[str, str]) -> dict[str, str]:
     return out
 
 
-def yaw_of(qx: float, qy: float, qz: float, qw: float) -> float:
-    """Yaw [rad] of a unit quaternion (rotation about z of the world frame)."""
-    return math.atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
-
-
 def ground_truth_tracks(bag: str | os.PathLike, *,
                         progress: Callable[[Iterable], Iterable] | None = None
                         ) -> dict[str, Track]:
@@ -118,8 +114,8 @@ def ground_truth_tracks(bag: str | os.PathLike, *,
         for m in msgs:
             odom = store.deserialize_cdr(m.data, ODOMETRY_TYPE)
             p, q = odom.pose.pose.position, odom.pose.pose.orientation
-            stamp = odom.header.stamp.sec + odom.header.stamp.nanosec * 1e-9
-            rows[by_topic[m.topic]].append((stamp, p.x, p.y, yaw_of(q.x, q.y, q.z, q.w)))
+            rows[by_topic[m.topic]].append((seconds_from_time(odom.header.stamp), p.x, p.y,
+                                            yaw_from_quaternion(q)))
     tracks = {}
     for robot, r in rows.items():
         if not r:
@@ -216,11 +212,12 @@ def analyze_arrays(traj: Trajectory, world: Any, *,
 
 def _world_from_params(params_file: Path) -> Path | None:
     """``simulator.ros__parameters.world_file`` of a run's ``params.yaml``, if it exists."""
-    import yaml
+    from lf_nav.params_file import node_parameter, read_params_file
     try:
-        data = yaml.safe_load(params_file.read_text(encoding="utf-8")) or {}
-        path = data["simulator"]["ros__parameters"]["world_file"]
-    except (OSError, ValueError, KeyError, TypeError, yaml.YAMLError):
+        path = node_parameter(read_params_file(params_file), "simulator", "world_file")
+    except ValueError:
+        return None
+    if not isinstance(path, str) or not path:
         return None
     path = Path(path) if Path(path).is_absolute() else params_file.parent / path
     return path if path.is_file() else None

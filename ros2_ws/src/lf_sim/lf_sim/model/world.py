@@ -28,6 +28,7 @@ import yaml
 from numpy.typing import NDArray
 
 from lf_nav.core import params as core_params
+from lf_nav.params_file import ParamsFileError, core_params_of, read_params_file
 from lf_nav.core.graph import is_connected
 from lf_nav.core.sensing import (
     Obstacles,
@@ -351,28 +352,12 @@ def _params_file(v: str, base_dir: str | None, probs: _Problems) -> Any:
                   f"nor an existing file (looked for {p})", v)
         return None
     try:
-        doc = yaml.safe_load(p.read_text())
-    except (OSError, yaml.YAMLError) as e:
-        probs.add("params", f"cannot read the parameters file {p}: {e}")
-        return None
-    if not isinstance(doc, Mapping):
-        probs.add("params", f"{p} must map node names to {{ros__parameters: ...}}")
-        return None
-    merged: dict[str, Any] = {}
-    known = {f.name for f in fields(core_params.Params)}
-    for node, section in doc.items():
-        if not isinstance(section, Mapping) or not isinstance(
-                section.get("ros__parameters"), Mapping):
-            probs.add(f"params[{p.name}].{node}", "must be {ros__parameters: {symbol: value}}")
-            return None
-        for k, val in section["ros__parameters"].items():
-            if k in known:
-                merged[k] = val
-    try:
-        return core_params.params_from_mapping(merged)
+        return core_params_of(read_params_file(p))
+    except ParamsFileError as e:
+        probs.add(f"params[{p.name}].{e.key}" if e.key else "params", e.rule)
     except (ValueError, TypeError) as e:
         probs.add(f"params[{p.name}]", str(e))
-        return None
+    return None
 
 
 def _robots_list(v: list, probs: _Problems) -> list[RobotPose] | None:

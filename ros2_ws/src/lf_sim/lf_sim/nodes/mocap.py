@@ -23,7 +23,7 @@ from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
 
-from lf_sim import conversions as conv
+from lf_nav import conversions as conv
 from lf_nav.param_table import require
 from lf_nav.ros_toolkit import DATA_QOS, declare_all, make_publisher, make_subscription, run_node
 from lf_sim.config import MocapConfig, validate_mocap
@@ -66,7 +66,7 @@ class Mocap(Node):
                                f'{self.latency_ns / _NS:g} s, dropout {self.dropout:g}')
 
     def _on_ground_truth(self, i: int, msg: Odometry) -> None:
-        ns, x, y, yaw = conv.pose_from_odometry(msg)
+        ns, x, y, yaw = conv.stamped_xy_yaw(msg)
         self.received += 1
         if not self.dt_checked and i == 0:
             self._check_rate(ns)

@@ -25,7 +25,7 @@ from lf_msgs.msg import LocalObservation as LocalObservationMsg
 from rclpy.node import Node
 
 from lf_nav.core.sensing import observe
-from lf_sim import conversions as conv
+from lf_nav import conversions as conv
 from lf_nav.ros_toolkit import (DATA_QOS, declare_all, declare_core, make_publisher,
                                 make_subscription, run_node)
 from lf_sim.config import SensorConfig
@@ -72,7 +72,7 @@ class Sensor(Node):
                                f' d_l = {self.params.d_l:g} m')
 
     def _on_pose(self, i: int, msg: PoseStamped) -> None:
-        ns, x, y, yaw = conv.pose_from_pose_stamped(msg)
+        ns, x, y, yaw = conv.stamped_xy_yaw(msg)
         if ns <= self.published_ns:
             if ns == self.published_ns and i in self.cache:
                 self.pubs[i].publish(self.cache[i])     # a re-sent tick: re-send the view

@@ -45,7 +45,7 @@ from std_msgs.msg import Header, String
 from lf_nav.core.graph import is_connected
 from lf_nav.core.leader import arc_length_of
 from lf_nav.core.sensing import neighbor_graph, point_obstacle_distance, sensing_graph
-from lf_sim import conversions as conv
+from lf_nav import conversions as conv
 from lf_sim.kinematics import (KobukiLimits, UnicycleState,
                                points_inside_obstacles, step, world_to_odom)
 from lf_sim.model.metrics import below, check_step, pair_indices, violated
