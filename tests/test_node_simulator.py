@@ -21,7 +21,8 @@ from lf_nav import conversions as conv  # noqa: E402
 from lf_sim.kinematics import KobukiLimits, UnicycleState, step  # noqa: E402
 from lf_sim.model.world import dump_world  # noqa: E402
 from lf_nav.ros_toolkit import CLOCK_QOS, DATA_QOS, NodeConfigError  # noqa: E402
-from lf_sim.nodes.simulator import Simulator, catch_up_plan  # noqa: E402
+from lf_sim.engine import catch_up_plan  # noqa: E402
+from lf_sim.nodes.simulator import Simulator  # noqa: E402
 from ros_helpers import spin_until  # noqa: E402
 
 DT = 0.02
@@ -168,21 +169,21 @@ def test_lockstep_waits_for_every_tick_done(ros_context, executor, tmp_path):
     assert spin_until(executor, lambda: len(ctl.odom['robot_2']) >= 1, 10.0)
     deadline = time.monotonic() + 0.5
     spin_until(executor, lambda: time.monotonic() > deadline, 1.0)
-    assert sim.k == 0 and ctl.last_t('robot_1') == 0.0, 'no tick without robot_2'
+    assert sim.engine.k == 0 and ctl.last_t('robot_1') == 0.0, 'no tick without robot_2'
     ctl.hold.clear()
     ctl.done_pubs['robot_2'].publish(Header(stamp=ctl.odom['robot_2'][0].header.stamp))
     assert spin_until(executor, lambda: ctl.last_t('robot_2') >= 0.2, 10.0)
-    assert sim.k >= 10
+    assert sim.engine.k >= 10
     # A stale tick_done (wrong stamp) does not advance.
     ctl.hold.update(['robot_1', 'robot_2'])
     deadline = time.monotonic() + 0.3
     spin_until(executor, lambda: time.monotonic() > deadline, 1.0)
-    k = sim.k
+    k = sim.engine.k
     for n in ('robot_1', 'robot_2'):
         ctl.done_pubs[n].publish(Header())
     deadline = time.monotonic() + 0.3
     spin_until(executor, lambda: time.monotonic() > deadline, 1.0)
-    assert sim.k == k
+    assert sim.engine.k == k
 
 
 def test_contacts_and_violations_are_reported(ros_context, executor, tmp_path):
@@ -196,10 +197,10 @@ def test_contacts_and_violations_are_reported(ros_context, executor, tmp_path):
     assert spin_until(executor, lambda: sim.count_subscribers('/rosout') >= 1
                       and sim.count_subscribers('/sim/status') >= 1, 10.0)
     FakeControllers(fake, ['robot_1', 'robot_2'], lambda n, t: (0.2, 0.0))
-    assert spin_until(executor, lambda: sim.counts['robot_contacts'] >= 1 and any(
+    assert spin_until(executor, lambda: sim.engine.counts['robot_contacts'] >= 1 and any(
         'CONTACT' in m.msg and m.level == Log.ERROR for m in logs), 30.0)
     # d_c = 0.3 m < the 0.35 m contact distance: the violation of (2) comes later.
-    assert spin_until(executor, lambda: sim.counts['d_c_violations'] >= 1, 30.0)
+    assert spin_until(executor, lambda: sim.engine.counts['d_c_violations'] >= 1, 30.0)
     assert spin_until(executor, lambda: status and status[-1]['robot_contacts'] >= 1, 10.0)
     assert status[-1]['min_robot_distance'] < 0.35
 
@@ -210,10 +211,10 @@ def test_obstacle_contact(ros_context, executor, tmp_path):
                        finish=4.0, obstacles={'polygons': [wall]})
     sim, fake = start(ros_context, executor, world)
     FakeControllers(fake, ['robot_1'], lambda n, t: (0.3, 0.0))
-    assert spin_until(executor, lambda: sim.counts['obstacle_contacts'] >= 1, 30.0)
-    assert sim.state.x[0] < 0.5 - 0.175 + 0.02, 'contact when the disc touches the wall'
-    assert spin_until(executor, lambda: sim.counts['d_o_violations'] >= 1
-                      and sim.counts['d_o_violation_steps'] >= 1, 30.0)
+    assert spin_until(executor, lambda: sim.engine.counts['obstacle_contacts'] >= 1, 30.0)
+    assert sim.engine.state.x[0] < 0.5 - 0.175 + 0.02, 'contact when the disc touches the wall'
+    assert spin_until(executor, lambda: sim.engine.counts['d_o_violations'] >= 1
+                      and sim.engine.counts['d_o_violation_steps'] >= 1, 30.0)
 
 
 def test_finish_gives_success(ros_context, executor, tmp_path):
@@ -295,7 +296,7 @@ def test_exchange_rate_holds_commands_over_physics_ticks(ros_context, executor, 
     stamps = [conv.ns_from_time(m.header.stamp) for m in ctl.odom['robot_1']]
     assert stamps[:4] == [0, 100_000_000, 200_000_000, 300_000_000]
     assert [conv.ns_from_time(m.header.stamp) for m in gt[:3]] == stamps[:3]
-    assert sim.k == 5 * (len(stamps) - 1), 'five physics ticks per exchange'
+    assert sim.engine.k == 5 * (len(stamps) - 1), 'five physics ticks per exchange'
     s = UnicycleState.at_rest([[0.0, 0.0, 0.0]])
     for k in range(20):
         cmd = (0.5, math.sin(3 * k * 0.1))           # latched at the exchange t = k 0.1 s
@@ -399,8 +400,9 @@ def test_free_running_catches_up_missed_ticks(ros_context, executor, tmp_path):
     states, k, ends, dropped = {0: s}, 0, [0], 0
     for n_wall in schedule:
         # The controller's answer to the odometry of the last batch is in before the next one.
-        assert spin_until(executor, lambda: sim.started and sim.cmd_ns[0] == sim.t_ns
-                          and ctl.last_t('robot_1') == pytest.approx(sim.t_ns / 1e9), 10.0)
+        eng = sim.engine
+        assert spin_until(executor, lambda: eng.started and eng.cmd_ns[0] == eng.t_ns
+                          and ctl.last_t('robot_1') == pytest.approx(eng.t_ns / 1e9), 10.0)
         cmd_ns = k * dt_ns
         n = min(n_wall, cap)
         dropped += n_wall - n
@@ -412,11 +414,11 @@ def test_free_running_catches_up_missed_ticks(ros_context, executor, tmp_path):
             states[k] = s
         ends.append(k)
         clock.t += n_wall * DT
-        assert spin_until(executor, lambda: sim.k == k and ctl.last_t('robot_1')
+        assert spin_until(executor, lambda: sim.engine.k == k and ctl.last_t('robot_1')
                           == pytest.approx(k * DT), 10.0), f'{n_wall} exchanges due'
     gt_ticks = list(range(0, k + 1, 5))
     assert spin_until(executor, lambda: len(gt) >= len(gt_ticks), 10.0)
-    assert sim.k == k, 'nothing beyond what the wall clock made due'
+    assert sim.engine.k == k, 'nothing beyond what the wall clock made due'
     odom_ticks = [conv.ns_from_time(m.header.stamp) // dt_ns for m in ctl.odom['robot_1']]
     assert odom_ticks == ends, 'odometry for the newest tick of each callback only'
     assert [conv.ns_from_time(m.header.stamp) // dt_ns for m in gt] == gt_ticks
@@ -427,7 +429,7 @@ def test_free_running_catches_up_missed_ticks(ros_context, executor, tmp_path):
                         [want.x[0], want.y[0], want.yaw[0], want.v[0], want.w[0]], atol=1e-9)
     _, x, y, yaw = conv.stamped_xy_yaw(ctl.odom['robot_1'][-1])
     assert_allclose([x, y, yaw], [s.x[0], s.y[0], s.yaw[0]], atol=1e-9)
-    st = sim.status('running')
+    st = sim.engine.status('running')
     batches = [min(n, cap) for n in schedule]
     assert st['caught_up_ticks'] == sum(n - 1 for n in batches) == 18
     assert st['catch_ups'] == sum(n > 1 for n in batches)
@@ -459,14 +461,15 @@ def test_free_running_sim_time_keeps_with_a_stalled_wall_clock(ros_context, exec
     lags = []          # (wall, wall-clock sim time minus odom stamp) [s], per odom
 
     def on_odom(m):
-        lags.append((time.monotonic(), (time.monotonic() - sim.free_wall0) * sim.rtf
+        rtf = sim.config.real_time_factor
+        lags.append((time.monotonic(), (time.monotonic() - sim.engine.pacer.wall0) * rtf
                      - conv.ns_from_time(m.header.stamp) / 1e9))
     fake.create_subscription(Odometry, '/robot_1/odom', on_odom, DATA_QOS)
-    assert spin_until(executor, lambda: sim.started, 10.0)
+    assert spin_until(executor, lambda: sim.engine.started, 10.0)
     stall = stall_once(fake, 0.25, 0.3)
     assert spin_until(executor, lambda: stall['stalled_at'] is not None
-                      and sim.t_ns >= 1.0e9, 20.0)
-    st = sim.status('running')
+                      and sim.engine.t_ns >= 1.0e9, 20.0)
+    st = sim.engine.status('running')
     after = [lag for wall, lag in lags if wall > stall['stalled_at'] + 0.25]
     if max_catch_up >= 0.25:
         assert st['caught_up_ticks'] >= 9, st
@@ -477,5 +480,5 @@ def test_free_running_sim_time_keeps_with_a_stalled_wall_clock(ros_context, exec
         assert st['drops'] >= 1 and st['dropped_time'] >= 0.12, st
         assert float(np.median(after)) < 0.06, 'after dropping, on time again'
     # Whatever was dropped, sim time is wall time since t = 0 minus the dropped time.
-    wall_sim = (time.monotonic() - sim.free_wall0) * sim.rtf
-    assert wall_sim - sim.t_ns / 1e9 < 0.1 + DT
+    wall_sim = (time.monotonic() - sim.engine.pacer.wall0) * sim.config.real_time_factor
+    assert wall_sim - sim.engine.t_ns / 1e9 < 0.1 + DT

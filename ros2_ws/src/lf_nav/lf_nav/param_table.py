@@ -17,7 +17,7 @@ from typing import Any, Iterable, Mapping, Sequence
 from lf_nav.core.params import PARAMETER_TABLE, PRESETS, ParameterError, Params
 from lf_nav.drive import KOBUKI
 
-__all__ = ["NodeConfigError", "Spec", "REQUIRED", "config_class", "core_specs", "require",
+__all__ = ["NodeConfigError", "Spec", "REQUIRED", "config_class", "config_defaults", "core_specs", "require",
            "markdown_table", "core_markdown_table", "LOCKSTEP", "WORLD_FILE", "KOBUKI_SPECS",
            "update_docs", "doc_blocks"]
 
@@ -100,6 +100,11 @@ def config_class(name: str, table: Sequence[Spec], doc: str = "") -> type:
     cls.__doc__ = doc or f"Parameters of one node, one field per `Spec` ({name})."
     cls.TABLE = tuple(table)
     return cls
+
+
+def config_defaults(cls: type, **values: Any) -> Any:
+    """A config of ``cls`` (from `config_class`) with the table defaults and ``values``."""
+    return cls(**{**{s.name: s.default for s in cls.TABLE}, **values})
 
 
 def core_specs(base: Params) -> tuple[Spec, ...]:

@@ -34,7 +34,7 @@ from numpy.typing import NDArray
 from lf_nav.core.controller import group_inputs
 from lf_nav.core.leader import arc_lengths_of
 from lf_sim.model.metrics import MetricsAccumulator
-from lf_sim.model.stuck import STUCK, SUCCESS, StuckDetector, StuckRule, is_success
+from lf_sim.model.stuck import STUCK, SUCCESS, RunEnd, StuckRule
 from lf_sim.model.world import World
 
 
@@ -138,7 +138,7 @@ def simulate(world: World, *, deactivation: bool = True, record: bool = True,
     """
     rule = stuck_rule or StuckRule.for_params(world.params)
     budget = world.max_steps if max_steps is None else int(max_steps)
-    detector = StuckDetector(rule)
+    end = RunEnd(world.finish_arc_length, rule)
     acc = MetricsAccumulator(world.obstacles, world.params, keep_series=keep_series)
     x = world.positions.copy()
     yaws = world.yaws
@@ -154,11 +154,10 @@ def simulate(world: World, *, deactivation: bool = True, record: bool = True,
         s = arc_lengths(x, world.path)
         if on_step is not None:
             on_step(k, x)
-        if is_success(s, world.finish_arc_length):
-            outcome = stop = SUCCESS
-            break
-        if detector.update(k, s):
-            stop = "no_progress"
+        verdict = end.update(k, s)
+        if verdict is not None:            # SUCCESS, or the stuck rule's NO_PROGRESS
+            outcome = SUCCESS if verdict == SUCCESS else STUCK
+            stop = verdict
             break
         if k >= budget:
             stop = "budget"

@@ -34,6 +34,8 @@ from numpy.typing import NDArray
 
 SUCCESS = "success"
 STUCK = "stuck"
+#: Why a run is stuck when the rule (not the step budget) ends it.
+NO_PROGRESS = "no_progress"
 
 
 @dataclass(frozen=True)
@@ -103,6 +105,32 @@ def is_success(arc_lengths: NDArray[np.float64], finish: float) -> bool:
     return bool(np.all(np.asarray(arc_lengths) >= finish))
 
 
+@dataclass
+class RunEnd:
+    """The one decision of when a run ends (success or stuck), streaming: the batch simulator,
+    the simulator node and the bag analysis (`outcome_of`) all decide with it.
+
+    ``update(k, s)`` with s (N,) the robots' arc-length projections [m] at step k returns
+    `SUCCESS` when every robot is past ``finish`` [m], `NO_PROGRESS` when the stuck rule fires,
+    None otherwise. The step budget is the caller's (its unit differs: steps, ticks).
+    """
+
+    finish: float
+    rule: StuckRule
+    _detector: StuckDetector = field(init=False)
+
+    def __post_init__(self) -> None:
+        self._detector = StuckDetector(self.rule)
+
+    def update(self, k: int, arc_lengths: NDArray[np.float64]) -> str | None:
+        """Record step k; the verdict, or None while the run goes on."""
+        if is_success(arc_lengths, self.finish):
+            return SUCCESS
+        if self._detector.update(k, arc_lengths):
+            return NO_PROGRESS
+        return None
+
+
 def outcome_of(arc_lengths: NDArray[np.float64], finish: float,
                rule: StuckRule) -> tuple[str, int]:
     """Outcome and number of steps of a recorded trajectory under the rule.
@@ -112,10 +140,9 @@ def outcome_of(arc_lengths: NDArray[np.float64], finish: float,
     budget ran out) at its last step.
     """
     s_all = np.asarray(arc_lengths, dtype=np.float64)
-    det = StuckDetector(rule)
+    end = RunEnd(finish, rule)
     for k, s in enumerate(s_all):
-        if is_success(s, finish):
-            return SUCCESS, k
-        if det.update(k, s):
-            return STUCK, k
+        verdict = end.update(k, s)
+        if verdict is not None:
+            return (SUCCESS if verdict == SUCCESS else STUCK), k
     return STUCK, len(s_all) - 1
