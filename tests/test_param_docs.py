@@ -179,7 +179,8 @@ def test_each_node_declares_its_table_and_the_core(ros_context, tmp_path):
     from lf_sim.nodes.simulator import Simulator
     world = tmp_path / "w.yaml"
     dump_world({"name": "t", "params": "simulation",
-                "robots": [{"name": "robot_1", "x": 0.0, "y": 0.0, "yaw": 0.0}], "leader": "robot_1",
+                "robots": [{"name": "robot_1", "x": 0.0, "y": 0.0, "yaw": 0.0}],
+                "leader": "robot_1",
                 "path": [[0.0, 0.0], [5.0, 0.0]], "finish": {"arc_length": 4.0},
                 "max_steps": 10}, world)
     core = {s.name for s in PARAMETER_TABLE}

@@ -19,10 +19,11 @@ from hypothesis import strategies as st
 
 from lf_nav.core.leader import arc_length_of
 from lf_nav.core.sensing import segments_obstacle_distance, point_obstacle_distance
-from lf_sim.experiment import FIG_WIDTHS, STUDIES
+from lf_sim.studies import FIG_WIDTHS, STUDIES
 from lf_sim.model.batch import simulate
 from lf_sim.model.envgen import Fig6Spec, fig6_world
-from lf_sim.model.world import make_obstacles, world_from_mapping
+from lf_sim.model.obstacles import make_obstacles
+from lf_sim.model.world import world_from_mapping
 
 ROOT = Path(__file__).resolve().parents[1]
 WIDTHS = FIG_WIDTHS                                   # 0.21 .. 0.60 m, the studies' grid

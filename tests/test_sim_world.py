@@ -8,9 +8,9 @@ import pytest
 import yaml
 from numpy.testing import assert_allclose
 
-from lf_sim.model.world import (
-    GENERATE_MARGIN, WorldError, load_world, sample_polygon_boundary, world_from_mapping,
-)
+from lf_sim.model.envgen import GENERATE_MARGIN
+from lf_sim.model.obstacles import sample_polygon_boundary
+from lf_sim.model.world import WorldError, load_world, world_from_mapping
 from lf_nav.core.sensing import point_obstacle_distance, segment_obstacle_distance
 
 GOOD = {
@@ -243,3 +243,18 @@ def test_with_seed_needs_generate():
     w = world_from_mapping(copy.deepcopy(GOOD))
     with pytest.raises(WorldError, match="--seed needs"):
         w.with_seed(3)
+
+
+def test_initial_state_problems_name_each_broken_assumption():
+    from lf_nav.core.params import PRESETS
+    from lf_sim.model.initial_state import initial_state_problems
+    from lf_sim.model.obstacles import make_obstacles
+    p = PRESETS["simulation"]
+    obstacles = make_obstacles(np.array([[0.0, 0.5, 0.45]]), [])
+    x = np.array([[0.0, 0.0], [0.1, 0.0], [5.0, 0.0]])
+    problems = initial_state_problems(["a", "b", "c"], x, obstacles, p)
+    assert any("a and b start 0.1 m apart" in s and "(2)" in s for s in problems), problems
+    assert any(s.startswith("a starts") and "(3)" in s for s in problems), problems
+    assert any("G_n (11) is not connected" in s for s in problems), problems
+    assert initial_state_problems(["a", "b"], np.array([[0.0, -1.0], [0.6, -1.0]]), obstacles,
+                                  p) == []

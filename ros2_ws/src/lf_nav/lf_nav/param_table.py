@@ -17,9 +17,9 @@ from typing import Any, Iterable, Mapping, Sequence
 from lf_nav.core.params import PARAMETER_TABLE, PRESETS, ParameterError, Params
 from lf_nav.drive import KOBUKI
 
-__all__ = ["NodeConfigError", "Spec", "REQUIRED", "config_class", "config_defaults", "core_specs", "require",
-           "markdown_table", "core_markdown_table", "LOCKSTEP", "WORLD_FILE", "KOBUKI_SPECS",
-           "update_docs", "doc_blocks"]
+__all__ = ["NodeConfigError", "Spec", "REQUIRED", "config_class", "config_defaults", "core_specs",
+           "require", "markdown_table", "core_markdown_table", "LOCKSTEP", "WORLD_FILE",
+           "KOBUKI_SPECS", "update_docs", "doc_blocks"]
 
 
 class NodeConfigError(ParameterError):

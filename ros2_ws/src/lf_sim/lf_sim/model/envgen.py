@@ -18,6 +18,9 @@ The obstacle area is the part of the path between arc lengths ``s_in = ell_s`` a
   close to the corner as allowed: its boundary at distance eta from both segments, i.e. its centre
   at (eta + r) / sin(alpha / 2) from the corner, alpha = pi - |phi_i| the inside angle.
 
+`generate_group` draws the random initial groups of ``robots: {generate: {count, seed}}``
+(docs/WORLD_FILE.md), the groups of these environments.
+
 The finish line is ``s_out + finish_margin`` (default r_o + 0.5 = 1 m: every robot has cleared the
 last circle by 0.5 m of arc length). The path keeps its ell_f extension; nothing is placed there.
 """
@@ -32,6 +35,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from lf_nav.core import params as core_params
+from lf_nav.core.sensing import Obstacles, point_obstacle_distance, segment_obstacle_distance
 
 R_O = 0.5
 RHO = 0.2
@@ -244,3 +248,71 @@ def spec_name(spec: Fig6Spec) -> str:
     phis = "_".join(f"{math.degrees(p):+.0f}" for p in spec.phis)
     return (f"fig6_M{spec.M}_w{2 * spec.eta:.3f}_l0-{spec.ell_0:g}"
             + (f"_phi{phis}" if phis else ""))
+
+
+# ------------------------------------------------------------------ random initial groups
+GENERATE_MARGIN = 0.05
+"""Margin [m] added to d_c, d_o, d_l and taken off d_n when drawing a random group."""
+GENERATE_MAX_ATTEMPTS = 20000
+"""Draws allowed per follower before the generator gives up."""
+
+
+def generate_group(count: int, seed: int, path: NDArray[np.float64], obstacles: Obstacles,
+                   params: Any) -> list[tuple[str, float, float, float]]:
+    """Draw a random initial group around and behind the leader's start (``robots:
+    {generate: {count, seed}}`` of a world file); ``(name, x [m], y [m], yaw [rad])`` per robot,
+    world frame.
+
+    Drawn from ``numpy.random.default_rng(seed)``; with m = ``GENERATE_MARGIN``:
+
+    1. The leader ``robot_<count>`` sits at ``path[0]``, its yaw along the first segment.
+    2. Followers ``robot_1`` ... ``robot_<count-1>`` are drawn one at a time, each from the
+       uniform distribution on the half-disc behind the start, centre ``path[0]``, radius
+       ``R = d_n * max(1, sqrt(count / 2))``, {p : (p - path[0]) . t <= 0} with t the unit
+       direction of the first path segment (polar draw: r = R sqrt(U1), angle uniform over the
+       half-disc), then its yaw uniform on [-pi, pi).
+    3. A draw is accepted only if it is >= d_c + m from every placed robot, >= d_o + m from every
+       obstacle, and within d_n - m of at least one placed robot whose connecting segment has
+       obstacle clearance >= d_l + m (so G_n stays connected); otherwise it is drawn again.
+
+    Raises
+    ------
+    ValueError
+        If a follower cannot be placed in ``GENERATE_MAX_ATTEMPTS`` draws.
+    """
+    rng = np.random.default_rng(seed)
+    start = np.asarray(path[0], dtype=np.float64)
+    t = path[1] - path[0]
+    t = t / np.linalg.norm(t)
+    heading = math.atan2(t[1], t[0])
+    radius = params.d_n * max(1.0, math.sqrt(count / 2.0))
+    m = GENERATE_MARGIN
+    has_obstacles = len(obstacles.circles) + len(obstacles.segments) > 0
+    placed = [start]
+    yaws = [heading]
+    for k in range(count - 1):
+        for _ in range(GENERATE_MAX_ATTEMPTS):
+            r = radius * math.sqrt(rng.uniform())
+            ang = heading + rng.uniform(0.5 * math.pi, 1.5 * math.pi)
+            p = start + r * np.array([math.cos(ang), math.sin(ang)])
+            yaw = rng.uniform(-math.pi, math.pi)
+            x = np.array(placed)
+            d = np.linalg.norm(x - p, axis=1)
+            if d.min() < params.d_c + m:
+                continue
+            if has_obstacles and point_obstacle_distance(p[None], obstacles)[0] < params.d_o + m:
+                continue
+            near = np.flatnonzero(d <= params.d_n - m)
+            if not any(not has_obstacles
+                       or segment_obstacle_distance(p, x[j], obstacles) >= params.d_l + m
+                       for j in near):
+                continue
+            placed.append(p)
+            yaws.append(yaw)
+            break
+        else:
+            raise ValueError(f"could not place robot_{k + 1} in {GENERATE_MAX_ATTEMPTS} draws "
+                             f"(half-disc radius {radius:.3g} m behind the start)")
+    order = list(range(1, count)) + [0]  # followers robot_1.., leader last
+    return [(f"robot_{i + 1}", float(placed[o][0]), float(placed[o][1]), float(yaws[o]))
+            for i, o in enumerate(order)]

@@ -1,17 +1,11 @@
-"""World files: one YAML format for the batch simulator and the ROS stack.
+"""World files: one YAML format for the batch simulator and the ROS stack; load and validate.
 
-A world fixes everything a run of the paper's model (1) needs: the parameters (Sec. V or VI
-presets, Table of ``lf_nav.core.params``), the initial group (explicit poses, or drawn at random
-around and behind the leader's start), the leader's target path (Sec. IV-B), the obstacles
-(circles and polygons; the set O of (3), (8)-(10)), the finish line and the step budget. The format
-is documented in ``docs/WORLD_FILE.md``.
-
-``load_world(path)`` reads and validates a file and returns a :class:`World`. Every problem found
-is reported at once in one :class:`WorldError`, each naming the key path, the rule and the value.
-
-Sensing uses the exact polygon edges (``World.obstacles.segments``), which makes the occlusion
-rule (10) exact for polygons; the sampled boundary points (``World.boundary_points``, spacing
-``obstacles.spacing``) are for plots and exports only.
+``load_world(path)`` reads and validates a file (docs/WORLD_FILE.md) and returns a `World`;
+every problem is reported at once in one `WorldError` naming the key path, the rule and the
+value. The parts live beside what they use: ``params: FILE`` is read by
+`lf_nav.params_file`, obstacles are built by `lf_sim.model.obstacles`, random groups are drawn
+by `lf_sim.model.envgen.generate_group` and the initial state is checked by
+`lf_sim.model.initial_state`.
 """
 
 from __future__ import annotations
@@ -29,14 +23,10 @@ from numpy.typing import NDArray
 
 from lf_nav.core import params as core_params
 from lf_nav.params_file import ParamsFileError, core_params_of, read_params_file
-from lf_nav.core.graph import is_connected
-from lf_nav.core.sensing import (
-    Obstacles,
-    neighbor_graph,
-    point_obstacle_distance,
-    segment_obstacle_distance,
-    sensing_graph,
-)
+from lf_nav.core.sensing import Obstacles
+from lf_sim.model.envgen import generate_group
+from lf_sim.model.initial_state import initial_state_problems
+from lf_sim.model.obstacles import make_obstacles, path_length, sample_polygon_boundary
 
 TOP_LEVEL_KEYS = (
     "name", "params", "param_overrides", "robots", "leader", "path", "obstacles", "finish",
@@ -46,10 +36,6 @@ REQUIRED_KEYS = ("name", "params", "robots", "path", "finish", "max_steps")
 DEFAULT_SPACING = 0.05
 """Default spacing [m] of the sampled polygon boundary points (plots/exports only)."""
 DEFAULT_N_RAYS = 360
-GENERATE_MARGIN = 0.05
-"""Margin [m] added to d_c, d_o, d_l and taken off d_n when drawing a random group."""
-GENERATE_MAX_ATTEMPTS = 20000
-"""Draws allowed per follower before the generator gives up."""
 
 
 class WorldError(ValueError):
@@ -162,39 +148,6 @@ class World:
         raw = dict(self.raw)
         raw["robots"] = {"generate": {**self.generate, "seed": int(seed)}}
         return world_from_mapping(raw, base_dir=self.base_dir, source=self.source)
-
-
-def make_obstacles(circles: NDArray[np.float64],
-                   polygons: Sequence[NDArray[np.float64]]) -> Obstacles:
-    """Build the core's ``Obstacles`` from circles (C, 3) and polygons (edges -> segments)."""
-    segs = [polygon_segments(p) for p in polygons]
-    segments = np.concatenate(segs) if segs else np.zeros((0, 2, 2))
-    return Obstacles(circles=np.asarray(circles, dtype=np.float64).reshape(-1, 3),
-                     segments=np.asarray(segments, dtype=np.float64).reshape(-1, 2, 2))
-
-
-def polygon_segments(polygon: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Edges (V, 2, 2) of a closed polygon (V, 2), the last vertex joined to the first."""
-    p = np.asarray(polygon, dtype=np.float64)
-    return np.stack([p, np.roll(p, -1, axis=0)], axis=1)
-
-
-def sample_polygon_boundary(polygon: NDArray[np.float64], spacing: float) -> NDArray[np.float64]:
-    """Points along a closed polygon's boundary, at most ``spacing`` [m] apart, vertices included.
-
-    Each edge of length L is split into ceil(L / spacing) equal parts.
-    """
-    out = []
-    for a, b in polygon_segments(polygon):
-        n = max(1, int(math.ceil(np.linalg.norm(b - a) / spacing - 1e-9)))
-        t = np.arange(n)[:, None] / n
-        out.append(a + t * (b - a))
-    return np.concatenate(out)
-
-
-def path_length(path: NDArray[np.float64]) -> float:
-    """Total length [m] of a polyline (K, 2)."""
-    return float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum())
 
 
 def load_world(path: str | os.PathLike) -> World:
@@ -498,12 +451,16 @@ def world_from_mapping(mapping: Any, *, base_dir: str | None = None,
     obstacles = make_obstacles(circles, polygons)
     if generate is not None:
         try:
-            robots = generate_group(generate["count"], generate["seed"], path, obstacles, params)
+            robots = [RobotPose(*r) for r in generate_group(
+                generate["count"], generate["seed"], path, obstacles, params)]
         except ValueError as e:
             raise WorldError(source, [f"robots.generate: {e}"]) from None
         leader = generate["count"] - 1
     assert robots is not None and leader is not None and path is not None
-    _check_initial_state(robots, obstacles, params, n_rays, probs)
+    for problem in initial_state_problems([r.name for r in robots],
+                                          np.array([[r.x, r.y] for r in robots], dtype=np.float64),
+                                          obstacles, params):
+        probs.add("robots", problem)
     if probs:
         raise WorldError(source, probs)
 
@@ -568,91 +525,4 @@ def _obstacles(obs: dict, probs: _Problems):
     return circles, polygons, spacing
 
 
-def _check_initial_state(robots: Sequence[RobotPose], obstacles: Obstacles, params: Any,
-                         n_rays: int, probs: _Problems) -> None:
-    """The paper's assumptions at k = 0: (2), (3) hold and G_n is connected."""
-    x = np.array([[r.x, r.y] for r in robots], dtype=np.float64)
-    n = len(x)
-    for i in range(n):
-        for j in range(i + 1, n):
-            d = float(np.linalg.norm(x[i] - x[j]))
-            if d < params.d_c:
-                probs.add("robots", f"{robots[i].name} and {robots[j].name} start {d:.4g} m "
-                          f"apart, closer than d_c = {params.d_c} m (2)")
-    if len(obstacles.circles) or len(obstacles.segments):
-        dist = point_obstacle_distance(x, obstacles)
-        for i in np.flatnonzero(dist < params.d_o):
-            probs.add("robots", f"{robots[i].name} starts {dist[i]:.4g} m from an obstacle, "
-                      f"closer than d_o = {params.d_o} m (3)")
-    if n > 1:
-        e_n = neighbor_graph(x, sensing_graph(x, obstacles, params), params)
-        if not is_connected(e_n):
-            probs.add("robots", "the initial G_n (11) is not connected: every robot needs a "
-                      f"chain of neighbours within d_n = {params.d_n} m with line-of-sight "
-                      f"clearance d_l = {params.d_l} m")
-
-
-def generate_group(count: int, seed: int, path: NDArray[np.float64], obstacles: Obstacles,
-                   params: Any) -> list[RobotPose]:
-    """Draw a random initial group around and behind the leader's start.
-
-    Drawn from ``numpy.random.default_rng(seed)``; with m = ``GENERATE_MARGIN``:
-
-    1. The leader ``robot_<count>`` sits at ``path[0]``, its yaw along the first segment.
-    2. Followers ``robot_1`` ... ``robot_<count-1>`` are drawn one at a time, each from the
-       uniform distribution on the half-disc behind the start, centre ``path[0]``, radius
-       ``R = d_n * max(1, sqrt(count / 2))``, {p : (p - path[0]) . t <= 0} with t the unit
-       direction of the first path segment (polar draw: r = R sqrt(U1), angle uniform over the
-       half-disc), then its yaw uniform on [-pi, pi).
-    3. A draw is accepted only if it is >= d_c + m from every placed robot, >= d_o + m from every
-       obstacle, and within d_n - m of at least one placed robot whose connecting segment has
-       obstacle clearance >= d_l + m (so G_n stays connected); otherwise it is drawn again.
-
-    Raises
-    ------
-    ValueError
-        If a follower cannot be placed in ``GENERATE_MAX_ATTEMPTS`` draws.
-    """
-    rng = np.random.default_rng(seed)
-    start = np.asarray(path[0], dtype=np.float64)
-    t = path[1] - path[0]
-    t = t / np.linalg.norm(t)
-    heading = math.atan2(t[1], t[0])
-    radius = params.d_n * max(1.0, math.sqrt(count / 2.0))
-    m = GENERATE_MARGIN
-    has_obstacles = len(obstacles.circles) + len(obstacles.segments) > 0
-    placed = [start]
-    yaws = [heading]
-    for k in range(count - 1):
-        for _ in range(GENERATE_MAX_ATTEMPTS):
-            r = radius * math.sqrt(rng.uniform())
-            ang = heading + rng.uniform(0.5 * math.pi, 1.5 * math.pi)
-            p = start + r * np.array([math.cos(ang), math.sin(ang)])
-            yaw = rng.uniform(-math.pi, math.pi)
-            x = np.array(placed)
-            d = np.linalg.norm(x - p, axis=1)
-            if d.min() < params.d_c + m:
-                continue
-            if has_obstacles and point_obstacle_distance(p[None], obstacles)[0] < params.d_o + m:
-                continue
-            near = np.flatnonzero(d <= params.d_n - m)
-            if not any(not has_obstacles
-                       or segment_obstacle_distance(p, x[j], obstacles) >= params.d_l + m
-                       for j in near):
-                continue
-            placed.append(p)
-            yaws.append(yaw)
-            break
-        else:
-            raise ValueError(f"could not place robot_{k + 1} in {GENERATE_MAX_ATTEMPTS} draws "
-                             f"(half-disc radius {radius:.3g} m behind the start)")
-    order = list(range(1, count)) + [0]  # followers robot_1.., leader last
-    return [RobotPose(f"robot_{i + 1}", float(placed[o][0]), float(placed[o][1]),
-                      float(yaws[o])) for i, o in enumerate(order)]
-
-
-__all__ = [
-    "World", "RobotPose", "WorldError", "load_world", "world_from_mapping", "dump_world",
-    "make_obstacles", "polygon_segments", "sample_polygon_boundary", "path_length",
-    "generate_group",
-]
+__all__ = ["World", "RobotPose", "WorldError", "load_world", "world_from_mapping", "dump_world"]
