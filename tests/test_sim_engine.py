@@ -161,3 +161,30 @@ def test_contacts_are_logged_once_per_event():
 def test_rates_that_do_not_fit_are_refused():
     with pytest.raises(NodeConfigError, match='exchange_rate'):
         engine(make_world([('robot_1', 0.0, 0.0, 0.0)]), exchange_rate=15.0)
+
+
+def test_pure_modules_import_without_ros():
+    """The engine, the tables and the model import with rclpy and the message packages
+    blocked (STYLE rule 1), so the simulator's logic is testable without ROS."""
+    import subprocess
+    import sys
+    import textwrap
+    script = textwrap.dedent("""
+        import importlib.abc, sys
+        BLOCKED = ("rclpy", "lf_msgs", "rosidl_runtime_py", "geometry_msgs", "nav_msgs",
+                   "std_msgs", "rosgraph_msgs", "builtin_interfaces", "rcl_interfaces")
+        class Block(importlib.abc.MetaPathFinder):
+            def find_spec(self, name, path=None, target=None):
+                if name.split(".")[0] in BLOCKED:
+                    raise ImportError("blocked for the test: " + name)
+        sys.meta_path.insert(0, Block())
+        import lf_nav.config, lf_nav.param_table, lf_nav.params_file, lf_nav.drive
+        import lf_sim.engine, lf_sim.config, lf_sim.launch_tools, lf_sim.studies, lf_sim.sweep
+        import lf_sim.model.world, lf_sim.model.batch, lf_sim.model.stuck
+        leaked = sorted(m for m in sys.modules if m.split(".")[0] in BLOCKED)
+        assert not leaked, leaked
+        print("OK")
+    """)
+    proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                          timeout=120)
+    assert proc.returncode == 0 and proc.stdout.strip() == "OK", proc.stderr

@@ -1,22 +1,10 @@
-"""The per-robot controller: local observation -> u_i (the paper's Sec. IV) -> rotate-then-drive.
+"""``lf_nav controller``: one robot's local observation -> u_i (Sec. IV) -> rotate-then-drive.
 
 One process per robot, node ``controller`` in namespace ``/<robot>``. Every control period T it
-plans u_i = `lf_nav.core.compute_input` from its newest observation (the leader also from its
-mocap pose and its target path) and executes it Kobuki-style with `lf_nav.drive` (Sec. VI):
-rotate in place toward u_i, then drive straight, at rest at every period boundary. Time is the
-stamp of the robot's own odometry (sim time), so lockstep runs are deterministic.
-
-Topics (relative; the node lives in ``/<robot>``)
--------------------------------------------------
-subscribes ``observation`` (lf_msgs/LocalObservation, frame ``<robot>/base_link``), ``odom``
-(nav_msgs/Odometry); leader only: ``mocap_pose`` (geometry_msgs/PoseStamped, world frame),
-which resolves to ``/mocap/<robot>/pose`` unless remapped.
-publishes ``cmd_vel`` (geometry_msgs/Twist, at every odom tick), ``control_state``
-(lf_msgs/ControlState, every plan), ``markers`` (visualization_msgs/MarkerArray, every plan),
-``tick_done`` (std_msgs/Header, lockstep only, stamp t_k after cmd_vel for [t_k, t_k + dt)).
-
-See docs/CONTROLLER.md for the parameters and the argument why executed prefixes of u_i keep
-the guarantees of Theorems 1-3.
+plans u_i with `lf_nav.core.compute_input` from its newest observation (the leader also from its
+mocap pose and its path) and executes it with `lf_nav.drive`; time is its odometry's stamp (sim
+time). Parameters: `lf_nav.config`. Topics, parameters and why executed prefixes of u_i keep
+Theorems 1-3: docs/CONTROLLER.md.
 """
 
 from __future__ import annotations

@@ -26,10 +26,9 @@ from rclpy.node import Node
 from lf_nav import conversions as conv
 from lf_nav.param_table import require
 from lf_nav.ros_toolkit import DATA_QOS, declare_all, make_publisher, make_subscription, run_node
-from lf_sim.config import MocapConfig, validate_mocap
+from lf_sim.config import NS, MocapConfig, validate_mocap
 from lf_sim.nodes.world_param import declare_world
 
-_NS = 1_000_000_000
 
 
 class Mocap(Node):
@@ -44,9 +43,9 @@ class Mocap(Node):
         require(validate_mocap(cfg))
         self.names = world.names
         rate, seed = cfg.rate, cfg.seed
-        self.period_ns = int(round(_NS / rate))
+        self.period_ns = int(round(NS / rate))
         self.std_xy, self.std_yaw = cfg.noise_std_xy, cfg.noise_std_yaw
-        self.latency_ns = int(round(_NS * cfg.latency))
+        self.latency_ns = int(round(NS * cfg.latency))
         self.dropout = cfg.dropout
         self.rngs = [np.random.default_rng([int(seed), i]) for i in range(len(self.names))]
         self.pubs = [make_publisher(self, PoseStamped, f'/mocap/{r}/pose', DATA_QOS)
@@ -63,7 +62,7 @@ class Mocap(Node):
                                      lambda m, i=i: self._on_ground_truth(i, m), DATA_QOS)
         self.get_logger().info(f'{len(self.names)} robots at {rate:g} Hz, noise '
                                f'{self.std_xy:g} m / {self.std_yaw:g} rad, latency '
-                               f'{self.latency_ns / _NS:g} s, dropout {self.dropout:g}')
+                               f'{self.latency_ns / NS:g} s, dropout {self.dropout:g}')
 
     def _on_ground_truth(self, i: int, msg: Odometry) -> None:
         ns, x, y, yaw = conv.stamped_xy_yaw(msg)
@@ -104,8 +103,8 @@ class Mocap(Node):
         if self.period_ns % dt:
             lcm = self.period_ns * dt // math.gcd(self.period_ns, dt)
             self.get_logger().warning(
-                f"parameter 'rate': the period {self.period_ns / _NS:g} s is not a multiple of "
-                f'the ground-truth interval {dt / _NS:g} s; poses come every {lcm / _NS:g} s')
+                f"parameter 'rate': the period {self.period_ns / NS:g} s is not a multiple of "
+                f'the ground-truth interval {dt / NS:g} s; poses come every {lcm / NS:g} s')
 
     def _flush(self, now_ns: int) -> None:
         while self.queue and self.queue[0][0] <= now_ns:

@@ -28,10 +28,9 @@ from lf_nav.core.sensing import observe
 from lf_nav import conversions as conv
 from lf_nav.ros_toolkit import (DATA_QOS, declare_all, declare_core, make_publisher,
                                 make_subscription, run_node)
-from lf_sim.config import SensorConfig
+from lf_sim.config import NS, SensorConfig
 from lf_sim.nodes.world_param import declare_world
 
-_NS = 1_000_000_000
 
 
 class Sensor(Node):
@@ -49,8 +48,8 @@ class Sensor(Node):
         self.n = len(self.names)
         self.obstacles = world.obstacles
         self.n_rays, self.circles, self.lockstep = cfg.n_rays, cfg.circles, cfg.lockstep
-        self.max_age_ns = int(round(_NS * cfg.max_pose_age))
-        self.timeout_ns = int(round(_NS * cfg.frame_timeout))
+        self.max_age_ns = int(round(NS * cfg.max_pose_age))
+        self.timeout_ns = int(round(NS * cfg.frame_timeout))
         self.frames: dict[int, dict[int, tuple[float, float, float]]] = {}
         # The last few poses of each robot, for incomplete frames (free-running only).
         self.history = [collections.deque(maxlen=16) for _ in range(self.n)]
@@ -105,7 +104,7 @@ class Sensor(Node):
                         members[j] = last[1:]
             left_out = [self.names[j] for j in range(self.n) if j not in members]
             self.get_logger().warning(
-                f'frame {ns / _NS:.3f} s incomplete: no pose from '
+                f'frame {ns / NS:.3f} s incomplete: no pose from '
                 + ', '.join(self.names[j] for j in range(self.n) if j not in frame)
                 + (f'; left out: {", ".join(left_out)}' if left_out else ''),
                 throttle_duration_sec=5.0)
