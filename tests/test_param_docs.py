@@ -200,3 +200,28 @@ def test_each_node_declares_its_table_and_the_core(ros_context, tmp_path):
                 assert node.describe_parameter(s.name).read_only, (cls.__name__, s.name)
         finally:
             node.destroy_node()
+
+
+def test_the_run_params_file_fits_the_tables(tmp_path):
+    """Every value the spawn script writes for a node is a row of that node's table (or of the
+    control law's), of the row's type: the run's one params file and the nodes cannot drift."""
+    from lf_sim.launch_tools import leader_arguments, node_parameters, resolve_world
+    path, world = resolve_world(str(ROOT / "worlds" / "sec6_l_corridor.yaml"), None,
+                                str(tmp_path))
+    mapping = node_parameters(path, world, lockstep=True, physics_rate=50.0,
+                              real_time_factor=1.0, mocap_rate=None, run_dir=str(tmp_path))
+    core = {s.name for s in PARAMETER_TABLE}
+    kinds = {"double": float, "integer": int, "bool": bool, "string": str}
+    for node, table in (("simulator", SIMULATOR_PARAMETERS), ("mocap", MOCAP_PARAMETERS),
+                        ("sensor", SENSOR_PARAMETERS), ("/**/controller", CONTROLLER_PARAMETERS)):
+        rows = {s.name: s for s in table}
+        for name, value in mapping[node]["ros__parameters"].items():
+            if name in core:
+                assert type(value) is float, (node, name)
+            elif name != "use_sim_time":
+                assert name in rows, f"{node}: {name!r} is not in its table"
+                if rows[name].type in kinds:
+                    assert type(value) is kinds[rows[name].type], (node, name, value)
+    names = {s.name for s in CONTROLLER_PARAMETERS}
+    args = leader_arguments(world)
+    assert {a.split(":=")[0] for a in args[1::2]} <= names
