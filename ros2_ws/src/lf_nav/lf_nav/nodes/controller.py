@@ -32,8 +32,8 @@ from lf_nav.core.observation import LocalObservation
 from lf_nav.config import DEFAULT_DT, ControllerConfig, drive_limits, leader_path, validate
 from lf_nav.core.params import PRESETS
 from lf_nav.param_table import NodeConfigError, require
-from lf_nav.ros_toolkit import (DATA_QOS, declare_all, declare_core, make_publisher,
-                                make_subscription, run_node)
+from lf_nav.ros_toolkit import (declare_all, declare_core, make_publisher, make_subscription,
+                                run_node)
 
 __all__ = ["Controller", "main"]
 
@@ -66,16 +66,16 @@ class Controller(Node):
         self._pending_since = 0.0
         self.plans = 0
 
-        self._cmd_pub = self._publisher(Twist, "cmd_vel")
-        self._state_pub = self._publisher(ControlState, "control_state")
-        self._marker_pub = self._publisher(MarkerArray, "markers")
-        self._done_pub = self._publisher(Header, "tick_done") if self._lockstep else None
-        self._subscription(LocalObservationMsg, "observation", self._on_observation)
-        self._subscription(Odometry, "odom", self._on_odom)
+        self._cmd_pub = make_publisher(self, Twist, "cmd_vel")
+        self._state_pub = make_publisher(self, ControlState, "control_state")
+        self._marker_pub = make_publisher(self, MarkerArray, "markers")
+        self._done_pub = make_publisher(self, Header, "tick_done") if self._lockstep else None
+        make_subscription(self, LocalObservationMsg, "observation", self._on_observation)
+        make_subscription(self, Odometry, "odom", self._on_odom)
         self.mocap_topic = ""
         if self._leader:
             self.mocap_topic = self._mocap_topic()
-            self._subscription(PoseStamped, self.mocap_topic, self._on_mocap)
+            make_subscription(self, PoseStamped, self.mocap_topic, self._on_mocap)
         if self._observation_timeout < self._params.T:
             self.get_logger().warning(
                 f"observation_timeout {self._observation_timeout:g} s < T "
@@ -103,12 +103,6 @@ class Controller(Node):
                           use_circles=False)
         except (ValueError, FloatingPointError):
             pass                       # only the loading matters
-
-    def _publisher(self, msg_type, topic: str):
-        return make_publisher(self, msg_type, topic, DATA_QOS)
-
-    def _subscription(self, msg_type, topic: str, callback) -> None:
-        make_subscription(self, msg_type, topic, callback, DATA_QOS)
 
     # ---------------------------------------------------------------- parameters
     def _declare_parameters(self) -> None:
