@@ -1,0 +1,56 @@
+"""Composed mode (``ros2 run lf_sim composed``, `lf_sim.nodes.composed`): the same nodes in one
+process give the same lockstep run as separate processes, and a refused parameter exits 2."""
+
+import json
+import os
+import subprocess
+import sys
+
+import pytest
+
+rclpy = pytest.importorskip('rclpy')
+
+from lf_sim.nodes.composed import controller_arguments  # noqa: E402
+
+
+def test_controller_arguments(tmp_path):
+    robots = tmp_path / 'robots.txt'
+    robots.write_text('robot_1 follower\n\nrobot_2 leader -p role:=leader -p "path:=[0.0, 1.0]"\n')
+    args = controller_arguments(str(robots), ['--params-file', 'P'])
+    assert args == [['--ros-args', '-r', '__ns:=/robot_1', '--params-file', 'P'],
+                    ['--ros-args', '-r', '__ns:=/robot_2', '--params-file', 'P', '-p',
+                     'role:=leader', '-p', 'path:=[0.0, 1.0]']]
+
+
+def _spawn(repo_root, ros_domain, out, *extra):
+    env = dict(os.environ, ROS_DOMAIN_ID=str(ros_domain))
+    cmd = [os.path.join(repo_root, 'scripts', 'spawn_robots.sh'), '3', '--world',
+           os.path.join(repo_root, 'worlds', 'short_corridor.yaml'), '--lockstep', '--no-bag',
+           '--duration', '2', '--out', str(out), '--timeout', '60', *extra]
+    proc = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    return json.loads((out / 'status.json').read_text())
+
+
+def test_composed_run_equals_the_separate_processes(repo_root, ros_domain, tmp_path):
+    sep = _spawn(repo_root, ros_domain, tmp_path / 'sep')
+    comp = _spawn(repo_root, ros_domain, tmp_path / 'comp', '--composed')
+    assert sep['outcome'] == comp['outcome'] == 'duration' and comp['steps'] == 20
+    assert (tmp_path / 'sep' / 'ground_truth.csv').read_bytes() == \
+        (tmp_path / 'comp' / 'ground_truth.csv').read_bytes(), 'lockstep is deterministic'
+    for key in ('min_robot_distance', 'min_obstacle_distance', 'arc_lengths', 'contacts'):
+        assert sep[key] == comp[key], key
+
+
+def test_composed_refuses_a_bad_parameter(repo_root, ros_domain, tmp_path):
+    (tmp_path / 'robots.txt').write_text('robot_1 follower\n')
+    world = os.path.join(repo_root, 'worlds', 'short_corridor.yaml')
+    (tmp_path / 'p.yaml').write_text(
+        f'mocap:\n  ros__parameters:\n    world_file: {world}\n    dropout: 2.0\n')
+    env = dict(os.environ, ROS_DOMAIN_ID=str(ros_domain))
+    proc = subprocess.run([sys.executable, '-m', 'lf_sim.nodes.composed', '--robots',
+                           str(tmp_path / 'robots.txt'), '--params-file',
+                           str(tmp_path / 'p.yaml')], env=env, capture_output=True, text=True,
+                          timeout=60)
+    assert proc.returncode == 2, proc.stderr
+    assert "[composed]: refusing to start: parameter 'dropout'" in proc.stderr
