@@ -2,25 +2,11 @@
 
 Sec. VI of the paper (Sakai, Fukushima, Matsuno): "Since the robots were not omnidirectional,
 their orientation was controlled in the direction of the control input u_i before moving
-forward." The paper's model (1) moves robot i along the segment L(x_i(k), x_i(k) + u_i(k)); the
-guarantees of Theorems 1-3 hold at every point of that segment, (49). A unicycle with
-acceleration limits executes it here as
-
-1. rotate in place until the heading is within `DriveLimits.heading_tolerance` of u_i and the
-   robot is at rest, then
-2. drive straight (zero angular rate) with a speed profile that comes to rest by the end of the
-   segment and by the end of the period.
-
-The displacement over the period is therefore a prefix of a segment of length <= ||u_i|| whose
-direction is within the heading tolerance of u_i, and the robot is at rest at every period
-boundary (so the next plan starts from rest). Braking uses only `brake_fraction` of the
-acceleration limits and plans for a command lag of 3 dt + 2 latency (one odometry tick of
-latency, one tick of discretisation, one tick of the limiter's staircase, and twice any known
-extra latency, which also covers the larger commands still in flight), because the base (or
-simulator) applies its own acceleration limiter to every command. In lockstep the odometry at t_k
-is exact and the command acts from t_k, held (zero-order hold) until the next exchange t_k + dt
-while the base integrates at its own finer physics tick; there `lockstep_lag` (1.25 dt + one
-physics tick) is enough, see its docstring.
+forward." Each period the robot rotates in place until its heading is within
+`DriveLimits.heading_tolerance` of u_i, then drives straight with a speed profile that is at
+rest by the end of the segment and of the period: the displacement is a prefix of the segment
+L(x_i(k), x_i(k) + u_i(k)) of model (1), on which (49) keeps Theorems 1-3. The braking plan's
+command lag (`free_running_lag`, `lockstep_lag`) and the argument: docs/CONTROLLER.md.
 
 All poses are in the odometry frame [m, rad]; times are sim time [s].
 """

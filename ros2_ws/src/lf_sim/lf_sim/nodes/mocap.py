@@ -1,15 +1,9 @@
-"""``lf_sim mocap``: a motion-capture-style pose source.
+"""``lf_sim mocap``: a motion-capture-style pose source (the shape of vrpn_mocap).
 
-Subscribes ``/<robot>/ground_truth`` for the world's robots and publishes
-``geometry_msgs/PoseStamped`` on ``/mocap/<robot>/pose`` (frame ``world``, the shape of
-vrpn_mocap's ``/vrpn_mocap/<body>/pose``) for every ground-truth stamp that is a multiple of the
-period 1 / ``rate`` (sim time). The pose keeps the measurement stamp.
-
-Optional imperfections: Gaussian noise (``noise_std_xy`` [m] per axis, ``noise_std_yaw`` [rad]),
-``latency`` (delivery delayed by this much sim time, the stamp unchanged) and ``dropout``
-(probability that a pose is not published). Each robot draws from its own generator seeded
-with (``seed``, robot index), so the draws do not depend on callback order. In lockstep latency
-and dropout are refused (the sensor would wait for a pose that never comes).
+Ground truth ``/<robot>/ground_truth`` in, ``/mocap/<robot>/pose`` (PoseStamped, frame
+``world``, the measurement stamp) out at ``rate``, with optional noise, latency and dropout
+drawn per robot from (``seed``, robot index); lockstep refuses latency and dropout. Parameters:
+`lf_sim.config.MOCAP_PARAMETERS`; docs/ROS_STACK.md.
 """
 
 from __future__ import annotations

@@ -1,17 +1,10 @@
 """``lf_sim sensor``: emulation of each robot's on-board sensing, from the mocap poses.
 
-Subscribes only ``/mocap/<robot>/pose`` for the world's robots and knows the world's (virtual)
-obstacles. For a pose stamp t it publishes every robot's ``lf_msgs/LocalObservation`` on
-``/<robot>/observation`` (stamp t, frame ``<robot>/base_link``) computed by
-``lf_nav.core.sensing.observe``: the robots within d_s whose line of sight keeps clearance d_l,
-(7) and (8), and the obstacle points of (9) and (10) by a ray cast with ``n_rays`` rays, plus the
-hit circles in the Appendix D ``circles`` mode.
-
-A frame (stamp t) is published when it holds every robot's pose stamped t. Free-running only
-(``lockstep: false``): when a pose at least ``frame_timeout`` newer arrives, an incomplete older
-frame is published anyway, the missing robots taken at their last pose if it is at most
-``max_pose_age`` old, and left out otherwise (a left-out robot gets no observation and is seen
-by nobody). In lockstep an incomplete frame is never published, so runs stay deterministic.
+For a pose stamp t it publishes every robot's ``/<robot>/observation`` (stamp t, frame
+``<robot>/base_link``) computed by ``lf_nav.core.sensing.observe``, (7)-(10), once the frame
+holds every robot's pose (free-running: an incomplete frame is published after
+``frame_timeout``; lockstep: never). Parameters: `lf_sim.config.SENSOR_PARAMETERS`;
+docs/ROS_STACK.md.
 """
 
 from __future__ import annotations
