@@ -14,8 +14,8 @@ from numpy.testing import assert_allclose
 
 from lf_nav.param_table import NodeConfigError, config_defaults
 from lf_sim.config import SimulatorConfig
-from lf_sim.engine import (ExchangeSchedule, Finished, FreeRunPacer, LockstepGate, Log, Publish,
-                           SimEngine, Status, required_endpoints)
+from lf_sim.engine import (ExchangeSchedule, Finished, FreeRunPacer, LockstepGate, LockstepWatch,
+                           Log, Publish, SimEngine, StartupGate, Status, required_endpoints)
 from lf_sim.kinematics import KobukiLimits, UnicycleState, step
 from lf_sim.model.stuck import NO_PROGRESS, SUCCESS, RunEnd, StuckRule, outcome_of
 from lf_sim.model.world import world_from_mapping
@@ -102,6 +102,33 @@ def test_pacer_catches_up_and_drops():
     assert p.plan(0.1) == (3, 0)
     p.caught_up(3, 1, 20_000_000)
     assert p.catch['caught_up_ticks'] == 2 and p.catch['longest_catch_up'] == pytest.approx(0.04)
+
+
+def test_startup_gate_waits_delays_and_gives_up():
+    gate = StartupGate(gated=True, startup_delay=0.5, startup_timeout=10.0, since=100.0)
+    assert gate.update(100.1, ['/a/cmd_vel (publisher)']) == ('wait', [])
+    verdict, logs = gate.update(105.0, ['/a/cmd_vel (publisher)'])
+    assert verdict == 'wait' and logs[0].text.startswith('startup: waiting for 1 endpoint(s)')
+    assert gate.update(106.0, [])[0] == 'wait', 'complete: the delay starts'
+    assert gate.update(106.4, [])[0] == 'wait'
+    assert gate.update(106.5, [])[0] == 'start'
+    assert gate.update(106.6, ['x'])[0] == 'wait' and gate.ready_at is None, 'lost: again'
+    verdict, logs = gate.update(110.1, ['x'])
+    assert verdict == 'failed' and logs[0].level == 'error' and 'x' in logs[0].text
+    assert StartupGate(False, 0.5, 0.0, since=0.0).update(0.0, []) == ('start', [])
+
+
+def test_lockstep_watch_warns_and_resends():
+    watch = LockstepWatch(warn_after=5.0, republish_after=2.0)
+    watch.published(0.0)
+    assert watch.check(1.0) == (None, False)
+    assert watch.check(2.5) == (None, True)
+    watch.published(2.5)                       # the re-sent tick went out
+    assert watch.check(4.0) == (None, False)
+    waited, _ = watch.check(7.6)
+    assert waited == pytest.approx(5.1)
+    assert watch.check(8.0)[0] is None, 'one warning per warn_after'
+    assert LockstepWatch(5.0, 0.0).check(100.0)[1] is False, 'republish_period 0: never'
 
 
 def test_required_endpoints():

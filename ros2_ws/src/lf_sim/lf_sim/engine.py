@@ -32,7 +32,8 @@ from lf_sim.model.stuck import SUCCESS, RunEnd, StuckRule
 from lf_sim.model.world import World
 
 __all__ = ["Publish", "Status", "Finished", "Log", "catch_up_plan", "required_endpoints",
-           "ExchangeSchedule", "LockstepGate", "FreeRunPacer", "SimEngine"]
+           "StartupGate", "ExchangeSchedule", "LockstepGate", "LockstepWatch", "FreeRunPacer",
+           "SimEngine"]
 
 
 # ------------------------------------------------------------------ events for the node
@@ -110,6 +111,64 @@ def required_endpoints(names: list[str], lockstep: bool) -> list[tuple[str, str]
         if lockstep:
             need.append((f'/{r}/tick_done', 'pub'))
     return need
+
+
+@dataclass
+class StartupGate:
+    """Before t = 0: wait until nothing is missing on the ROS graph, then ``startup_delay``
+    more (for endpoint matching); give up after ``startup_timeout`` (0 = never). Wall time [s].
+    """
+
+    gated: bool
+    startup_delay: float
+    startup_timeout: float
+    since: float
+    ready_at: float | None = None
+
+    def update(self, now: float, missing: list[str]) -> tuple[str, list]:
+        """``("wait" | "start" | "failed", log events)`` at wall time ``now`` with the
+        endpoints and nodes still ``missing`` (empty when ungated)."""
+        if missing:
+            self.ready_at = None
+            waited = now - self.since
+            if self.startup_timeout > 0 and waited > self.startup_timeout:
+                return 'failed', [Log('error', 'startup: gave up waiting for '
+                                      + ', '.join(missing))]
+            if int(waited / 5.0) != int((waited - 0.05) / 5.0):
+                return 'wait', [Log('info', f'startup: waiting for {len(missing)} '
+                                            f'endpoint(s), e.g. {missing[0]}')]
+            return 'wait', []
+        if self.ready_at is None:
+            self.ready_at = now
+        if now - self.ready_at < (self.startup_delay if self.gated else 0.0):
+            return 'wait', []
+        return 'start', []
+
+
+@dataclass
+class LockstepWatch:
+    """Lockstep safety net on the wall clock [s]: warn when a tick waits ``warn_after`` for
+    tick_done, re-send it after ``republish_after`` without progress (0 = never)."""
+
+    warn_after: float
+    republish_after: float
+    wait_since: float = 0.0
+    last_republish: float = 0.0
+    last_warn: float = 0.0
+
+    def published(self, now: float) -> None:
+        """A state went out at ``now``: the wait starts again."""
+        self.wait_since = self.last_republish = now
+
+    def check(self, now: float) -> tuple[float | None, bool]:
+        """(seconds waited when a warning is due, else None; whether to re-send the tick)."""
+        waited = now - self.wait_since
+        warn = None
+        if waited > self.warn_after and now - self.last_warn > self.warn_after:
+            warn, self.last_warn = waited, now
+        resend = (self.republish_after > 0 and now - self.last_republish > self.republish_after
+                  and waited > self.republish_after)
+        return warn, resend
 
 
 @dataclass

@@ -26,7 +26,8 @@ from lf_nav import conversions as conv
 from lf_nav.ros_toolkit import (CLOCK_QOS, DATA_QOS, STATUS_QOS, NodeConfigError, declare_all,
                                 declare_core, make_publisher, make_subscription, run_node)
 from lf_sim.config import NS, SimulatorConfig
-from lf_sim.engine import Finished, Log, Publish, SimEngine, Status, required_endpoints
+from lf_sim.engine import (Finished, LockstepWatch, Log, Publish, SimEngine, StartupGate, Status,
+                           required_endpoints)
 from lf_sim.kinematics import world_to_odom
 from lf_sim.nodes.world_param import declare_world
 
@@ -80,11 +81,11 @@ class Simulator(Node):
         # order, so there the tick can advance right in the last tick_done callback.
         self.advance_guard = (self.create_guard_condition(self._lockstep_advance)
                               if cfg.defer_advance else None)
-        self.wait_since = time.monotonic()
-        self.last_republish = time.monotonic()
-        self.gate_since = time.monotonic()
-        self.gate_ready_at: float | None = None
-        self.last_warn = 0.0
+        now = time.monotonic()
+        self.gate = StartupGate(cfg.wait_for_graph or bool(self.wait_for_nodes),
+                                cfg.startup_delay, cfg.startup_timeout, since=now)
+        self.watch = LockstepWatch(cfg.tick_done_warn, cfg.republish_period)
+        self.watch.published(now)
         self.tick_timer = None
         self.watch_timer = self.create_timer(0.05, self._watch)
         tm = eng.timing
@@ -142,49 +143,38 @@ class Simulator(Node):
             return
         if not self.lockstep:
             return
-        waited = now - self.wait_since
-        warn_after, republish_after = self.config.tick_done_warn, self.config.republish_period
-        if waited > warn_after and now - self.last_warn > warn_after:
+        waited, resend = self.watch.check(now)
+        if waited is not None:
             self.get_logger().warning(
                 f'lockstep: waiting {waited:.1f} s (wall) for tick_done stamped '
                 f'{eng.t_ns / NS:.3f} s from {", ".join(eng.gate.missing(self.names))}')
-            self.last_warn = now
-        if republish_after > 0 and now - self.last_republish > republish_after \
-                and waited > republish_after:
+        if resend:
             self._handle([eng.republish()])
-            self.last_republish = now
 
     def _graph_missing(self) -> list[str]:
+        """The endpoints and nodes the start waits for (graph queries)."""
         missing = []
-        for topic, kind in required_endpoints(self.names, self.lockstep):
-            count = (self.count_subscribers(topic) if kind == 'sub'
-                     else self.count_publishers(topic))
-            if count < 1:
-                missing.append(f'{topic} ({"subscriber" if kind == "sub" else "publisher"})')
+        if self.config.wait_for_graph:
+            for topic, kind in required_endpoints(self.names, self.lockstep):
+                count = (self.count_subscribers(topic) if kind == 'sub'
+                         else self.count_publishers(topic))
+                if count < 1:
+                    missing.append(f'{topic} '
+                                   f'({"subscriber" if kind == "sub" else "publisher"})')
+        if self.wait_for_nodes:
+            present = set(self.get_node_names())
+            missing += [f'node {n}' for n in self.wait_for_nodes if n not in present]
         return missing
 
     def _startup_gate(self, now: float) -> None:
-        cfg = self.config
-        if cfg.wait_for_graph or self.wait_for_nodes:
-            missing = self._graph_missing() if cfg.wait_for_graph else []
-            present = set(self.get_node_names())
-            missing += [f'node {n}' for n in self.wait_for_nodes if n not in present]
-            if missing:
-                self.gate_ready_at = None
-                waited = now - self.gate_since
-                if cfg.startup_timeout > 0 and waited > cfg.startup_timeout:
-                    self.get_logger().error('startup: gave up waiting for ' + ', '.join(missing))
-                    self._handle([self.engine.finish('startup_failed')])
-                elif int(waited / 5.0) != int((waited - 0.05) / 5.0):
-                    self.get_logger().info(f'startup: waiting for {len(missing)} endpoint(s), '
-                                           f'e.g. {missing[0]}')
-                return
-        if self.gate_ready_at is None:
-            self.gate_ready_at = now
-        gated = cfg.wait_for_graph or self.wait_for_nodes
-        if now - self.gate_ready_at < (cfg.startup_delay if gated else 0.0):
+        verdict, events = self.gate.update(now, self._graph_missing() if self.gate.gated
+                                           else [])
+        self._handle(events)
+        if verdict == 'failed':
+            self._handle([self.engine.finish('startup_failed')])
+        if verdict != 'start':
             return
-        self.last_warn = now
+        self.watch.last_warn = now
         # t = 0 is now: the work below (the t = 0 checks and messages) takes wall time too.
         self.engine.pacer.wall0 = self._wall_clock()
         self._handle(self.engine.start())
@@ -226,9 +216,7 @@ class Simulator(Node):
             for i, msg in enumerate(self.gt_msgs):
                 conv.fill_odometry(msg, stamp, s.x[i], s.y[i], s.yaw[i], s.v[i], s.w[i])
                 self.gt_pubs[i].publish(msg)
-        now = time.monotonic()
-        self.wait_since = now
-        self.last_republish = now
+        self.watch.published(time.monotonic())
 
     def _finished(self, ev: Finished) -> None:
         if ev.publish:
