@@ -1,15 +1,9 @@
-"""``lf_sim mocap``: a motion-capture-style pose source.
+"""``lf_sim mocap``: a motion-capture-style pose source (the shape of vrpn_mocap).
 
-Subscribes ``/<robot>/ground_truth`` for the world's robots and publishes
-``geometry_msgs/PoseStamped`` on ``/mocap/<robot>/pose`` (frame ``world``, the shape of
-vrpn_mocap's ``/vrpn_mocap/<body>/pose``) for every ground-truth stamp that is a multiple of the
-period 1 / ``rate`` (sim time). The pose keeps the measurement stamp.
-
-Optional imperfections: Gaussian noise (``noise_std_xy`` [m] per axis, ``noise_std_yaw`` [rad]),
-``latency`` (delivery delayed by this much sim time, the stamp unchanged) and ``dropout``
-(probability that a pose is not published). Each robot draws from its own generator seeded
-with (``seed``, robot index), so the draws do not depend on callback order. In lockstep latency
-and dropout are refused (the sensor would wait for a pose that never comes).
+Ground truth ``/<robot>/ground_truth`` in, ``/mocap/<robot>/pose`` (PoseStamped, frame
+``world``, the measurement stamp) out at ``rate``, with optional noise, latency and dropout
+drawn per robot from (``seed``, robot index); lockstep refuses latency and dropout. Parameters:
+`lf_sim.config.MOCAP_PARAMETERS`; docs/ROS_STACK.md.
 """
 
 from __future__ import annotations
@@ -23,11 +17,12 @@ from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
 
-from lf_sim import conversions as conv
-from lf_sim.nodes._common import (DATA_QOS, NodeConfigError, declare, load_world_param,
-                                  make_publisher, make_subscription, run_node)
+from lf_nav import conversions as conv
+from lf_nav.param_table import require
+from lf_nav.ros_toolkit import DATA_QOS, declare_all, make_publisher, make_subscription, run_node
+from lf_sim.config import NS, MocapConfig, validate_mocap
+from lf_sim.nodes.world_param import declare_world
 
-_NS = 1_000_000_000
 
 
 class Mocap(Node):
@@ -37,29 +32,15 @@ class Mocap(Node):
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(self.NODE_NAME, **kwargs)
-        world = load_world_param(self)
+        world = declare_world(self)
+        cfg = self.config = declare_all(self, MocapConfig)
+        require(validate_mocap(cfg))
         self.names = world.names
-        rate = declare(self, 'rate', 20.0, 'publication rate: stamps that are multiples of '
-                       '1 / rate', lo=1e-3, hi=10000.0, unit='Hz')
-        self.period_ns = int(round(_NS / rate))
-        self.std_xy = declare(self, 'noise_std_xy', 0.0, 'std of the Gaussian position noise '
-                              'per axis', lo=0.0, hi=10.0, unit='m')
-        self.std_yaw = declare(self, 'noise_std_yaw', 0.0, 'std of the Gaussian yaw noise',
-                               lo=0.0, hi=10.0, unit='rad')
-        seed = declare(self, 'seed', 0, 'seed of the noise and dropout draws', lo=0,
-                       hi=2 ** 31 - 1)
-        self.latency_ns = int(round(_NS * declare(
-            self, 'latency', 0.0, 'delivery delay (sim time)', lo=0.0, hi=10.0, unit='s')))
-        self.dropout = declare(self, 'dropout', 0.0, 'probability that a pose is dropped',
-                               lo=0.0, hi=1.0)
-        lockstep = declare(self, 'lockstep', False, 'the simulator runs in lockstep: latency '
-                           'and dropout are refused')
-        if lockstep and self.latency_ns > 0:
-            raise NodeConfigError("parameter 'latency' must be 0 in lockstep (a late pose "
-                                  'would stall the lockstep)')
-        if lockstep and self.dropout > 0.0:
-            raise NodeConfigError("parameter 'dropout' must be 0 in lockstep (a dropped pose "
-                                  'would stall the lockstep)')
+        rate, seed = cfg.rate, cfg.seed
+        self.period_ns = int(round(NS / rate))
+        self.std_xy, self.std_yaw = cfg.noise_std_xy, cfg.noise_std_yaw
+        self.latency_ns = int(round(NS * cfg.latency))
+        self.dropout = cfg.dropout
         self.rngs = [np.random.default_rng([int(seed), i]) for i in range(len(self.names))]
         self.pubs = [make_publisher(self, PoseStamped, f'/mocap/{r}/pose', DATA_QOS)
                      for r in self.names]
@@ -75,10 +56,10 @@ class Mocap(Node):
                                      lambda m, i=i: self._on_ground_truth(i, m), DATA_QOS)
         self.get_logger().info(f'{len(self.names)} robots at {rate:g} Hz, noise '
                                f'{self.std_xy:g} m / {self.std_yaw:g} rad, latency '
-                               f'{self.latency_ns / _NS:g} s, dropout {self.dropout:g}')
+                               f'{self.latency_ns / NS:g} s, dropout {self.dropout:g}')
 
     def _on_ground_truth(self, i: int, msg: Odometry) -> None:
-        ns, x, y, yaw = conv.pose_from_odometry(msg)
+        ns, x, y, yaw = conv.stamped_xy_yaw(msg)
         self.received += 1
         if not self.dt_checked and i == 0:
             self._check_rate(ns)
@@ -116,8 +97,8 @@ class Mocap(Node):
         if self.period_ns % dt:
             lcm = self.period_ns * dt // math.gcd(self.period_ns, dt)
             self.get_logger().warning(
-                f"parameter 'rate': the period {self.period_ns / _NS:g} s is not a multiple of "
-                f'the ground-truth interval {dt / _NS:g} s; poses come every {lcm / _NS:g} s')
+                f"parameter 'rate': the period {self.period_ns / NS:g} s is not a multiple of "
+                f'the ground-truth interval {dt / NS:g} s; poses come every {lcm / NS:g} s')
 
     def _flush(self, now_ns: int) -> None:
         while self.queue and self.queue[0][0] <= now_ns:

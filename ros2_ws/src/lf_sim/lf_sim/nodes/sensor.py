@@ -1,17 +1,10 @@
 """``lf_sim sensor``: emulation of each robot's on-board sensing, from the mocap poses.
 
-Subscribes only ``/mocap/<robot>/pose`` for the world's robots and knows the world's (virtual)
-obstacles. For a pose stamp t it publishes every robot's ``lf_msgs/LocalObservation`` on
-``/<robot>/observation`` (stamp t, frame ``<robot>/base_link``) computed by
-``lf_nav.core.sensing.observe``: the robots within d_s whose line of sight keeps clearance d_l,
-(7) and (8), and the obstacle points of (9) and (10) by a ray cast with ``n_rays`` rays, plus the
-hit circles in the Appendix D ``circles`` mode.
-
-A frame (stamp t) is published when it holds every robot's pose stamped t. Free-running only
-(``lockstep: false``): when a pose at least ``frame_timeout`` newer arrives, an incomplete older
-frame is published anyway, the missing robots taken at their last pose if it is at most
-``max_pose_age`` old, and left out otherwise (a left-out robot gets no observation and is seen
-by nobody). In lockstep an incomplete frame is never published, so runs stay deterministic.
+For a pose stamp t it publishes every robot's ``/<robot>/observation`` (stamp t, frame
+``<robot>/base_link``) computed by ``lf_nav.core.sensing.observe``, (7)-(10), once the frame
+holds every robot's pose (free-running: an incomplete frame is published after
+``frame_timeout``; lockstep: never). Parameters: `lf_sim.config.SENSOR_PARAMETERS`;
+docs/ROS_STACK.md.
 """
 
 from __future__ import annotations
@@ -25,11 +18,12 @@ from lf_msgs.msg import LocalObservation as LocalObservationMsg
 from rclpy.node import Node
 
 from lf_nav.core.sensing import observe
-from lf_sim import conversions as conv
-from lf_sim.nodes._common import (DATA_QOS, declare, declare_core_params, load_world_param,
-                                  make_publisher, make_subscription, run_node)
+from lf_nav import conversions as conv
+from lf_nav.ros_toolkit import (DATA_QOS, declare_all, declare_core, make_publisher,
+                                make_subscription, run_node)
+from lf_sim.config import NS, SensorConfig
+from lf_sim.nodes.world_param import declare_world
 
-_NS = 1_000_000_000
 
 
 class Sensor(Node):
@@ -39,23 +33,16 @@ class Sensor(Node):
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(self.NODE_NAME, **kwargs)
-        world = load_world_param(self)
-        self.params = declare_core_params(self, world.params)
+        world = declare_world(self)
+        self.params = declare_core(self, world.params)
+        cfg = self.config = declare_all(self, SensorConfig, defaults={
+            'n_rays': int(world.n_rays), 'circles': bool(world.circles_mode)})
         self.names = world.names
         self.n = len(self.names)
         self.obstacles = world.obstacles
-        self.n_rays = declare(self, 'n_rays', int(world.n_rays), 'rays of the emulated range '
-                              'sensor over 360 deg, (9)-(10)', lo=1, hi=1_000_000)
-        self.circles = declare(self, 'circles', bool(world.circles_mode),
-                               'Appendix D mode: also report the obstacle circles hit')
-        self.lockstep = declare(self, 'lockstep', False,
-                                'never publish an incomplete frame (deterministic runs)')
-        self.max_age_ns = int(round(_NS * declare(
-            self, 'max_pose_age', 0.5, 'free-running: oldest last-known pose used in an '
-            'incomplete frame (sim time)', lo=0.0, hi=1e3, unit='s')))
-        self.timeout_ns = int(round(_NS * declare(
-            self, 'frame_timeout', 0.1, 'free-running: publish an incomplete frame once a pose '
-            'this much newer arrives (sim time)', lo=0.0, hi=1e3, unit='s')))
+        self.n_rays, self.circles, self.lockstep = cfg.n_rays, cfg.circles, cfg.lockstep
+        self.max_age_ns = int(round(NS * cfg.max_pose_age))
+        self.timeout_ns = int(round(NS * cfg.frame_timeout))
         self.frames: dict[int, dict[int, tuple[float, float, float]]] = {}
         # The last few poses of each robot, for incomplete frames (free-running only).
         self.history = [collections.deque(maxlen=16) for _ in range(self.n)]
@@ -77,7 +64,7 @@ class Sensor(Node):
                                f' d_l = {self.params.d_l:g} m')
 
     def _on_pose(self, i: int, msg: PoseStamped) -> None:
-        ns, x, y, yaw = conv.pose_from_pose_stamped(msg)
+        ns, x, y, yaw = conv.stamped_xy_yaw(msg)
         if ns <= self.published_ns:
             if ns == self.published_ns and i in self.cache:
                 self.pubs[i].publish(self.cache[i])     # a re-sent tick: re-send the view
@@ -110,7 +97,7 @@ class Sensor(Node):
                         members[j] = last[1:]
             left_out = [self.names[j] for j in range(self.n) if j not in members]
             self.get_logger().warning(
-                f'frame {ns / _NS:.3f} s incomplete: no pose from '
+                f'frame {ns / NS:.3f} s incomplete: no pose from '
                 + ', '.join(self.names[j] for j in range(self.n) if j not in frame)
                 + (f'; left out: {", ".join(left_out)}' if left_out else ''),
                 throttle_duration_sec=5.0)
