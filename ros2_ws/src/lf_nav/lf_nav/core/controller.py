@@ -340,8 +340,7 @@ def group_inputs(positions: NDArray[np.float64], yaws: NDArray[np.float64],
     status, u, keep, x_next, arc = group_step(
         x, yaw, obstacles.circles, obstacles.segments, ray_table(int(n_rays)), int(leader),
         path, float(vertex_tolerance), bool(use_circles), bool(deactivation), params.kernel)
-    bad = np.flatnonzero(status)
-    if bad.size:
-        i = int(bad[0])
+    if status.any():
+        i = int(np.flatnonzero(status)[0])
         _raise(int(status[i]), prefix=f"robot {i}: ")
     return u, keep, x_next, arc

@@ -22,8 +22,9 @@ u_ij = u_i - u_j:
   h / 2 max(||u_i||, ||u_j||) of the sampled link; the clearance is 1-Lipschitz in that
   displacement, so the true minimum is at most max(||u_i||, ||u_j||) / (2 (n_samples - 1))
   below the sampled one. Only obstacles that can come closer than the best value so far are
-  sampled: every link of the step lies in the bounding box of its four end points, and an
-  obstacle farther than the current minimum from that box cannot lower it.
+  sampled: every link of the step lies in the bounding box of its four end points, and within
+  max(||u_i||, ||u_j||) of the link at lambda = 0, so an obstacle farther than the current
+  minimum from that box, or from that link by more than the motion, cannot lower it.
 
 The paper writes (32), (33) and (35) for every pair (p_i, p_j) in P_i x P_j, a larger set than
 the synchronous pairs (p_i(lambda), p_j(lambda)) the robots actually occupy; a violation found
@@ -91,10 +92,16 @@ def _link_clearance(p0x: float, p0y: float, q0x: float, q0y: float, p1x: float, 
         return best
     lo_x, hi_x = min(p0x, q0x, p1x, q1x), max(p0x, q0x, p1x, q1x)
     lo_y, hi_y = min(p0y, q0y, p1y, q1y), max(p0y, q0y, p1y, q1y)
+    # every sampled link is within `move` of L(p0, q0) (its ends moved at most that much), so
+    # an obstacle at distance d0 from L(p0, q0) is at least d0 - move from it: skipped when
+    # that cannot lower the minimum (1e-9 m of margin for round-off)
+    move = max(math.sqrt(dpx * dpx + dpy * dpy), math.sqrt(dqx * dqx + dqy * dqy)) + 1e-9
     h = 1.0 / (n_samples - 1)
     for c in range(circles.shape[0]):
         cx, cy, r = circles[c, 0], circles[c, 1], circles[c, 2]
         if _box_gap(lo_x, lo_y, hi_x, hi_y, cx, cy, cx, cy) - r >= best:
+            continue
+        if segment_circle_dist(p0x, p0y, q0x, q0y, cx, cy, r) - move >= best:
             continue
         for m in range(1, n_samples - 1):
             lam = m * h
@@ -104,6 +111,8 @@ def _link_clearance(p0x: float, p0y: float, q0x: float, q0y: float, p1x: float, 
         ax, ay, bx, by = segs[s, 0, 0], segs[s, 0, 1], segs[s, 1, 0], segs[s, 1, 1]
         if _box_gap(lo_x, lo_y, hi_x, hi_y, min(ax, bx), min(ay, by), max(ax, bx),
                     max(ay, by)) >= best:
+            continue
+        if segment_segment_dist(p0x, p0y, q0x, q0y, ax, ay, bx, by) - move >= best:
             continue
         for m in range(1, n_samples - 1):
             lam = m * h
