@@ -3,7 +3,7 @@
     python benchmarks/bench_parts.py [--steps 600] [--every 3] [--repeat 5]
 
 Records the benchmark run of ``bench_batch.py`` (Fig. 7 world, 2 eta = 0.3 m, seed 0, 10
-robots, points mode) for ``--steps`` steps, then times each part of a robot-step on every
+robots, points mode; ``--width``, ``--seed`` pick another Fig. 7 world) for ``--steps`` steps, then times each part of a robot-step on every
 ``--every``-th recorded state, calling that part's compiled entry point once per robot
 (best of ``--repeat``):
 
@@ -150,9 +150,13 @@ def main() -> int:
     ap.add_argument("--steps", type=int, default=600, help="recorded steps (default 600)")
     ap.add_argument("--every", type=int, default=3, help="time every k-th state (default 3)")
     ap.add_argument("--repeat", type=int, default=5, help="best of (default 5)")
+    ap.add_argument("--width", type=float, default=0.3,
+                    help="Fig. 7 passage width 2 eta [m] (default 0.3)")
+    ap.add_argument("--seed", type=int, default=0, help="initial group (default 0)")
     args = ap.parse_args()
 
-    world = world_from_mapping(fig6_world(Fig6Spec(eta=0.15), count=10, seed=0))
+    world = world_from_mapping(fig6_world(Fig6Spec(eta=args.width / 2), count=10,
+                                          seed=args.seed))
     p, ob = world.params, world.obstacles
     parts = LegacyParts(world) if LEGACY is not None else Parts(world)
     simulate(world, record=False, max_steps=1)                  # load the kernels
@@ -228,9 +232,10 @@ def main() -> int:
               per_robot_step - t_group - t_metrics),
              ("simulate, per robot-step", per_robot_step)]
     load = " ".join(f"{v:.2f}" for v in os.getloadavg())
-    print(f"# {'before issue 11 (_kernels)' if LEGACY is not None else 'current layout'}: {n} "
-          f"robot-states of {args.steps} recorded steps (every {args.every}), best of "
-          f"{args.repeat}; load average {load}")
+    print(f"# {'before issue 11 (_kernels)' if LEGACY is not None else 'current layout'}: "
+          f"Fig. 7 world 2 eta = {args.width:g} m, seed {args.seed}; {n} robot-states of "
+          f"{args.steps} recorded steps (every {args.every}), best of {args.repeat}; load "
+          f"average {load}")
     print("| part | µs per robot-step |\n|---|---:|")
     for name, t in rows:
         print(f"| {name} | {t * us:.2f} |")
