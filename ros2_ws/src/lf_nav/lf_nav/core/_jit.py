@@ -1,9 +1,10 @@
 """The core's numba decorators, and the on-disk cache keyed by the core's sources.
 
-Every compiled kernel of the core lives in its equation module, decorated with `kernel` (a
-function called from Python or from other kernels) or `inline` (a small scalar helper, inlined
-at numba IR level). Both compile with ``cache=True`` and ``error_model="numpy"`` (a division by
-zero gives inf/nan as in numpy; the callers check finiteness).
+Every compiled kernel of the core lives in its equation module, decorated with `kernel`:
+``cache=True`` and ``error_model="numpy"`` (a division by zero gives inf/nan as in numpy; the
+callers check finiteness). Small scalar helpers are kernels too; numba's IR-level inlining
+(``inline="always"``) is not used: it made the cold compile 33 s instead of 28 s of CPU, with
+no measurable gain at run time (LLVM inlines small callees itself).
 
 Numba stamps a cached kernel with the source of its own file only, so a kernel of
 `controller` would keep a stale copy of an edited kernel of `bounds`. The cache directory is
@@ -24,7 +25,7 @@ from pathlib import Path
 from numba import njit
 from numba.core import config
 
-__all__ = ["kernel", "inline", "INF", "SOURCE_HASH", "CACHE_PREFIX", "cache_dir", "source_hash"]
+__all__ = ["kernel", "INF", "SOURCE_HASH", "CACHE_PREFIX", "cache_dir", "source_hash"]
 
 INF = math.inf
 
@@ -59,5 +60,3 @@ if not Path(config.CACHE_DIR or "").name.startswith(CACHE_PREFIX):
 
 #: Decorator of a compiled kernel.
 kernel = njit(cache=True, error_model="numpy")
-#: Decorator of a small scalar kernel inlined into its callers.
-inline = njit(cache=True, inline="always", error_model="numpy")

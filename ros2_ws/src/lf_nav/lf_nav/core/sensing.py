@@ -24,7 +24,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from ._jit import INF, inline, kernel
+from ._jit import INF, kernel
 from .geometry import (ROUNDOFF, point_segment_dist, segment_circle_dist, segment_segment_dist,
                        within_d_n)
 from .observation import LocalObservation
@@ -108,7 +108,7 @@ def points_clearance(points: np.ndarray, circles: np.ndarray, segs: np.ndarray) 
         out[i] = d
     return out
 
-@inline
+@kernel
 def segment_clearance(px: float, py: float, qx: float, qy: float, circles: np.ndarray,
                       segs: np.ndarray) -> float:
     """Distance of the segment L(p, q) to the nearest obstacle boundary [m], (8) (inf: none)."""
@@ -133,7 +133,7 @@ def segments_clearance(p: np.ndarray, q: np.ndarray, circles: np.ndarray, segs: 
 # ---------------------------------------------------------------------------------------------
 # E_s (7)-(8)
 
-@inline
+@kernel
 def sensed_pair(x: np.ndarray, i: int, j: int, circles: np.ndarray, segs: np.ndarray,
                 d_s: float, d_l: float) -> bool:
     """(i, j) in E_s: ||x_i - x_j|| <= d_s (7) and L_ij clear of the obstacles by
@@ -174,7 +174,7 @@ def sensed_indices(x: np.ndarray, i: int, circles: np.ndarray, segs: np.ndarray,
 # ---------------------------------------------------------------------------------------------
 # the ray cast (9)-(10)
 
-@inline
+@kernel
 def _circle_root(b: float, cc: float) -> float:
     """First boundary hit t >= 0 of a unit ray with b = d.(o - c), cc = ||o - c||^2 - r^2."""
     disc = b * b - cc
@@ -189,7 +189,7 @@ def _circle_root(b: float, cc: float) -> float:
         return t2
     return INF
 
-@inline
+@kernel
 def _ray_segment_root(ox: float, oy: float, dx: float, dy: float, ax: float, ay: float,
                       ex: float, ey: float) -> float:
     """Ray o + t d meets the segment a + s e, s in [0, 1], at t >= 0 (inf if not)."""
@@ -503,7 +503,7 @@ def _critical_points(ox: float, oy: float, circles: np.ndarray, segs: np.ndarray
                         n += 1
     return pts[:n], ids[:n]
 
-@inline
+@kernel
 def circle_point_near_segment(px: float, py: float, qx: float, qy: float, cx: float,
                               cy: float, r: float) -> tuple[float, float]:
     """A point of the boundary of the circle (c, r) nearest to L(p, q) [m].
@@ -538,7 +538,7 @@ def circle_point_near_segment(px: float, py: float, qx: float, qy: float, cx: fl
         t1 = (-b + disc) / den
     return px + t1 * ex, py + t1 * ey
 
-@inline
+@kernel
 def segment_point_near_segment(px: float, py: float, qx: float, qy: float, ax: float,
                                ay: float, bx: float, by: float) -> tuple[float, float]:
     """A point of the segment L(a, b) nearest to L(p, q) [m]: their crossing, else the

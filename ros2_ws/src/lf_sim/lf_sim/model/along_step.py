@@ -42,14 +42,14 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from lf_nav.core._jit import inline, kernel
+from lf_nav.core._jit import kernel
 from lf_nav.core.geometry import point_segment_dist, segment_circle_dist, segment_segment_dist
 from lf_nav.core.sensing import segment_clearance
 
 __all__ = ["step_extremes", "sampling_bound"]
 
 
-@inline
+@kernel
 def _pair_min(ax: float, ay: float, bx: float, by: float) -> float:
     """min over lambda in [0, 1] of ||a + lambda b|| [m]: the quadratic's clipped vertex."""
     bb = bx * bx + by * by
@@ -60,14 +60,14 @@ def _pair_min(ax: float, ay: float, bx: float, by: float) -> float:
     return math.sqrt(dx * dx + dy * dy)
 
 
-@inline
+@kernel
 def _segment_clearance(px: float, py: float, qx: float, qy: float, circles: np.ndarray,
                        segs: np.ndarray, best: float) -> float:
     """min(best, distance of L(p, q) to every obstacle boundary) [m], (3) and (8)."""
     return min(best, segment_clearance(px, py, qx, qy, circles, segs))
 
 
-@inline
+@kernel
 def _box_gap(lo_x: float, lo_y: float, hi_x: float, hi_y: float, a_lo_x: float, a_lo_y: float,
              a_hi_x: float, a_hi_y: float) -> float:
     """Distance between two axis-aligned boxes [m] (0 when they overlap)."""
