@@ -26,6 +26,8 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
+
 ROOT = Path(__file__).resolve().parents[1]
 try:                          # the built workspace (scripts/env.sh), whose kernels setup.sh cached
     import lf_nav.core  # noqa: F401
@@ -72,6 +74,18 @@ def profile(steps: int, top: int) -> str:
     return buf.getvalue()
 
 
+def reference_op_ns(n: int = 20000) -> float:
+    """Median time of one tiny numpy op [ns]: the machine's state (this VM alternates between
+    a fast and a slow state, about 1.5x apart, whatever the load average says)."""
+    a, b = np.zeros(2), np.ones(2)
+    times = []
+    for _ in range(n):
+        t0 = time.perf_counter_ns()
+        np.add(a, b)
+        times.append(time.perf_counter_ns() - t0)
+    return float(np.median(times))
+
+
 def main() -> int:
     """Run the benchmark and print the report."""
     ap = argparse.ArgumentParser(description=__doc__,
@@ -90,7 +104,8 @@ def main() -> int:
     rs, per, rs_cpu = rate(args.steps)
     print(f"robot-steps per second (1 process, {args.steps} steps, 10 robots): {rs:.0f} "
           f"({per * 1e3:.3f} ms per robot-step; {rs_cpu:.0f} per CPU-second); load average "
-          f"{' '.join(f'{v:.2f}' for v in os.getloadavg())}")
+          f"{' '.join(f'{v:.2f}' for v in os.getloadavg())}; reference np.add(2-vectors) "
+          f"{reference_op_ns():.0f} ns")
     mean_steps, source = args.mean_steps, "--mean-steps"
     if args.csv:
         rows = list(csv.DictReader(open(args.csv)))

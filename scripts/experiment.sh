@@ -7,8 +7,9 @@ set -euo pipefail
 ROOT=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 if [ -f "$ROOT/scripts/env.sh" ] && [ -z "${LF_NO_ENV:-}" ]; then
   # shellcheck disable=SC1091
-  source "$ROOT/scripts/env.sh"
+  source "$ROOT/scripts/env.sh"   # the built workspace: the same import paths as the warm-up,
+else                              # so the same numba cache (numba keys it by the file's path)
+  export PYTHONPATH="$ROOT/ros2_ws/src/lf_nav:$ROOT/ros2_ws/src/lf_sim${PYTHONPATH:+:$PYTHONPATH}"
 fi
-export PYTHONPATH="$ROOT/ros2_ws/src/lf_nav:$ROOT/ros2_ws/src/lf_sim${PYTHONPATH:+:$PYTHONPATH}"
 export MPLBACKEND=${MPLBACKEND:-Agg}
 exec "${PYTHON:-python3}" -m lf_sim.experiment "$@"

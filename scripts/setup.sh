@@ -109,7 +109,7 @@ export NUMBA_CACHE_DIR=${NUMBA_CACHE_DIR:-$VENV/numba_cache}
 WARM_HASH=$(hash_files "$ROOT"/ros2_ws/src/lf_nav/lf_nav/core/*.py \
   "$ROOT"/ros2_ws/src/lf_sim/lf_sim/model/along_step.py)"$REQ_HASH"
 if ! stamp_ok numba "$WARM_HASH" || [ ! -d "$NUMBA_CACHE_DIR" ]; then
-  log "compiling the numba kernels (about 20 s of CPU, once)"
+  log "compiling the numba kernels (about 30 s of CPU, once)"
   PYTHONPATH="$ROOT/ros2_ws/build/lf_nav${PYTHONPATH:+:$PYTHONPATH}" \
     "$VENV/bin/python" -m lf_nav.core.warmup
   PYTHONPATH="$ROOT/ros2_ws/build/lf_nav:$ROOT/ros2_ws/build/lf_sim${PYTHONPATH:+:$PYTHONPATH}" \

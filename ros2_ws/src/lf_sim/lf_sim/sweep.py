@@ -126,7 +126,10 @@ def sweep(study: str, out: Path, *, seeds: int = 30, jobs: int = 2,
         if not tasks:
             bar.close()
             return csv_path
-        ctx = mp.get_context("fork" if sys.platform.startswith("linux") else "spawn")
+        fork = sys.platform.startswith("linux")
+        if fork and jobs > 1:
+            _warm_kernels(tasks[0])        # compiled once here, inherited by every worker
+        ctx = mp.get_context("fork" if fork else "spawn")
         pool = ctx.Pool(max(1, jobs), initializer=_worker_init)
         old_int = signal.signal(signal.SIGINT, _interrupt)  # also when started with SIGINT ignored
         old_term = signal.signal(signal.SIGTERM, _interrupt)
@@ -153,6 +156,16 @@ def sweep(study: str, out: Path, *, seeds: int = 30, jobs: int = 2,
 
 def _interrupt(signum: int, frame: Any) -> None:
     raise KeyboardInterrupt
+
+
+def _warm_kernels(task: tuple[Case, float, int, int | None, int | None, int, str]) -> None:
+    """Two steps of the first task's run in this process, so that forked workers inherit the
+    loaded (or, on a cold cache, freshly compiled) kernels instead of each compiling them."""
+    from lf_sim.model.batch import simulate
+    from lf_sim.model.world import world_from_mapping
+    case, width, seed, _, _, count, sensing = task
+    simulate(world_from_mapping(case_world(case, width, seed, count=count, sensing=sensing)),
+             deactivation=case.deactivation, record=False, max_steps=2)
 
 
 def _worker_init() -> None:

@@ -2,9 +2,10 @@
 
 Every compiled kernel of the core lives in its equation module, decorated with `kernel`:
 ``cache=True`` and ``error_model="numpy"`` (a division by zero gives inf/nan as in numpy; the
-callers check finiteness). Small scalar helpers are kernels too; numba's IR-level inlining
-(``inline="always"``) is not used: it made the cold compile 33 s instead of 28 s of CPU, with
-no measurable gain at run time (LLVM inlines small callees itself).
+callers check finiteness). `inline` (numba's IR-level ``inline="always"``) is kept for the few
+tiny scalar helpers of the innermost loops (a root of the ray cast, a point-segment distance,
+a slope): inlining every helper made the cold compile 33 s instead of 28 s of CPU; inlining
+none made the batch step 5-9 % slower in interleaved runs.
 
 Numba stamps a cached kernel with the source of its own file only, so a kernel of
 `controller` would keep a stale copy of an edited kernel of `bounds`. The cache directory is
@@ -25,7 +26,7 @@ from pathlib import Path
 from numba import njit
 from numba.core import config
 
-__all__ = ["kernel", "INF", "SOURCE_HASH", "CACHE_PREFIX", "cache_dir", "source_hash"]
+__all__ = ["kernel", "inline", "INF", "SOURCE_HASH", "CACHE_PREFIX", "cache_dir", "source_hash"]
 
 INF = math.inf
 
@@ -60,3 +61,5 @@ if not Path(config.CACHE_DIR or "").name.startswith(CACHE_PREFIX):
 
 #: Decorator of a compiled kernel.
 kernel = njit(cache=True, error_model="numpy")
+#: Decorator of a tiny scalar kernel of an innermost loop, inlined into its callers.
+inline = njit(cache=True, inline="always", error_model="numpy")

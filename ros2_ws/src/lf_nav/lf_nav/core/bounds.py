@@ -13,7 +13,7 @@ import math
 
 import numpy as np
 
-from ._jit import INF, kernel
+from ._jit import INF, inline, kernel
 
 __all__ = [
     "u_bar_con1", "u_bar_con2", "u_bar_col", "u_bar_obs_points", "u_bar_obs_circles",
@@ -139,7 +139,7 @@ def u_bar_los(x_js: np.ndarray, points: np.ndarray, v: np.ndarray, d_l: float) -
     return out
 
 
-@kernel
+@inline
 def input_from_bound_xy(vx: float, vy: float, u_bar: float) -> tuple[float, float]:
     """(50) u = u_bar v / ||v|| if ||v|| > u_bar, else v [m] (0 for v = 0)."""
     nv = math.sqrt(vx * vx + vy * vy)

@@ -15,7 +15,7 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from ._jit import INF, kernel
+from ._jit import INF, inline, kernel
 
 __all__ = [
     "H", "ROUNDOFF", "within_d_n", "cross2", "phi", "phi_norm", "rotation", "point_segment_dist",
@@ -68,7 +68,7 @@ def rotation(yaw: float) -> NDArray[np.float64]:
 # ---------------------------------------------------------------------------------------------
 # scalar kernels: (2) robot-robot, (3) robot-obstacle, (4) segment-obstacle distances
 
-@kernel
+@inline
 def point_segment_dist(px: float, py: float, ax: float, ay: float, bx: float, by: float
                        ) -> float:
     """Distance of the point p to the segment L(a, b) [m] (as `point_segment_distance`)."""
@@ -112,7 +112,7 @@ def segment_circle_dist(px: float, py: float, qx: float, qy: float, cx: float, c
         return r - dmax
     return 0.0
 
-@kernel
+@inline
 def point_triangle_dist(px: float, py: float, ax: float, ay: float, bx: float, by: float
                         ) -> float:
     """Distance of the point p to the closed triangle co{0, a, b} [m] (0 inside it).

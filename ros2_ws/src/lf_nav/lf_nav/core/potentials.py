@@ -28,7 +28,7 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from ._jit import INF, kernel
+from ._jit import INF, inline, kernel
 from .params import Params
 
 __all__ = [
@@ -42,7 +42,7 @@ F = NDArray[np.float64]
 # ---------------------------------------------------------------------------------------------
 # Phi' of (27) and of the Phi_obs / Phi_los barriers (Sec. IV-B, Fig. 3)
 
-@kernel
+@inline
 def dphi_col_z(z: float, d_c: float, d_n: float, d_r: float, kappa1: float, kappa2: float
                ) -> float:
     """dPhi_col/dz of (27) at z [1/m], z clamped to [d_c, d_n].
@@ -64,7 +64,7 @@ def dphi_col_z(z: float, d_c: float, d_n: float, d_r: float, kappa1: float, kapp
             + ((zr2 + 2.0 * zc * zr) * d2 - zc * zr2 * (e - a)) / (d2 * d2))
 
 
-@kernel
+@inline
 def dbarrier(z: float, d0: float, dr: float, delta: float) -> float:
     """dPhi/dz of the barrier Phi(z) = (1 / w - 1 / (1 + delta))^2 / 2 for z < dr (0 beyond),
     w = (z - d0) / (dr - d0) + delta, z clamped below at d0 [1/m]: Phi_obs (d0, dr) =
@@ -113,7 +113,7 @@ def dphi_los(z: F, params: Params) -> F:
 # ---------------------------------------------------------------------------------------------
 # gradients of (28) and (29)
 
-@kernel
+@inline
 def grad_psi_obs_xy(xx: float, xy: float, ox: float, oy: float, d_o: float, d_or: float,
                     delta: float) -> tuple[float, float]:
     """grad_{x_i} Psi_obs (28) with o_obs fixed [1/m]."""
@@ -123,7 +123,7 @@ def grad_psi_obs_xy(xx: float, xy: float, ox: float, oy: float, d_o: float, d_or
     return k * dx, k * dy
 
 
-@kernel
+@inline
 def grad_psi_los_xy(xx: float, xy: float, jx: float, jy: float, ox: float, oy: float,
                     d_l: float, d_lr: float, delta: float) -> tuple[float, float]:
     """grad_{x_i} Psi_los (29) with x_j* and o fixed [1/m]; see `grad_psi_los`."""

@@ -24,7 +24,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from ._jit import INF, kernel
+from ._jit import INF, inline, kernel
 from .geometry import (ROUNDOFF, point_segment_dist, segment_circle_dist, segment_segment_dist,
                        within_d_n)
 from .observation import LocalObservation
@@ -174,7 +174,7 @@ def sensed_indices(x: np.ndarray, i: int, circles: np.ndarray, segs: np.ndarray,
 # ---------------------------------------------------------------------------------------------
 # the ray cast (9)-(10)
 
-@kernel
+@inline
 def _circle_root(b: float, cc: float) -> float:
     """First boundary hit t >= 0 of a unit ray with b = d.(o - c), cc = ||o - c||^2 - r^2."""
     disc = b * b - cc
@@ -189,7 +189,7 @@ def _circle_root(b: float, cc: float) -> float:
         return t2
     return INF
 
-@kernel
+@inline
 def _ray_segment_root(ox: float, oy: float, dx: float, dy: float, ax: float, ay: float,
                       ex: float, ey: float) -> float:
     """Ray o + t d meets the segment a + s e, s in [0, 1], at t >= 0 (inf if not)."""
