@@ -101,10 +101,10 @@ def main() -> None:
             cpus[(n, p)].append(c)
     for n, p, _ in cases:
         w, c = walls[(n, p)], cpus[(n, p)]
-        print(f"| {n} | {p} | {min(np.median(x) for x in w):.0f} | "
-              f"{np.percentile(np.concatenate(w), 90):.0f} | "
-              f"{min(np.median(x) for x in c):.0f} | "
-              f"{np.percentile(np.concatenate(c), 90):.0f} |")
+        print(f"| {n} | {p} | {min(np.median(x) for x in w):.1f} | "
+              f"{np.percentile(np.concatenate(w), 90):.1f} | "
+              f"{min(np.median(x) for x in c):.1f} | "
+              f"{np.percentile(np.concatenate(c), 90):.1f} |")
 
 
 if __name__ == "__main__":

@@ -47,7 +47,7 @@ def control_step(robots: np.ndarray, points: np.ndarray, circles: np.ndarray,
 
     ``v_leader`` (2,) is the leader's direction, or empty (0,) for a follower; ``limit`` is
     u_max or u_max_leader (49); ``prm`` is `Params.kernel`. Returns (status, u (2,), v (2,),
-    neighbors (n,), sigma (n,), bounds (6,) in `BOUND_KEYS` order); status 0 = ok, 1 = a robot
+    neighbors (n,), sigma (n,), bounds: a 6-tuple in `BOUND_KEYS` order); status 0 = ok, 1 = a robot
     at the origin, 2 = v not finite, 3 = u not finite, 4 / 5 / 6 = NaN or inf in robots /
     points / circles, 7 = a circle radius <= 0 (the caller raises; a robot never moves on
     malformed data).
@@ -58,7 +58,8 @@ def control_step(robots: np.ndarray, points: np.ndarray, circles: np.ndarray,
     neighbors = np.zeros(n, dtype=np.bool_)
     u = np.zeros(2)
     v = np.zeros(2)
-    bounds = np.full(6, math.inf)
+    inf = math.inf
+    bounds = (inf, inf, inf, inf, inf, inf)
     for o in range(points.shape[0]):
         if not (math.isfinite(points[o, 0]) and math.isfinite(points[o, 1])):
             return 5, u, v, neighbors, neighbors.copy(), bounds
@@ -113,8 +114,7 @@ def control_step(robots: np.ndarray, points: np.ndarray, circles: np.ndarray,
     b_los = u_bar_los(kept, points, v, p.d_l)                         # (45)-(48)
     u_bar = min(con1, con2, col, b_obs, b_los, limit)                 # (49)
     u[0], u[1] = input_from_bound_xy(v[0], v[1], u_bar)               # (50)
-    bounds[0], bounds[1], bounds[2], bounds[3], bounds[4], bounds[5] = (con1, con2, col,
-                                                                        b_obs, b_los, u_bar)
+    bounds = (con1, con2, col, b_obs, b_los, u_bar)
     if not (math.isfinite(u[0]) and math.isfinite(u[1])):
         return 3, u, v, neighbors, sigma, bounds
     return 0, u, v, neighbors, sigma, bounds
@@ -202,11 +202,14 @@ class ControlResult:
     bounds: dict[str, float]
 
 
+_F64 = np.dtype(np.float64)
+
+
 def _checked(value: object, cols: int, name: str, min_rows: int = 0, finite: bool = True
              ) -> NDArray[np.float64]:
     """``value`` as a C-contiguous float64 (n, cols) array with n >= min_rows, else ValueError
     naming ``name``. ``finite=False``: the caller's kernel checks NaN/inf itself."""
-    if (type(value) is np.ndarray and value.dtype == np.float64 and value.ndim == 2
+    if (type(value) is np.ndarray and value.dtype is _F64 and value.ndim == 2
             and value.shape[1] == cols and value.shape[0] >= min_rows
             and value.flags.c_contiguous):                # the kernels' layout
         if not finite or np.isfinite(value).all():
@@ -276,8 +279,12 @@ def compute_input(obs: LocalObservation, params: Params, *, path_body: NDArray[n
                                                      deactivation, v_leader, limit, p.kernel)
     if status:
         _raise(int(status), u, v)
-    return ControlResult(u=u, v=v, neighbors=neighbors, sigma=sigma,
-                         bounds=dict(zip(BOUND_KEYS, b.tolist())))
+    # ControlResult(...) without the frozen dataclass's per-field object.__setattr__ (0.4 us
+    # of a 10 us step); the instance is the same: frozen, same fields, eq and repr
+    res = object.__new__(ControlResult)
+    res.__dict__.update(u=u, v=v, neighbors=neighbors, sigma=sigma,
+                        bounds=dict(zip(BOUND_KEYS, b)))
+    return res
 
 
 _INPUT_ERRORS = {1: "obs.robots contains a robot at the origin (x_ji = 0)",

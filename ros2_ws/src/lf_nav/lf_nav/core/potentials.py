@@ -206,14 +206,22 @@ def follower_direction_kernel(robots: np.ndarray, r: np.ndarray, sigma: np.ndarr
         if n_sig:
             # (29), (30): the smallest ||phi(x_oi, x_ji)|| over x_o in D_ij (16), j in
             # N_i^sigma; ties go to the first (o, j) in o-major order. Per j, then over j; only values below d_lr matter (the gradient is 0 beyond).
+            # a point of D_ij within d_lr of the line has ||x_oi||^2 < ||x_ji||^2 + d_lr^2:
+            # farther points are skipped on one comparison (1e-9 m^2 of margin)
+            on2 = np.empty(points.shape[0])
+            for o in range(points.shape[0]):
+                on2[o] = points[o, 0] * points[o, 0] + points[o, 1] * points[o, 1]
             best, ot, jt = p.d_lr, points.shape[0], -1
             for j in range(robots.shape[0]):
                 if not sigma[j]:
                     continue
                 jx, jy, rj = robots[j, 0], robots[j, 1], r[j]
                 r2 = jx * jx + jy * jy
+                reach2 = r2 + p.d_lr * p.d_lr + 1e-9
                 bj, oj = p.d_lr, -1
                 for o in range(points.shape[0]):
+                    if on2[o] >= reach2:
+                        continue
                     ox, oy = points[o, 0], points[o, 1]
                     proj = ox * jx + oy * jy
                     if proj > 0.0 and proj < r2:                                  # (16)
