@@ -22,7 +22,7 @@ from ._jit import kernel
 from .bounds import (input_from_bound_xy, u_bar_col, u_bar_con1, u_bar_con2, u_bar_los,
                      u_bar_obs_circles, u_bar_obs_points)
 from .deactivation import deactivated
-from .geometry import ROUNDOFF
+from .geometry import ROUNDOFF, as_points
 from .leader import (TIE, VERTEX_TOL, leader_direction_kernel, path_to_body_kernel,
                      project_on_polyline)
 from .observation import LocalObservation
@@ -47,10 +47,10 @@ def control_step(robots: np.ndarray, points: np.ndarray, circles: np.ndarray,
 
     ``v_leader`` (2,) is the leader's direction, or empty (0,) for a follower; ``limit`` is
     u_max or u_max_leader (49); ``prm`` is `Params.kernel`. Returns (status, u (2,), v (2,),
-    neighbors (n,), sigma (n,), bounds: a 6-tuple in `BOUND_KEYS` order); status 0 = ok, 1 = a robot
-    at the origin, 2 = v not finite, 3 = u not finite, 4 / 5 / 6 = NaN or inf in robots /
-    points / circles, 7 = a circle radius <= 0 (the caller raises; a robot never moves on
-    malformed data).
+    neighbors (n,), sigma (n,), bounds: a 6-tuple in `BOUND_KEYS` order); status 0 = ok,
+    1 = a robot at the origin, 2 = v not finite, 3 = u not finite, 4 / 5 / 6 = NaN or inf in
+    robots / points / circles, 7 = a circle radius <= 0 (the caller raises; a robot never
+    moves on malformed data).
     """
     p = prm[0]
     n = robots.shape[0]
@@ -341,9 +341,9 @@ def group_inputs(positions: NDArray[np.float64], yaws: NDArray[np.float64],
     ValueError, FloatingPointError
         As `compute_input`, naming the robot.
     """
-    x = np.ascontiguousarray(positions, dtype=np.float64).reshape(-1, 2)
+    x = as_points(positions)
     yaw = np.ascontiguousarray(yaws, dtype=np.float64).reshape(-1)
-    path = np.ascontiguousarray(path_world, dtype=np.float64).reshape(-1, 2)
+    path = as_points(path_world)
     status, u, keep, x_next, arc = group_step(
         x, yaw, obstacles.circles, obstacles.segments, ray_table(int(n_rays)), int(leader),
         path, float(vertex_tolerance), bool(use_circles), bool(deactivation), params.kernel)

@@ -39,7 +39,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ._jit import kernel
-from .geometry import ROUNDOFF, point_triangle_dist, within_d_n
+from .geometry import ROUNDOFF, as_points, point_triangle_dist, within_d_n
 from .params import Params
 
 __all__ = ["preserved_neighbors", "deactivated"]
@@ -127,7 +127,7 @@ def preserved_neighbors(robots: NDArray[np.float64], obstacle_points: NDArray[np
     if idx.size < 2:
         return sigma
     xn = np.ascontiguousarray(robots[idx], dtype=np.float64)
-    pts = np.ascontiguousarray(obstacle_points, dtype=np.float64).reshape(-1, 2)
+    pts = as_points(obstacle_points)
     drop = deactivated(xn, pts, params.kernel)                # (18), (19), (21)-(24)
     sigma[idx[drop]] = False
     return sigma

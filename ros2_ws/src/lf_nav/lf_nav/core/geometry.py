@@ -18,7 +18,8 @@ from numpy.typing import NDArray
 from ._jit import INF, inline, kernel
 
 __all__ = [
-    "H", "ROUNDOFF", "within_d_n", "cross2", "phi", "phi_norm", "rotation", "point_segment_dist",
+    "H", "ROUNDOFF", "as_points", "within_d_n", "cross2", "phi", "phi_norm", "rotation",
+    "point_segment_dist",
     "segment_segment_dist", "segment_circle_dist", "point_triangle_dist",
     "point_segment_distance", "segment_points_distance", "segments_segments_distance",
     "segments_circles_distance", "segment_segment_distance",
@@ -163,15 +164,17 @@ def segments_circles_distances(p: np.ndarray, q: np.ndarray, circles: np.ndarray
                                             circles[c, 1], circles[c, 2])
     return out
 
-def _pts(a: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Points as a C-contiguous float64 (n, 2) array (the kernels' layout)."""
+
+def as_points(a: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Points as a C-contiguous float64 (n, 2) array, the layout every kernel takes (no copy
+    when ``a`` already is one)."""
     return np.ascontiguousarray(a, dtype=np.float64).reshape(-1, 2)
 
 
 def point_segment_distance(points: NDArray[np.float64], a: NDArray[np.float64],
                            b: NDArray[np.float64]) -> NDArray[np.float64]:
     """Return the distances of points (n,2) to segments L(a_k, b_k), a, b (m,2): shape (n, m)."""
-    return point_segment_distances(_pts(points), _pts(a), _pts(b))
+    return point_segment_distances(as_points(points), as_points(a), as_points(b))
 
 
 def segment_points_distance(p: NDArray[np.float64], q: NDArray[np.float64],
@@ -187,7 +190,7 @@ def segments_segments_distance(p: NDArray[np.float64], q: NDArray[np.float64],
 
     0 where two segments cross; otherwise the smallest endpoint-to-segment distance.
     """
-    return segments_segments_distances(_pts(p), _pts(q), _pts(a), _pts(b))
+    return segments_segments_distances(as_points(p), as_points(q), as_points(a), as_points(b))
 
 
 def segments_circles_distance(p: NDArray[np.float64], q: NDArray[np.float64],
@@ -200,7 +203,7 @@ def segments_circles_distance(p: NDArray[np.float64], q: NDArray[np.float64],
     endpoint); a segment meeting the boundary has distance 0.
     """
     c = np.ascontiguousarray(circles, dtype=np.float64).reshape(-1, 3)
-    return segments_circles_distances(_pts(p), _pts(q), c)
+    return segments_circles_distances(as_points(p), as_points(q), c)
 
 
 def segment_segment_distance(p: NDArray[np.float64], q: NDArray[np.float64],

@@ -12,7 +12,8 @@ leader than the actuation's resolution counts as reached (the carrot moves on to
 segment), so the leader cannot creep towards it for ever: `VERTEX_TOL` = 1e-9 m for model (1),
 which executes every step exactly; a base that cannot execute steps below some length (the
 controller node's rotate-then-drive, `lf_nav.drive.vertex_tolerance`) passes its own, larger
-``vertex_tolerance``, and then cuts a corner by at most that much. v = 0 once s* reaches the end of the path.
+``vertex_tolerance``, and then cuts a corner by at most that much. v = 0 once s* reaches the end
+of the path.
 The magnitude is then bounded by the same (36)-(50) as for the followers (Sec. IV-C), with
 u_max_leader in (49). On the path, the leader moves along it: its direction only turns at the
 vertices, and it never leaves the path by more than it started off it.
@@ -26,6 +27,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ._jit import INF, kernel
+from .geometry import as_points
 from .params import Params
 
 __all__ = ["path_to_body", "arc_length_of", "arc_lengths_of", "project_on_path",
@@ -170,14 +172,10 @@ def leader_direction_kernel(path: np.ndarray, prm: np.ndarray, vertex_tol: float
     return v
 
 
-def _path(path: F) -> F:
-    return np.ascontiguousarray(path, dtype=np.float64).reshape(-1, 2)
-
-
 def path_to_body(path_world: F, x_world: F, yaw: float) -> F:
     """Return the path (K,2) in the body frame of a robot at `x_world` [m] with heading `yaw`."""
     x = np.asarray(x_world, dtype=np.float64).reshape(2)
-    return path_to_body_kernel(_path(path_world), float(x[0]), float(x[1]), float(yaw))
+    return path_to_body_kernel(as_points(path_world), float(x[0]), float(x[1]), float(yaw))
 
 
 def project_on_path(point: F, path: F) -> tuple[float, float]:
@@ -185,7 +183,7 @@ def project_on_path(point: F, path: F) -> tuple[float, float]:
 
     Ties (within `TIE`) go to the larger arc length. A one-point path has arc length 0.
     """
-    path = _path(path)
+    path = as_points(path)
     point = np.asarray(point, dtype=np.float64).reshape(2)
     if path.shape[0] == 1:
         return 0.0, float(np.linalg.norm(point - path[0]))
@@ -200,8 +198,8 @@ def arc_length_of(point: F, path: F) -> float:
 
 def arc_lengths_of(points: F, path: F) -> F:
     """Return `arc_length_of` for each of the points (n,2) at once: (n,) [m]."""
-    pts = np.ascontiguousarray(points, dtype=np.float64).reshape(-1, 2)
-    path = _path(path)
+    pts = as_points(points)
+    path = as_points(path)
     if path.shape[0] == 1:
         return np.zeros(pts.shape[0])
     return project_on_polyline(pts, path, TIE)[0]
@@ -209,7 +207,7 @@ def arc_lengths_of(points: F, path: F) -> F:
 
 def point_at_arc_length(path: F, s: float) -> F:
     """Return the point of the polyline at arc length s (clamped to [0, total]) (`point_on`)."""
-    path = _path(path)
+    path = as_points(path)
     if path.shape[0] == 1:
         return path[0].copy()
     return np.array(point_on(path, *_vertex_arcs(path), float(s)))
@@ -234,4 +232,4 @@ def leader_direction(path_body: F, params: Params, vertex_tolerance: float = VER
         min(u_max_leader, ||c||) c / ||c|| for the carrot c (module docstring); zeros at the
         end of the path or for a path of fewer than two points (`leader_direction_kernel`).
     """
-    return leader_direction_kernel(_path(path_body), params.kernel, float(vertex_tolerance))
+    return leader_direction_kernel(as_points(path_body), params.kernel, float(vertex_tolerance))

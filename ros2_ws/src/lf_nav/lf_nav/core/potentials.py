@@ -29,6 +29,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ._jit import INF, inline, kernel
+from .geometry import as_points
 from .params import Params
 
 __all__ = [
@@ -151,11 +152,6 @@ def _grad_psi(which: int, x_i: np.ndarray, x_j: np.ndarray, o: np.ndarray, prm: 
     return out
 
 
-def _rows(a: F) -> F:
-    """Points as a C-contiguous float64 (n, 2) array (the kernels' layout)."""
-    return np.ascontiguousarray(a, dtype=np.float64).reshape(-1, 2)
-
-
 def _v2(a: F) -> F:
     return np.ascontiguousarray(a, dtype=np.float64).reshape(2)
 
@@ -205,7 +201,8 @@ def follower_direction_kernel(robots: np.ndarray, r: np.ndarray, sigma: np.ndarr
             gx, gy = gx + p.c2 * ox, gy + p.c2 * oy
         if n_sig:
             # (29), (30): the smallest ||phi(x_oi, x_ji)|| over x_o in D_ij (16), j in
-            # N_i^sigma; ties go to the first (o, j) in o-major order. Per j, then over j; only values below d_lr matter (the gradient is 0 beyond).
+            # N_i^sigma; ties go to the first (o, j) in o-major order. Per j, then over j;
+            # only values below d_lr matter (the gradient is 0 beyond).
             # a point of D_ij within d_lr of the line has ||x_oi||^2 < ||x_ji||^2 + d_lr^2:
             # farther points are skipped on one comparison (1e-9 m^2 of margin)
             on2 = np.empty(points.shape[0])
@@ -261,5 +258,5 @@ def follower_direction(robots: F, r: F, sigma: NDArray[np.bool_], points: F,
     O_i; all [m; body frame of robot i].
     """
     return follower_direction_kernel(
-        _rows(robots), np.ascontiguousarray(r, dtype=np.float64),
-        np.ascontiguousarray(sigma, dtype=bool), _rows(points), params.kernel)
+        as_points(robots), np.ascontiguousarray(r, dtype=np.float64),
+        np.ascontiguousarray(sigma, dtype=bool), as_points(points), params.kernel)

@@ -25,8 +25,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ._jit import INF, inline, kernel
-from .geometry import (ROUNDOFF, point_segment_dist, segment_circle_dist, segment_segment_dist,
-                       within_d_n)
+from .geometry import (ROUNDOFF, as_points, point_segment_dist, segment_circle_dist,
+                       segment_segment_dist, within_d_n)
 from .observation import LocalObservation
 from .params import Params
 
@@ -715,7 +715,7 @@ def point_obstacle_distance(points: NDArray[np.float64],
 
     ``inf`` when there is no obstacle.
     """
-    points = np.ascontiguousarray(points, dtype=np.float64).reshape(-1, 2)
+    points = as_points(points)
     return points_clearance(points, obstacles.circles, obstacles.segments)
 
 
@@ -723,9 +723,8 @@ def segments_obstacle_distance(p: NDArray[np.float64], q: NDArray[np.float64],
                                obstacles: Obstacles) -> NDArray[np.float64]:
     """Return the exact distance of each segment L(p_k, q_k), p, q (K, 2), to the obstacles:
     (K,) [m] (``inf`` when there is no obstacle)."""
-    return segments_clearance(np.ascontiguousarray(p, dtype=np.float64).reshape(-1, 2),
-                              np.ascontiguousarray(q, dtype=np.float64).reshape(-1, 2),
-                              obstacles.circles, obstacles.segments)
+    return segments_clearance(as_points(p), as_points(q), obstacles.circles,
+                              obstacles.segments)
 
 
 def segment_obstacle_distance(p: NDArray[np.float64], q: NDArray[np.float64],
@@ -739,24 +738,20 @@ def segment_obstacle_distance(p: NDArray[np.float64], q: NDArray[np.float64],
     return float(segments_obstacle_distance(p, q, obstacles)[0])
 
 
-def _xy(positions: NDArray[np.float64]) -> NDArray[np.float64]:
-    return np.ascontiguousarray(positions, dtype=np.float64).reshape(-1, 2)
-
-
 def sensing_graph(positions: NDArray[np.float64], obstacles: Obstacles,
                   params: Params) -> NDArray[np.bool_]:
     """Return E_s as an (N,N) symmetric boolean matrix, (7) and (8) (`sensing_edges`).
 
     positions (N, 2) [m; world frame]; obstacles in the world frame; uses d_s and d_l.
     """
-    return sensing_edges(_xy(positions), obstacles.circles, obstacles.segments,
+    return sensing_edges(as_points(positions), obstacles.circles, obstacles.segments,
                          float(params.d_s), float(params.d_l))
 
 
 def sensed_row(positions: NDArray[np.float64], i: int, obstacles: Obstacles,
                params: Params) -> NDArray[np.int64]:
     """Return the indices j of S_i (row i of E_s), ascending (`sensed_indices`)."""
-    return sensed_indices(_xy(positions), int(i), obstacles.circles, obstacles.segments,
+    return sensed_indices(as_points(positions), int(i), obstacles.circles, obstacles.segments,
                           float(params.d_s), float(params.d_l))
 
 
@@ -779,7 +774,7 @@ def ray_table(n_rays: int) -> NDArray[np.float64]:
 
 def _partners(partners: NDArray[np.float64] | None) -> NDArray[np.float64]:
     return (np.zeros((0, 2)) if partners is None
-            else np.ascontiguousarray(partners, dtype=np.float64).reshape(-1, 2))
+            else as_points(partners))
 
 
 def targeted_points(origin: NDArray[np.float64], obstacles: Obstacles, d_s: float,
@@ -874,7 +869,7 @@ def observe_from(positions: NDArray[np.float64], yaws: NDArray[np.float64], i: i
     preserved), reach = `los_reach`, and pair_len = d_n, pair_reach = d_l (the blockers of
     every candidate (j, m) of (19)).
     """
-    x = _xy(positions)
+    x = as_points(positions)
     yaw = float(np.asarray(yaws, dtype=np.float64).reshape(-1)[i])
     idx = np.ascontiguousarray(sensed, dtype=np.int64).reshape(-1)
     robots, pts, circ = observe_kernel(x, int(i), idx, yaw, obstacles.circles,
@@ -888,7 +883,7 @@ def observe_indexed(positions: NDArray[np.float64], yaws: NDArray[np.float64], i
                     circles: bool = False, targeted: bool = True
                     ) -> tuple[LocalObservation, NDArray[np.int64]]:
     """Return `observe(...)` and the world indices of its ``robots`` rows (for analysis only)."""
-    x = _xy(positions)
+    x = as_points(positions)
     idx = sensed_row(x, i, obstacles, params)
     return observe_from(x, yaws, i, idx, obstacles, params, n_rays, circles, targeted), idx
 
