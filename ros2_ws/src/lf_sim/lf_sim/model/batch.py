@@ -103,10 +103,18 @@ def step(world: World, x: NDArray[np.float64], yaws: NDArray[np.float64], *,
     sigma : (N, N) bool
         G_sigma(k): both ends keep the edge.
     """
-    u, keep, _, _ = group_inputs(x, yaws, world.obstacles, world.params, leader=world.leader,
-                                 path_world=world.path, n_rays=world.n_rays,
-                                 use_circles=world.circles_mode, deactivation=deactivation)
-    return u, keep & keep.T
+    u, sigma, _, _ = _advance(world, x, yaws, deactivation)
+    return u, sigma
+
+
+def _advance(world: World, x: NDArray[np.float64], yaws: NDArray[np.float64],
+             deactivation: bool) -> tuple[NDArray[np.float64], NDArray[np.bool_],
+                                          NDArray[np.float64], NDArray[np.float64]]:
+    """`group_inputs` on the world: u(k), G_sigma(k), x(k + 1) and the arc lengths of x(k)."""
+    u, keep, x_next, arc = group_inputs(
+        x, yaws, world.obstacles, world.params, leader=world.leader, path_world=world.path,
+        n_rays=world.n_rays, use_circles=world.circles_mode, deactivation=deactivation)
+    return u, keep & keep.T, x_next, arc
 
 
 def arc_lengths(x: NDArray[np.float64], path: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -148,10 +156,7 @@ def simulate(world: World, *, deactivation: bool = True, record: bool = True,
     k = 0
     while True:
         # one compiled call: u(k), G_sigma(k), x(k + 1) and the arc lengths of x(k)
-        _, keep, x_next, s = group_inputs(
-            x, yaws, world.obstacles, world.params, leader=world.leader, path_world=world.path,
-            n_rays=world.n_rays, use_circles=world.circles_mode, deactivation=deactivation)
-        sigma = keep & keep.T
+        _, sigma, x_next, s = _advance(world, x, yaws, deactivation)
         acc.update(x, sigma)
         if record:
             xs.append(x)
