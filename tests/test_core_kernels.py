@@ -426,7 +426,7 @@ def test_control_step_composes_the_kernels(seed: int, p) -> None:
     """One robot's step: N_i by (11)-(12), sigma by (24), v by (25)-(31), u by (49)-(50)."""
     robots, pts = _view(seed, p)
     st_, u, v, nb, sigma, b = CT.control_step(robots, pts, np.zeros((0, 3)), False, True,
-                                              np.zeros(0), p.u_max, p.kernel)
+                                              np.zeros(0), p.u_max, 0, p.kernel)
     r = np.hypot(robots[:, 0], robots[:, 1])
     if (r == 0).any():
         assert st_ == 1

@@ -8,7 +8,8 @@ from hypothesis import strategies as st
 
 from core_helpers import (EXP, SIM, boundary_points, pairwise, random_connected_config,
                           random_obstacles, with_)
-from lf_nav.core.controller import compute_input
+from lf_nav.core.controller import compute_input, input_bounds
+from lf_nav.core.extended import COHESION, COMPACT, EXTENDED, PAPER, SLIDE, CLOSE, WAIT
 from core_oracles import in_T
 from lf_nav.core.geometry import point_segment_distance, rotation
 from lf_nav.core.graph import is_connected, keep_matrix
@@ -23,6 +24,10 @@ SETTINGS = settings(max_examples=300, deadline=None,
                     suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
 LAM = np.linspace(0.0, 1.0, 21)
 TOL = 1e-9
+#: The methods the Theorem 2 tests run: the paper, the extended default, each term alone and
+#: every term at once (docs/BEYOND.md: the bounds hold for any direction).
+METHODS = st.sampled_from([PAPER, EXTENDED, SLIDE, CLOSE, COMPACT, COHESION, WAIT,
+                           SLIDE | CLOSE | COMPACT | COHESION | WAIT])
 
 
 # --------------------------------------------------------------------------- Theorem 1
@@ -85,7 +90,7 @@ def test_lemma3_rotations_of_a_T_triple_are_not_in_T(seed: int, tight: bool) -> 
 
 
 # --------------------------------------------------------------------------- Theorem 2
-def _step_all(x, yaws, obstacles, p, n_rays, leader, path_world):
+def _step_all(x, yaws, obstacles, p, n_rays, leader, path_world, ext=PAPER):
     n = x.shape[0]
     u = np.zeros((n, 2))
     keep = np.zeros((n, n), dtype=bool)
@@ -94,7 +99,7 @@ def _step_all(x, yaws, obstacles, p, n_rays, leader, path_world):
     for i in range(n):
         obs, idx = observe_indexed(x, yaws, i, obstacles, p, n_rays)
         path = path_to_body(path_world, x[i], yaws[i]) if i == leader else None
-        res = compute_input(obs, p, path_body=path)
+        res = compute_input(obs, p, path_body=path, ext=ext)
         rot = rotation(yaws[i])
         u[i] = rot @ res.u
         keep[i, idx[res.sigma]] = True
@@ -145,10 +150,16 @@ def _leader_path(rng, x0):
 
 @SETTINGS
 @given(seed=SEEDS, n=st.integers(2, 7), n_circ=st.integers(0, 3), n_seg=st.integers(0, 3),
-       preset=st.sampled_from(["sim_umax51", "exp"]))
-def test_theorem2_exact_with_a_finite_obstacle_set(seed, n, n_circ, n_seg, preset) -> None:
+       preset=st.sampled_from(["sim_umax51", "exp"]), ext=METHODS)
+def test_theorem2_exact_with_a_finite_obstacle_set(seed, n, n_circ, n_seg, preset,
+                                                   ext) -> None:
     """Paper model with O a finite point set (every point within d_s is detected, (9)-(10)):
-    (2), (3) at k, (20), (51) => (32)-(35) at every sampled point, to 1e-9 m."""
+    (2), (3) at k, (20), (51) => (32)-(35) at every sampled point, to 1e-9 m; for the paper's
+    direction and for the extended method's (``ext``)."""
+    _theorem2_finite(seed, n, n_circ, n_seg, preset, ext, False)
+
+
+def _theorem2_finite(seed, n, n_circ, n_seg, preset, ext, random_direction) -> None:
     p = _theorem2_params(preset)
     rng = np.random.default_rng(seed)
     x0 = random_connected_config(rng, n, p, rich=True)
@@ -158,6 +169,10 @@ def test_theorem2_exact_with_a_finite_obstacle_set(seed, n, n_circ, n_seg, prese
            np.min(np.linalg.norm(x0[:, None] - cloud[None], axis=-1)) >= p.d_o)
     yaws = rng.uniform(-np.pi, np.pi, n)
     leader, path_world = _leader_path(rng, x0)
+    direction = None
+    if random_direction:
+        ang = rng.uniform(-np.pi, np.pi, n)
+        direction = np.stack([np.cos(ang), np.sin(ang)], axis=1)
 
     def clearance(a, b):
         if cloud.shape[0] == 0:
@@ -177,13 +192,33 @@ def test_theorem2_exact_with_a_finite_obstacle_set(seed, n, n_circ, n_seg, prese
         obs = LocalObservation(robots=(x0[idx] - x0[i]) @ rot,
                                obstacle_points=(det - x0[i]) @ rot)
         path = path_to_body(path_world, x0[i], yaws[i]) if i == leader else None
-        res = compute_input(obs, p, path_body=path)
-        u[i] = rot @ res.u
+        if direction is None:
+            res = compute_input(obs, p, path_body=path, ext=ext)
+            u[i] = rot @ res.u
+        else:                           # any direction: the bounds (36)-(49) for it
+            res = compute_input(obs, p, path_body=path)
+            v = direction[i]
+            kept = np.ascontiguousarray(obs.robots[res.sigma])
+            b = input_bounds(np.ascontiguousarray(obs.robots), kept,
+                             np.ascontiguousarray(obs.obstacle_points), np.zeros((0, 3)),
+                             False, v, p.u_max_leader if i == leader else p.u_max, p.kernel)
+            u[i] = rot @ (b[5] * v / np.linalg.norm(v))
+            assert np.linalg.norm(u[i]) <= p.u_max + 1e-15
         keep[i, idx[res.sigma]] = True
         sensed[i, idx] = True
         o_i.append(det)
     _check_conditions(x0, u, keep, sensed, o_i, clearance, p,
-                      f"seed={seed} n={n} preset={preset}")
+                      f"seed={seed} n={n} preset={preset} ext={ext} random={random_direction}")
+
+
+@SETTINGS
+@given(seed=SEEDS, n=st.integers(2, 7), n_circ=st.integers(0, 3), n_seg=st.integers(0, 3),
+       preset=st.sampled_from(["sim_umax51", "exp"]))
+def test_theorem2_for_any_direction(seed, n, n_circ, n_seg, preset) -> None:
+    """The claim the extended method rests on (docs/BEYOND.md): the bounds (36)-(49) keep
+    (32)-(35) for *whatever* direction v_i each robot picks. Every robot (the leader too)
+    takes a random unit direction and steps u_i = u_bar_i(v_i) v_i / ||v_i||."""
+    _theorem2_finite(seed, n, n_circ, n_seg, preset, PAPER, True)
 
 
 #: Evenly spaced rays per robot in the observe() test; the targeted rays come on top.
@@ -211,9 +246,9 @@ def tol34(p, n_rays: int, obstacles: Obstacles) -> float:
 
 @SETTINGS
 @given(seed=SEEDS, n=st.integers(2, 7), n_circ=st.integers(0, 3), n_seg=st.integers(0, 3),
-       preset=st.sampled_from(["sim_umax51", "exp"]))
+       preset=st.sampled_from(["sim_umax51", "exp"]), ext=METHODS)
 def test_theorem2_with_observe_and_ray_sampled_obstacles(seed, n, n_circ, n_seg,
-                                                         preset) -> None:
+                                                         preset, ext) -> None:
     """observe() (evenly spaced + targeted rays) + compute_input for every robot: (32), (33)
     exact; (34) exact for the detected points; (35) exact (1e-9 m) against the *true*
     circles/segments -- the targeted rays put the point of D_ij closest to the line of L_ij
@@ -227,7 +262,7 @@ def test_theorem2_with_observe_and_ray_sampled_obstacles(seed, n, n_circ, n_seg,
     assume(np.min(point_obstacle_distance(x0, obstacles)) >= p.d_o)
     yaws = rng.uniform(-np.pi, np.pi, n)
     leader, path_world = _leader_path(rng, x0)
-    u, keep, sensed, o_i = _step_all(x0, yaws, obstacles, p, N_RAYS, leader, path_world)
+    u, keep, sensed, o_i = _step_all(x0, yaws, obstacles, p, N_RAYS, leader, path_world, ext)
     tol = tol34(p, N_RAYS, obstacles)
     lam = np.linspace(0.0, 1.0, 21)[:, None]
     for i in range(n):                      # (34) against the true obstacles

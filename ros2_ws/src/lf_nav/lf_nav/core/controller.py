@@ -22,6 +22,7 @@ from ._jit import kernel
 from .bounds import (input_from_bound_xy, u_bar_col, u_bar_con1, u_bar_con2, u_bar_los,
                      u_bar_obs_circles, u_bar_obs_points)
 from .deactivation import deactivated
+from .extended import FALLBACK, PAPER, extended_direction, leader_limit
 from .geometry import ROUNDOFF, as_points
 from .leader import (TIE, VERTEX_TOL, leader_direction_kernel, path_to_body_kernel,
                      project_on_polyline)
@@ -42,11 +43,12 @@ ON_CIRCLE_TOL = 1e-9
 @kernel
 def control_step(robots: np.ndarray, points: np.ndarray, circles: np.ndarray,
                  use_circles: bool, deactivation: bool, v_leader: np.ndarray, limit: float,
-                 prm: np.ndarray):
+                 ext: int, prm: np.ndarray):
     """One robot's step (Sec. IV) from its body-frame view; see `compute_input`.
 
     ``v_leader`` (2,) is the leader's direction, or empty (0,) for a follower; ``limit`` is
-    u_max or u_max_leader (49); ``prm`` is `Params.kernel`. Returns (status, u (2,), v (2,),
+    u_max or u_max_leader (49); ``ext`` the extended method's flags (0: the paper;
+    `extended`); ``prm`` is `Params.kernel`. Returns (status, u (2,), v (2,),
     neighbors (n,), sigma (n,), bounds: a 6-tuple in `BOUND_KEYS` order); status 0 = ok,
     1 = a robot at the origin, 2 = v not finite, 3 = u not finite, 4 / 5 / 6 = NaN or inf in
     robots / points / circles, 7 = a circle radius <= 0 (the caller raises; a robot never
@@ -90,11 +92,33 @@ def control_step(robots: np.ndarray, points: np.ndarray, circles: np.ndarray,
                 sigma[idx[a]] = False
     if v_leader.shape[0] == 2:
         v[0], v[1] = v_leader[0], v_leader[1]
+        if ext:                                                       # extended: WAIT
+            limit = leader_limit(robots, sigma, v, limit, ext, prm)
     else:                                                             # (25)-(31)
         v = follower_direction_kernel(robots, r, sigma, points, prm)
     if not (math.isfinite(v[0]) and math.isfinite(v[1])):
         return 2, u, v, neighbors, sigma, bounds
     kept = robots[sigma]                                              # N_i^sigma
+    bounds = input_bounds(robots, kept, points, circles, use_circles, v, limit, prm)
+    if ext and v_leader.shape[0] != 2:                                # extended direction
+        w = extended_direction(robots, r, sigma, points, v, ext, prm)
+        b_w = input_bounds(robots, kept, points, circles, use_circles, w, limit, prm)
+        # the extended direction unless it is blocked where the paper's is not (FALLBACK)
+        if b_w[5] >= FALLBACK * bounds[5] and math.hypot(w[0], w[1]) > 0.0:
+            v, bounds = w, b_w
+    u_bar = bounds[5]
+    u[0], u[1] = input_from_bound_xy(v[0], v[1], u_bar)               # (50)
+    if not (math.isfinite(u[0]) and math.isfinite(u[1])):
+        return 3, u, v, neighbors, sigma, bounds
+    return 0, u, v, neighbors, sigma, bounds
+
+
+@kernel
+def input_bounds(robots: np.ndarray, kept: np.ndarray, points: np.ndarray,
+                 circles: np.ndarray, use_circles: bool, v: np.ndarray, limit: float,
+                 prm: np.ndarray):
+    """(36)-(49) for the direction v: the 6-tuple of `BOUND_KEYS` [m]; kept = N_i^sigma."""
+    p = prm[0]
     con1 = u_bar_con1(kept, v, p.d_n)                                 # (36)
     con2 = u_bar_con2(kept, v)                                        # (40)
     col = u_bar_col(robots, v, p.d_c)                                 # (43)
@@ -113,17 +137,13 @@ def control_step(robots: np.ndarray, points: np.ndarray, circles: np.ndarray,
         b_obs = u_bar_obs_points(points, v, p.d_o, p.u_obs_resolution)
     b_los = u_bar_los(kept, points, v, p.d_l)                         # (45)-(48)
     u_bar = min(con1, con2, col, b_obs, b_los, limit)                 # (49)
-    u[0], u[1] = input_from_bound_xy(v[0], v[1], u_bar)               # (50)
-    bounds = (con1, con2, col, b_obs, b_los, u_bar)
-    if not (math.isfinite(u[0]) and math.isfinite(u[1])):
-        return 3, u, v, neighbors, sigma, bounds
-    return 0, u, v, neighbors, sigma, bounds
+    return con1, con2, col, b_obs, b_los, u_bar
 
 
 @kernel
 def group_step(x: np.ndarray, yaws: np.ndarray, circles: np.ndarray, segs: np.ndarray,
                dirs: np.ndarray, leader: int, path: np.ndarray, vertex_tol: float,
-               use_circles: bool, deactivation: bool, prm: np.ndarray):
+               use_circles: bool, deactivation: bool, ext: int, prm: np.ndarray):
     """One synchronous step of a whole group of model (1); see `group_inputs`.
 
     E_s (7)-(8) by `sensing.sensing_edges`; for each robot i its `observe_kernel` (no
@@ -156,10 +176,10 @@ def group_step(x: np.ndarray, yaws: np.ndarray, circles: np.ndarray, segs: np.nd
             v_l = leader_direction_kernel(path_to_body_kernel(path, x[i, 0], x[i, 1], yaws[i]),
                                           prm, vertex_tol)
             st, ub, _, _, sigma, _ = control_step(robots, pts, circ, use_circles, deactivation,
-                                                  v_l, p.u_max_leader, prm)
+                                                  v_l, p.u_max_leader, ext, prm)
         else:
             st, ub, _, _, sigma, _ = control_step(robots, pts, circ, use_circles, deactivation,
-                                                  follower, p.u_max, prm)
+                                                  follower, p.u_max, ext, prm)
         status[i] = st
         c, s = math.cos(yaws[i]), math.sin(yaws[i])                  # u_i = R(yaw_i) ^i u_i
         u[i, 0] = c * ub[0] - s * ub[1]
@@ -231,8 +251,8 @@ def _checked(value: object, cols: int, name: str, min_rows: int = 0, finite: boo
 
 def compute_input(obs: LocalObservation, params: Params, *, path_body: NDArray[np.float64]
                   | None = None, deactivation: bool = True,
-                  use_circles: bool = False, vertex_tolerance: float = VERTEX_TOL
-                  ) -> ControlResult:
+                  use_circles: bool = False, vertex_tolerance: float = VERTEX_TOL,
+                  ext: int = PAPER) -> ControlResult:
     """Return robot i's input for this step from its local observation.
 
     Parameters
@@ -252,6 +272,9 @@ def compute_input(obs: LocalObservation, params: Params, *, path_body: NDArray[n
     vertex_tolerance : float
         The leader's: a path vertex closer than this [m] counts as reached
         (`leader.leader_direction`; the default suits model (1)).
+    ext : int
+        The method: 0 (`extended.PAPER`) is the paper; other values are the extended
+        method's terms (`extended.method_flags`, docs/BEYOND.md).
 
     Returns
     -------
@@ -276,7 +299,8 @@ def compute_input(obs: LocalObservation, params: Params, *, path_body: NDArray[n
                if use_circles else _NO_CIRCLES)
     # (11), (12) N_i; (24) sigma; (25)-(31) v (follower); (36)-(48) bounds; (49), (50) u
     status, u, v, neighbors, sigma, b = control_step(robots, points, circles, use_circles,
-                                                     deactivation, v_leader, limit, p.kernel)
+                                                     deactivation, v_leader, limit, int(ext),
+                                                     p.kernel)
     if status:
         _raise(int(status), u, v)
     # ControlResult(...) without the frozen dataclass's per-field object.__setattr__ (0.4 us
@@ -312,7 +336,8 @@ _NO_CIRCLES = np.zeros((0, 3))
 def group_inputs(positions: NDArray[np.float64], yaws: NDArray[np.float64],
                  obstacles: Obstacles, params: Params, *, leader: int,
                  path_world: NDArray[np.float64], n_rays: int, use_circles: bool = False,
-                 deactivation: bool = True, vertex_tolerance: float = VERTEX_TOL
+                 deactivation: bool = True, vertex_tolerance: float = VERTEX_TOL,
+                 ext: int = PAPER
                  ) -> tuple[NDArray[np.float64], NDArray[np.bool_], NDArray[np.float64],
                             NDArray[np.float64]]:
     """Return one synchronous step of model (1) for a group, in one compiled call.
@@ -328,7 +353,7 @@ def group_inputs(positions: NDArray[np.float64], yaws: NDArray[np.float64],
     obstacles : world frame; params : validated Params; leader : index of the leader;
     path_world : (K, 2) the leader's target path [m; world frame]; n_rays : evenly spaced
     rays; use_circles : Appendix D obstacle model; deactivation : rule (24) on;
-    vertex_tolerance : see `leader.leader_direction`.
+    vertex_tolerance : see `leader.leader_direction`; ext : the method (`compute_input`).
 
     Returns
     -------
@@ -346,7 +371,8 @@ def group_inputs(positions: NDArray[np.float64], yaws: NDArray[np.float64],
     path = as_points(path_world)
     status, u, keep, x_next, arc = group_step(
         x, yaw, obstacles.circles, obstacles.segments, ray_table(int(n_rays)), int(leader),
-        path, float(vertex_tolerance), bool(use_circles), bool(deactivation), params.kernel)
+        path, float(vertex_tolerance), bool(use_circles), bool(deactivation), int(ext),
+        params.kernel)
     if status.any():
         i = int(np.flatnonzero(status)[0])
         _raise(int(status[i]), prefix=f"robot {i}: ")
