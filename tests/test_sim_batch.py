@@ -80,7 +80,8 @@ def test_cli_run_writes_files(tmp_path):
     m = json.loads((out / "metrics.json").read_text())
     assert list(m) == ["outcome", "steps", "min_fiedler", "min_robot_distance",
                        "min_obstacle_distance", "min_los_clearance", "violations",
-                       "along_step", "stop"]
+                       "along_step", "stop", "method"]
+    assert m["method"] == "paper"
     assert m["stop"] == "budget"
     assert m["steps"] == 40 and m["outcome"] == "stuck"
     assert d["positions"].shape == (41, 3, 2) and d["positions"].dtype == np.float64

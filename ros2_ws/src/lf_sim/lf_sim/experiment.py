@@ -27,7 +27,7 @@ for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
 from lf_sim.figures import plot_run_dir, plot_sweep_dir  # noqa: E402
-from lf_sim.studies import (FIG_WIDTHS, SENSING_MODES, STUDIES, case_by_name,  # noqa: E402
+from lf_sim.studies import (FIG_WIDTHS, METHODS, SENSING_MODES, STUDIES, case_by_name,  # noqa: E402
                             case_world)
 from lf_sim.sweep import run, run_examples, sweep  # noqa: E402
 
@@ -68,6 +68,9 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--no-deactivation", action="store_true",
                    help="keep every E_n link (no link deactivation (24); Fig. 7 dashed line)")
     r.add_argument("--max-steps", type=int, metavar="N", help="override the world's max_steps")
+    r.add_argument("--method", choices=METHODS,
+                   help="override the world's method: paper (the default) or extended "
+                        "(docs/BEYOND.md)")
     r.add_argument("--out", required=True, metavar="DIR", help="output directory")
     r.add_argument("--quiet", action="store_true", help="no progress bar")
 
@@ -103,6 +106,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="obstacle sensing: points = 360 rays, O_i sampled, u_bar_obs (44) "
                         "over the points (default); circles = the detected circles, "
                         "u_bar_obs of Appendix D (exact for the Fig. 6 worlds)")
+    s.add_argument("--method", nargs="+", choices=METHODS, default=["paper"],
+                   metavar="METHOD", help="control law(s): paper (default) and/or extended; "
+                   "'--method paper extended' runs both into one CSV (column 'method')")
     s.add_argument("--quiet", action="store_true", help="no progress bar")
 
     q = sub.add_parser("plot", help="draw Figs. 7-9 from a sweep, or Figs. 10, 12-14 from a run",
@@ -131,6 +137,8 @@ def build_parser() -> argparse.ArgumentParser:
     w.add_argument("--count", type=int, default=10, help="robots (default 10, Sec. V)")
     w.add_argument("--sensing", choices=SENSING_MODES, default="points",
                    help="obstacle sensing mode written to the file (default points)")
+    w.add_argument("--method", choices=METHODS, default="paper",
+                   help="method written to the file (default paper)")
     w.add_argument("--out", required=True, metavar="FILE")
     return p
 
@@ -143,7 +151,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         if args.command == "run":
             m = run(args.world, Path(args.out), seed=args.seed,
                     deactivation=not args.no_deactivation, max_steps=args.max_steps,
-                    progress=not args.quiet)
+                    method=args.method, progress=not args.quiet)
             print(json.dumps(m))
             print(f"wrote {Path(args.out) / 'trajectory.npz'} and "
                   f"{Path(args.out) / 'metrics.json'}", file=sys.stderr)
@@ -159,7 +167,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                 path = sweep(st, Path(args.out), seeds=args.seeds, jobs=args.jobs,
                              widths=args.widths, cases=cases, max_steps=args.max_steps,
                              window=args.stuck_window, count=args.count,
-                             sensing=args.sensing, progress=not args.quiet)
+                             sensing=args.sensing, methods=tuple(dict.fromkeys(args.method)),
+                             progress=not args.quiet)
                 print(f"wrote {path}", file=sys.stderr)
             if args.study in ("all", "examples"):
                 for d in run_examples(Path(args.out), sec6_world=args.sec6_world,
@@ -181,7 +190,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             from lf_sim.model.world import dump_world
             case = case_by_name(args.study, args.case) if args.case else STUDIES[args.study][0]
             dump_world(case_world(case, args.width, args.seed, count=args.count,
-                                  sensing=args.sensing), Path(args.out))
+                                  sensing=args.sensing, method=args.method), Path(args.out))
             print(f"wrote {args.out}", file=sys.stderr)
     except WorldError as e:
         print(f"experiment: {e}", file=sys.stderr)

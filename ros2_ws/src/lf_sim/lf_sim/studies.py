@@ -19,11 +19,15 @@ CSV_FIELDS = (
     "run_id", "study", "case", "width", "eta", "seed", "deactivation", "M", "phis", "ell_0",
     "outcome", "steps", "min_fiedler", "min_robot_distance", "min_obstacle_distance",
     "min_los_clearance", "v_d_c", "v_d_o", "v_d_n", "v_los", "wall_s", "sensing", "stop",
-    "checks",
+    "checks", "method",
 )
 """Columns of a sweep CSV. ``stop``: why the run ended (``success``, ``no_progress``: the stuck
 rule, ``budget``: max_steps); ``checks``: ``along_step`` when the violations were counted along
-every step x(k) -> x(k+1) (``lf_sim.model.metrics``); both empty in rows of older CSVs."""
+every step x(k) -> x(k+1) (``lf_sim.model.metrics``); both empty in rows of older CSVs.
+``method``: ``paper`` or ``extended`` (docs/BEYOND.md); rows of older CSVs are ``paper``."""
+
+METHODS = ("paper", "extended")
+"""The control law of a run: the paper's, or the extended method (`lf_nav.core.extended`)."""
 
 SENSING_MODES = ("points", "circles")
 """Obstacle sensing of a run: ``points``, O_i sampled by rays (9), (10) and u_bar_obs over the
@@ -69,14 +73,23 @@ def check_sensing(sensing: str) -> None:
         raise ValueError(f"sensing must be one of {', '.join(SENSING_MODES)}, got {sensing!r}")
 
 
-def run_id(case: Case, width: float, seed: int, sensing: str = "points") -> str:
+def check_method(method: str) -> None:
+    """ValueError naming the choices unless ``method`` is one of ``METHODS``."""
+    if method not in METHODS:
+        raise ValueError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
+
+
+def run_id(case: Case, width: float, seed: int, sensing: str = "points",
+           method: str = "paper") -> str:
     """Stable identifier of one sweep run (the resume key).
 
-    Points mode keeps the short form ``fig7/deact/w0.300/s0``; circles mode inserts the mode:
-    ``fig7/deact/circles/w0.300/s0``.
+    Points mode with the paper's method keeps the short form ``fig7/deact/w0.300/s0``;
+    circles mode inserts the mode (``fig7/deact/circles/w0.300/s0``), the extended method
+    inserts ``extended`` before it (``fig7/deact/extended/circles/w0.300/s0``).
     """
     mode = "" if sensing == "points" else f"/{sensing}"
-    return f"{case.study}/{case.name}{mode}/w{width:.3f}/s{seed}"
+    meth = "" if method == "paper" else f"/{method}"
+    return f"{case.study}/{case.name}{meth}{mode}/w{width:.3f}/s{seed}"
 
 
 def case_by_name(study: str, name: str) -> Case:
@@ -89,13 +102,17 @@ def case_by_name(study: str, name: str) -> Case:
 
 
 def case_world(case: Case, width: float, seed: int, count: int = 10,
-               max_steps: int | None = None, sensing: str = "points") -> dict[str, Any]:
+               max_steps: int | None = None, sensing: str = "points",
+               method: str = "paper") -> dict[str, Any]:
     """The world mapping of one run (Fig. 6 environment, simulation preset)."""
     from lf_sim.model.envgen import Fig6Spec, fig6_world
     check_sensing(sensing)
+    check_method(method)
     spec = Fig6Spec(eta=width / 2.0, phis=case.phis, ells=case.ells, ell_0=case.ell_0)
     world = fig6_world(spec, count=count, seed=seed, max_steps=max_steps)
     world["sensing"]["circles"] = sensing == "circles"
+    if method != "paper":
+        world["method"] = method
     return world
 
 

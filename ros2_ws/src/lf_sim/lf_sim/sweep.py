@@ -18,19 +18,21 @@ from typing import Any, Sequence
 import numpy as np
 
 from lf_sim.studies import (CSV_FIELDS, EXAMPLES, FIG_WIDTHS, STUDIES, Case, case_world,
-                            check_sensing, example_world, run_id)
+                            check_method, check_sensing, example_world, run_id)
 
-def _sweep_task(task: tuple[Case, float, int, int | None, int | None, int, str]
-                ) -> dict[str, Any]:
+#: A sweep task: case, width, seed, max_steps, stuck window, robots, sensing, method.
+Task = tuple[Case, float, int, "int | None", "int | None", int, str, str]
+
+def _sweep_task(task: Task) -> dict[str, Any]:
     """Worker: build the world, simulate without recording, return the CSV row."""
     from lf_sim.model.batch import simulate
     from lf_sim.model.stuck import StuckRule
     from lf_sim.model.world import world_from_mapping
-    case, width, seed, max_steps, window, count, sensing = task
+    case, width, seed, max_steps, window, count, sensing, method = task
     t0 = time.perf_counter()
-    rid = run_id(case, width, seed, sensing)
+    rid = run_id(case, width, seed, sensing, method)
     world = world_from_mapping(case_world(case, width, seed, count=count, max_steps=max_steps,
-                                          sensing=sensing), source=rid)
+                                          sensing=sensing, method=method), source=rid)
     rule = StuckRule.for_params(world.params)
     if window is not None:
         rule = StuckRule(window=window, eps=rule.eps)
@@ -48,6 +50,7 @@ def _sweep_task(task: tuple[Case, float, int, int | None, int | None, int, str]
         "v_d_c": v["d_c"], "v_d_o": v["d_o"], "v_d_n": v["d_n"], "v_los": v["los"],
         "wall_s": f"{time.perf_counter() - t0:.2f}", "sensing": sensing,
         "stop": m["stop"], "checks": "along_step" if m.get("along_step") else "",
+        "method": method,
     }
 
 
@@ -61,8 +64,9 @@ def read_rows(csv_path: Path) -> list[dict[str, str]]:
         csv_path.write_text(text)
     rows = list(csv.DictReader(text.splitlines()))
     rows = [r for r in rows if r.get("wall_s") not in (None, "")]
-    for r in rows:  # CSVs written before the sensing column hold points-mode runs
+    for r in rows:  # CSVs written before the sensing / method columns: points, paper
         r["sensing"] = r.get("sensing") or "points"
+        r["method"] = r.get("method") or "paper"
     return rows
 
 
@@ -94,28 +98,31 @@ def _upgrade_header(csv_path: Path) -> None:
 def sweep(study: str, out: Path, *, seeds: int = 30, jobs: int = 2,
           widths: Sequence[float] = FIG_WIDTHS, cases: Sequence[str] | None = None,
           max_steps: int | None = None, window: int | None = None, count: int = 10,
-          sensing: str = "points", progress: bool = True) -> Path:
+          sensing: str = "points", methods: Sequence[str] = ("paper",),
+          progress: bool = True) -> Path:
     """Run one study into ``out/<study>.csv``, skipping runs already there (resume).
 
     Each finished run is appended as one CSV line and flushed; on Ctrl-C the workers are
     stopped and the file holds exactly the finished runs. Both sensing modes can share a CSV
-    (the ``sensing`` column tells them apart).
+    (the ``sensing`` column tells them apart), and so can both methods (``method``).
     """
     import multiprocessing as mp
 
     from tqdm import tqdm
 
     check_sensing(sensing)
+    for method in methods:
+        check_method(method)
     out.mkdir(parents=True, exist_ok=True)
     csv_path = out / f"{study}.csv"
     _upgrade_header(csv_path)
     done = {r["run_id"] for r in read_rows(csv_path)}
     selected = [c for c in STUDIES[study] if cases is None or c.name in cases]
-    tasks = [(c, float(w), s, max_steps, window, count, sensing) for c in selected
-             for w in widths for s in range(seeds)
-             if run_id(c, float(w), s, sensing) not in done]
+    tasks = [(c, float(w), s, max_steps, window, count, sensing, m) for m in methods
+             for c in selected for w in widths for s in range(seeds)
+             if run_id(c, float(w), s, sensing, m) not in done]
     new_file = not csv_path.exists() or csv_path.stat().st_size == 0
-    total = len(selected) * len(widths) * seeds
+    total = len(methods) * len(selected) * len(widths) * seeds
     with open(csv_path, "a", newline="") as f:
         writer = csv.DictWriter(f, fieldnames=CSV_FIELDS)
         if new_file:
@@ -158,13 +165,14 @@ def _interrupt(signum: int, frame: Any) -> None:
     raise KeyboardInterrupt
 
 
-def _warm_kernels(task: tuple[Case, float, int, int | None, int | None, int, str]) -> None:
+def _warm_kernels(task: Task) -> None:
     """Two steps of the first task's run in this process, so that forked workers inherit the
     loaded (or, on a cold cache, freshly compiled) kernels instead of each compiling them."""
     from lf_sim.model.batch import simulate
     from lf_sim.model.world import world_from_mapping
-    case, width, seed, _, _, count, sensing = task
-    simulate(world_from_mapping(case_world(case, width, seed, count=count, sensing=sensing)),
+    case, width, seed, _, _, count, sensing, method = task
+    simulate(world_from_mapping(case_world(case, width, seed, count=count, sensing=sensing,
+                                           method=method)),
              deactivation=case.deactivation, record=False, max_steps=2)
 
 
@@ -178,8 +186,10 @@ def _worker_init() -> None:
 
 
 def run(world_path: str, out: Path, *, seed: int | None = None, deactivation: bool = True,
-        max_steps: int | None = None, progress: bool = True) -> dict[str, Any]:
-    """Simulate one world; write ``trajectory.npz`` and ``metrics.json`` into ``out``."""
+        max_steps: int | None = None, method: str | None = None,
+        progress: bool = True) -> dict[str, Any]:
+    """Simulate one world; write ``trajectory.npz`` and ``metrics.json`` into ``out``.
+    ``method`` overrides the world's ``method`` key (paper | extended)."""
     from tqdm import tqdm
 
     from lf_sim.model.batch import simulate
@@ -188,6 +198,15 @@ def run(world_path: str, out: Path, *, seed: int | None = None, deactivation: bo
     world = load_world(world_path)
     if seed is not None:
         world = world.with_seed(seed)
+    if method is not None and method != world.method:
+        check_method(method)
+        from lf_sim.model.world import world_from_mapping
+        raw = {k: v for k, v in world.raw.items() if k != "extended_terms" or
+               method == "extended"}
+        raw["method"] = method
+        if world.generate is not None:
+            raw["robots"] = {"generate": dict(world.generate)}
+        world = world_from_mapping(raw, base_dir=world.base_dir, source=world.source)
     for w in world.warnings:
         print(f"warning: {w}", file=sys.stderr)
     budget = world.max_steps if max_steps is None else max_steps
@@ -215,7 +234,8 @@ def save_run(out: Path, world: Any, res: Any, deactivation: bool) -> None:
         finish=np.float64(world.finish_arc_length), n_rays=np.int64(world.n_rays),
         deactivation=np.bool_(deactivation), world=np.array(str(world.source)),
         params_json=np.array(json.dumps(dataclasses.asdict(world.params))))
-    (out / "metrics.json").write_text(json.dumps(res.metrics, indent=2) + "\n")
+    metrics = {**res.metrics, "method": world.method}
+    (out / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n")
 
 
 def run_examples(out: Path, *, names: Sequence[str] = EXAMPLES, sec6_world: Path | None = None,

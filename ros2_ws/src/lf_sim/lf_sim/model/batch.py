@@ -113,7 +113,8 @@ def _advance(world: World, x: NDArray[np.float64], yaws: NDArray[np.float64],
     """`group_inputs` on the world: u(k), G_sigma(k), x(k + 1) and the arc lengths of x(k)."""
     u, keep, x_next, arc = group_inputs(
         x, yaws, world.obstacles, world.params, leader=world.leader, path_world=world.path,
-        n_rays=world.n_rays, use_circles=world.circles_mode, deactivation=deactivation)
+        n_rays=world.n_rays, use_circles=world.circles_mode, deactivation=deactivation,
+        ext=world.ext)
     return u, keep & keep.T, x_next, arc
 
 

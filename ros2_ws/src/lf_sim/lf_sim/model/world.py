@@ -30,7 +30,7 @@ from lf_sim.model.obstacles import make_obstacles, path_length, sample_polygon_b
 
 TOP_LEVEL_KEYS = (
     "name", "params", "param_overrides", "robots", "leader", "path", "obstacles", "finish",
-    "max_steps", "sensing",
+    "max_steps", "sensing", "method", "extended_terms",
 )
 REQUIRED_KEYS = ("name", "params", "robots", "path", "finish", "max_steps")
 DEFAULT_SPACING = 0.05
@@ -92,6 +92,10 @@ class World:
         Appendix D mode: the controller sees the obstacle circles themselves.
     generate : dict or None
         ``{"count", "seed"}`` when the group was drawn at random.
+    method : str
+        ``paper`` (the default) or ``extended`` (docs/BEYOND.md).
+    ext : int
+        The core's flags of ``method`` and ``extended_terms`` (`lf_nav.core.extended`).
     warnings : tuple of str
         Non-fatal findings (Theorem 3 conditions not met).
     """
@@ -110,6 +114,8 @@ class World:
     n_rays: int = DEFAULT_N_RAYS
     circles_mode: bool = False
     generate: dict | None = None
+    method: str = "paper"
+    ext: int = 0
     warnings: tuple[str, ...] = ()
     source: str = "<mapping>"
     raw: dict = field(default_factory=dict, repr=False, compare=False)
@@ -412,6 +418,8 @@ def world_from_mapping(mapping: Any, *, base_dir: str | None = None,
                 else:
                     circles_mode = sen["circles"]
 
+    method, ext = _method(top, probs)
+
     robots: list[RobotPose] | None = None
     leader = None
     generate = None
@@ -476,8 +484,29 @@ def world_from_mapping(mapping: Any, *, base_dir: str | None = None,
         name=name, params=params, params_source=str(top["params"]), robots=tuple(robots),
         leader=leader, path=path, circles=circles, polygons=tuple(polygons), spacing=spacing,
         finish_arc_length=float(finish), max_steps=int(max_steps), n_rays=n_rays,
-        circles_mode=circles_mode, generate=generate, warnings=warnings, source=source,
+        circles_mode=circles_mode, generate=generate, method=method, ext=ext,
+        warnings=warnings, source=source,
         raw=dict(top), base_dir=base_dir)
+
+
+def _method(top: dict, probs: _Problems) -> tuple[str, int]:
+    """``method`` (paper | extended) and ``extended_terms`` -> (method, core flags)."""
+    from lf_nav.core.extended import METHODS, TERMS, method_flags
+    method = top.get("method", "paper")
+    terms = top.get("extended_terms")
+    if method not in METHODS:
+        probs.add("method", f"must be one of {', '.join(METHODS)}", method)
+        return "paper", 0
+    if terms is not None:
+        if not isinstance(terms, list) or not terms or \
+                any(not isinstance(t, str) or t not in TERMS for t in terms):
+            probs.add("extended_terms", f"must be a non-empty list of {', '.join(TERMS)}",
+                      terms)
+            return method, 0
+        if method != "extended":
+            probs.add("extended_terms", "needs method: extended", terms)
+            return method, 0
+    return method, method_flags(method, terms)
 
 
 def _obstacles(obs: dict, probs: _Problems):
