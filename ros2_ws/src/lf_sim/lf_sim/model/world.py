@@ -170,11 +170,15 @@ def load_world(path: str | os.PathLike) -> World:
     return world_from_mapping(mapping, base_dir=str(p.resolve().parent), source=str(p))
 
 
+def world_text(mapping: Mapping[str, Any]) -> str:
+    """A world mapping as the YAML text `dump_world` writes."""
+    return yaml.safe_dump(_plain(mapping), sort_keys=False, default_flow_style=None, width=99)
+
+
 def dump_world(mapping: Mapping[str, Any], path: str | os.PathLike) -> None:
     """Write a world mapping (as produced by ``lf_sim.model.envgen``) to a YAML file."""
     Path(path).parent.mkdir(parents=True, exist_ok=True)
-    with open(path, "w") as f:
-        yaml.safe_dump(_plain(mapping), f, sort_keys=False, default_flow_style=None, width=99)
+    Path(path).write_text(world_text(mapping))
 
 
 def _plain(x: Any) -> Any:
@@ -525,4 +529,5 @@ def _obstacles(obs: dict, probs: _Problems):
     return circles, polygons, spacing
 
 
-__all__ = ["World", "RobotPose", "WorldError", "load_world", "world_from_mapping", "dump_world"]
+__all__ = ["World", "RobotPose", "WorldError", "load_world", "world_from_mapping", "dump_world",
+           "world_text"]
