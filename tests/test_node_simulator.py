@@ -1,5 +1,6 @@
 """In-process tests of the simulator node with fake controllers (lockstep: deterministic)."""
 
+import dataclasses
 import json
 import math
 import time
@@ -19,7 +20,8 @@ from std_msgs.msg import Header, String  # noqa: E402
 
 from lf_nav import conversions as conv  # noqa: E402
 from lf_sim.kinematics import KobukiLimits, UnicycleState, step  # noqa: E402
-from lf_sim.model.world import dump_world  # noqa: E402
+from lf_sim.model.world import dump_world, load_world  # noqa: E402
+from lf_sim.model.world_description import describe_world  # noqa: E402
 from lf_nav.ros_toolkit import CLOCK_QOS, DATA_QOS, NodeConfigError  # noqa: E402
 from lf_sim.engine import catch_up_plan  # noqa: E402
 from lf_sim.nodes.simulator import Simulator  # noqa: E402
@@ -260,6 +262,43 @@ def test_invalid_parameters_refuse_to_start(ros_context, tmp_path, name, value, 
 def test_world_file_is_required(ros_context):
     with pytest.raises(NodeConfigError, match='world_file'):
         Simulator(context=ros_context)
+
+
+def test_world_description_is_the_world_of_the_file(ros_context, tmp_path):
+    world = make_world(tmp_path, [('robot_1', 0.0, 0.0, 0.0), ('robot_2', 0.6, 0.1, 1.0)],
+                       obstacles={'circles': [{'x': 1.0, 'y': 1.5, 'r': 0.3}]})
+    text = describe_world(load_world(world))
+    a = Simulator(context=ros_context, parameter_overrides=[Parameter('world_file', value=world)])
+    b = Simulator(context=ros_context, parameter_overrides=[
+        Parameter('world_description', value=text), Parameter('d_c', value=0.32)])
+    try:
+        assert a.names == b.names == ['robot_1', 'robot_2']
+        assert_allclose(b.engine.origin, a.engine.origin, atol=0)
+        assert_allclose(b.engine.world.circles, [[1.0, 1.5, 0.3]])
+        assert b.engine.params == dataclasses.replace(a.engine.params, d_c=0.32), \
+            'a parameter given beside the description wins over its inlined value'
+    finally:
+        a.destroy_node()
+        b.destroy_node()
+
+
+@pytest.mark.parametrize('description, match', [
+    ('name: [unclosed', r"(?s)parameter 'world_description': invalid world.*not valid YAML"),
+    ('name: x\nparams: p.yaml\n', r"(?s)parameter 'world_description'.*absolute path"),
+    ('name: x\nparams: simulation\n', r"(?s)parameter 'world_description'.*robots: is required"),
+])
+def test_a_bad_world_description_is_refused(ros_context, description, match):
+    with pytest.raises(NodeConfigError, match=match):
+        Simulator(context=ros_context, parameter_overrides=[
+            Parameter('world_description', value=description)])
+
+
+def test_world_description_and_world_file_together_are_refused(ros_context, tmp_path):
+    world = make_world(tmp_path, [('robot_1', 0.0, 0.0, 0.0)])
+    with pytest.raises(NodeConfigError, match="'world_description' and 'world_file' are both"):
+        Simulator(context=ros_context, parameter_overrides=[
+            Parameter('world_file', value=world),
+            Parameter('world_description', value=describe_world(load_world(world)))])
 
 
 def test_deterministic_in_lockstep(ros_context, executor, tmp_path):

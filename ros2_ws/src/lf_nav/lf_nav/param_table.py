@@ -18,8 +18,8 @@ from lf_nav.core.params import PARAMETER_TABLE, PRESETS, ParameterError, Params
 from lf_nav.drive import KOBUKI
 
 __all__ = ["NodeConfigError", "Spec", "REQUIRED", "config_class", "config_defaults", "core_specs",
-           "require", "markdown_table", "core_markdown_table", "LOCKSTEP", "WORLD_FILE",
-           "KOBUKI_SPECS", "update_docs", "doc_blocks"]
+           "require", "markdown_table", "core_markdown_table", "LOCKSTEP", "WORLD_DESCRIPTION",
+           "WORLD_FILE", "KOBUKI_SPECS", "update_docs", "doc_blocks"]
 
 
 class NodeConfigError(ParameterError):
@@ -125,9 +125,16 @@ def require(problems: Iterable[str]) -> None:
 #: The lockstep switch of the simulator, mocap, sensor and controllers (docs/ARCHITECTURE.md).
 LOCKSTEP = Spec("lockstep", "bool", False,
                 "the lockstep protocol of docs/ARCHITECTURE.md (deterministic runs)")
-#: The world file of the lf_sim nodes.
-WORLD_FILE = Spec("world_file", "string", REQUIRED,
-                  "world file (YAML, docs/WORLD_FILE.md) shared with the batch simulator")
+#: The run's world of the lf_sim nodes, as text (what the spawn script gives them).
+WORLD_DESCRIPTION = Spec("world_description", "string", "",
+                         "the run's world as YAML text, self-contained (docs/WORLD_FILE.md "
+                         "\"The resolved world\"; spawn_robots.sh writes it); set this or "
+                         "world_file")
+#: The world file of the lf_sim nodes: the fallback of `WORLD_DESCRIPTION` for nodes started
+#: by hand.
+WORLD_FILE = Spec("world_file", "string", "",
+                  "world file (YAML, docs/WORLD_FILE.md) shared with the batch simulator, read "
+                  "by the node itself; set this or world_description")
 #: The Kobuki limits (`lf_nav.drive.KOBUKI`): the simulated base and the controllers' plan.
 KOBUKI_SPECS = (
     Spec("v_max", "double", KOBUKI.v_max, "forward speed limit (Kobuki)", "m/s", 1e-6,

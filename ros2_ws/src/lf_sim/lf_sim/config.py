@@ -1,8 +1,8 @@
-"""Parameter tables of the lf_sim nodes (simulator, mocap, sensor), their configs and checks.
+"""Parameter tables of the lf_sim nodes (simulator, mocap, sensor, recorder), configs, checks.
 
 Pure (no rclpy). Each node declares its table with `lf_nav.ros_toolkit.declare_all` and the
-control law's parameters with `declare_core` (defaults: the world's); docs/ROS_STACK.md shows
-the tables (generated, ``python -m lf_sim.param_docs``).
+control law's parameters with `declare_core` (defaults: the world's; the spawn script gives
+every value); docs/ROS_STACK.md shows the tables (generated, ``python -m lf_sim.param_docs``).
 """
 
 from __future__ import annotations
@@ -10,16 +10,18 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from lf_nav.param_table import (KOBUKI_SPECS, LOCKSTEP, WORLD_FILE, NodeConfigError, Spec,
-                                config_class)
+from lf_nav.param_table import (KOBUKI_SPECS, LOCKSTEP, WORLD_DESCRIPTION, WORLD_FILE,
+                                NodeConfigError, Spec, config_class)
 from lf_sim.kinematics import KOBUKI_DIAMETER
 
 __all__ = ["NS", "SIMULATOR_PARAMETERS", "SimulatorConfig", "MOCAP_PARAMETERS", "MocapConfig",
-           "SENSOR_PARAMETERS", "SensorConfig", "Timing", "timing", "validate_mocap"]
+           "SENSOR_PARAMETERS", "SensorConfig", "RECORDER_PARAMETERS", "Timing", "timing",
+           "validate_mocap"]
 
 NS = 1_000_000_000
 
 SIMULATOR_PARAMETERS = (
+    WORLD_DESCRIPTION,
     WORLD_FILE,
     Spec("physics_rate", "double", 50.0, "physics tick rate; T must be a whole number of ticks",
          "Hz", 1.0, 10000.0),
@@ -82,6 +84,7 @@ SimulatorConfig = config_class("SimulatorConfig", SIMULATOR_PARAMETERS,
                                "The simulator node's parameters (`SIMULATOR_PARAMETERS`).")
 
 MOCAP_PARAMETERS = (
+    WORLD_DESCRIPTION,
     WORLD_FILE,
     Spec("rate", "double", 20.0, "publication rate: stamps that are multiples of 1 / rate",
          "Hz", 1e-3, 10000.0),
@@ -99,6 +102,7 @@ MocapConfig = config_class("MocapConfig", MOCAP_PARAMETERS,
                            "The mocap node's parameters (`MOCAP_PARAMETERS`).")
 
 SENSOR_PARAMETERS = (
+    WORLD_DESCRIPTION,
     WORLD_FILE,
     Spec("n_rays", "integer", 360, "rays of the emulated range sensor over 360 deg, (9)-(10)",
          "", 1, 1_000_000, doc_default="world `sensing.n_rays`"),
@@ -112,6 +116,12 @@ SENSOR_PARAMETERS = (
 )
 SensorConfig = config_class("SensorConfig", SENSOR_PARAMETERS,
                             "The sensor node's parameters (`SENSOR_PARAMETERS`).")
+
+
+#: The recorder's ROS parameters beside its command line (`lf_sim.nodes.world_param`
+#: declares them): the run's world, which it stores in the bag with the control law's
+#: parameters (docs/BAGS.md); neither set: no world stored.
+RECORDER_PARAMETERS = (WORLD_DESCRIPTION, WORLD_FILE)
 
 
 def validate_mocap(cfg: "MocapConfig") -> list[str]:
