@@ -13,6 +13,7 @@ import time
 
 import numpy as np
 import pytest
+import yaml
 
 rclpy = pytest.importorskip('rclpy')
 
@@ -118,6 +119,7 @@ def test_spawn_short_corridor_lockstep(repo_root, ros_domain, ros_context, execu
 def test_launch_tools_mocap_rate_and_params(repo_root, tmp_path):
     from lf_sim.launch_tools import (leader_arguments, mocap_rate_for, node_parameters,
                                      resolve_world)
+    from lf_sim.model.world_description import describe_world
     assert mocap_rate_for(50.0, 0.1) == pytest.approx(10.0)
     assert mocap_rate_for(50.0, 0.5) == pytest.approx(10.0)
     assert mocap_rate_for(100.0, 0.1) == pytest.approx(20.0)
@@ -127,11 +129,18 @@ def test_launch_tools_mocap_rate_and_params(repo_root, tmp_path):
     with pytest.raises(ValueError, match='3 robots, 5 requested'):
         resolve_world(world_file, 5, str(tmp_path))
     path, world = resolve_world(world_file, 3, str(tmp_path))
-    mapping = node_parameters(path, world, lockstep=True, physics_rate=50.0,
+    assert path == world_file and not (tmp_path / 'world.yaml').exists()
+    mapping = node_parameters(world, lockstep=True, physics_rate=50.0,
                               real_time_factor=1.0, mocap_rate=None, run_dir=str(tmp_path))
     assert 'use_sim_time' not in mapping['simulator']['ros__parameters']
     ctl = mapping['/**/controller']['ros__parameters']
     assert ctl['use_sim_time'] and ctl['lockstep'] and ctl['d_s'] == world.params.d_s
+    # The world once, resolved, as text; no node of the run reads a world file.
+    text = describe_world(world)
+    for node in ('simulator', 'mocap', 'sensor', 'recorder'):
+        section = mapping[node]['ros__parameters']
+        assert section['world_description'] == text and 'world_file' not in section, node
+    assert 'world_description' not in ctl
     flat = ','.join(repr(float(v)) for v in world.path.reshape(-1))
     assert leader_arguments(world) == ['-p', 'role:=leader', '-p', f'path:=[{flat}]']
 
@@ -147,6 +156,8 @@ def test_launch_tools_generated_world(tmp_path):
     path, world = resolve_world(str(src), 6, str(tmp_path / 'run'))
     assert path.endswith('run/world.yaml') and len(world.robots) == 6
     assert world.generate is None and world.names[world.leader] == 'robot_6'
+    written = yaml.safe_load((tmp_path / 'run' / 'world.yaml').read_text())
+    assert len(written['robots']) == 6 and written['param_overrides']['T'] == world.params.T
 
 
 def test_spawn_ctrl_c_stops_everything(repo_root, ros_domain, tmp_path):

@@ -2,7 +2,8 @@
 
 Pure (PyYAML, no rclpy). The one reader and writer of these files for the world files'
 ``params: FILE`` (`lf_sim.model.world`), the run folder's ``params.yaml`` that
-`lf_sim.launch_tools` writes, and the bag analysis that finds a run's world in it.
+`lf_sim.launch_tools` writes, the parameters a bag stores (`lf_sim.bag.run_record`) and the
+analysis of older bags, which finds a run's world in ``params.yaml``.
 """
 
 from __future__ import annotations
@@ -16,8 +17,8 @@ import yaml
 
 from lf_nav.core.params import Params, params_from_mapping
 
-__all__ = ["ParamsFileError", "read_params_file", "write_params_file", "core_params_of",
-           "node_parameter"]
+__all__ = ["ParamsFileError", "read_params_file", "params_file_text", "write_params_file",
+           "core_params_of", "node_parameter"]
 
 
 class ParamsFileError(ValueError):
@@ -52,11 +53,28 @@ def read_params_file(path: str | os.PathLike) -> dict[str, dict[str, Any]]:
     return out
 
 
-def write_params_file(mapping: Mapping[str, Mapping[str, Any]], path: str | os.PathLike) -> None:
-    """Write node name -> parameters as a ROS 2 parameters file."""
+class _Dumper(yaml.SafeDumper):
+    """Texts of several lines as literal blocks (``|``); their section then in block style."""
+
+
+def _text(dumper: yaml.SafeDumper, value: str) -> yaml.ScalarNode:
+    return dumper.represent_scalar("tag:yaml.org,2002:str", value,
+                                   style="|" if "\n" in value else None)
+
+
+_Dumper.add_representer(str, _text)
+
+
+def params_file_text(mapping: Mapping[str, Mapping[str, Any]]) -> str:
+    """Node name -> parameters as the text of a ROS 2 parameters file (a section in flow
+    style, one with a text of several lines, such as ``world_description``, in block style)."""
     doc = {node: {"ros__parameters": dict(values)} for node, values in mapping.items()}
-    with open(path, "w") as f:
-        yaml.safe_dump(doc, f, sort_keys=False, default_flow_style=None, width=99)
+    return yaml.dump(doc, Dumper=_Dumper, sort_keys=False, default_flow_style=None, width=99)
+
+
+def write_params_file(mapping: Mapping[str, Mapping[str, Any]], path: str | os.PathLike) -> None:
+    """Write node name -> parameters as a ROS 2 parameters file (`params_file_text`)."""
+    Path(path).write_text(params_file_text(mapping), encoding="utf-8")
 
 
 def core_params_of(sections: Mapping[str, Mapping[str, Any]]) -> Params:

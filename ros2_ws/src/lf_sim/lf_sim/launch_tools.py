@@ -1,13 +1,16 @@
 """Pure helpers of scripts/spawn_robots.sh: resolve the world, write the run's ROS params file.
 
-No rclpy. ``python -m lf_sim.launch_tools prepare ...`` is what the script calls: it loads the
-world (writing a generated group to the run folder as an explicit world), checks the robot count,
-writes ``params.yaml`` for every node and prints one ``name role`` line per robot.
+No rclpy. ``python -m lf_sim.launch_tools prepare ...`` is what the script calls: it reads the
+world file (the only reader of it in a run; a generated group is written to the run folder as
+an explicit world), checks the robot count, writes ``params.yaml`` for every node and prints one
+``name role`` line per robot.
 
-The params file has one section per node (``simulator``, ``mocap``, ``sensor``, the recorder and
-``/**/controller``); the paper's parameters (the world's, ``lf_nav.core.params``) go to the
-sensor, the simulator and every controller, so all of them use the same numbers. The leader gets
-``role:=leader`` and its path as a flat ``[x0, y0, x1, y1, ...]`` array on its command line.
+The params file has one section per node (``simulator``, ``mocap``, ``sensor``, ``recorder`` and
+``/**/controller``). The world goes to the lf_sim nodes and the recorder as the text
+``world_description`` (`lf_sim.model.world_description`), and the paper's parameters (the
+world's, ``lf_nav.core.params``) as numbers to the simulator, the sensor, the recorder and every
+controller, so all of them use the same values. The leader gets ``role:=leader`` and its path as
+a flat ``[x0, y0, x1, y1, ...]`` array on its command line.
 """
 
 from __future__ import annotations
@@ -36,37 +39,32 @@ def resolve_world(world_file: str, count: int | None, run_dir: str) -> tuple[str
     count : int or None
         Number of robots requested; must equal the world's (or replaces ``generate.count``).
     run_dir : str
-        The run folder (gets ``world.yaml`` when the group is generated).
+        The run folder (gets ``world.yaml``, the resolved world, when the group is generated).
 
     Returns
     -------
     (path, World)
-        The world file the nodes should read, and the loaded world.
+        The world file of the run (``world_file`` or the one written), and the loaded world.
 
     Raises
     ------
     ValueError
         When ``count`` does not match a world with listed robots.
     """
-    from lf_sim.model.world import dump_world, load_world, world_from_mapping
+    from lf_sim.model.world import load_world, world_from_mapping
+    from lf_sim.model.world_description import describe_world
     world = load_world(world_file)
     if world.generate is None:
         if count is not None and count != len(world.robots):
             raise ValueError(f"{world_file} lists {len(world.robots)} robots, {count} requested "
                              "(use a world with robots: {generate: {count, seed}} for any N)")
         return str(Path(world_file).resolve()), world
-    raw = dict(world.raw)
     if count is not None and count != world.generate["count"]:
-        raw["robots"] = {"generate": {**world.generate, "count": int(count)}}
+        raw = {**world.raw, "robots": {"generate": {**world.generate, "count": int(count)}}}
         world = world_from_mapping(raw, base_dir=world.base_dir, source=world.source)
-    raw["robots"] = [{"name": r.name, "x": r.x, "y": r.y, "yaw": r.yaw} for r in world.robots]
-    raw["leader"] = world.names[world.leader]
-    src = raw.get("params")
-    if isinstance(src, str) and not os.path.isabs(src) and world.base_dir and \
-            (Path(world.base_dir) / src).is_file():
-        raw["params"] = str(Path(world.base_dir) / src)
     out = Path(run_dir) / "world.yaml"
-    dump_world(raw, out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(describe_world(world))
     return str(out.resolve()), load_world(out)
 
 
@@ -123,22 +121,27 @@ def _core_values(params: Any) -> dict[str, float]:
     return {f.name: float(getattr(params, f.name)) for f in dataclasses.fields(params)}
 
 
-def node_parameters(world_path: str, world: Any, *, lockstep: bool, physics_rate: float,
+def node_parameters(world: Any, *, lockstep: bool, physics_rate: float,
                     real_time_factor: float, mocap_rate: float | None, run_dir: str,
-                    max_duration: float = 0.0, bag_dir: str = "",
-                    exchange_rate: float | None = None) -> dict[str, dict]:
+                    max_duration: float = 0.0, exchange_rate: float | None = None
+                    ) -> dict[str, dict]:
     """Return the params-file mapping {node: {"ros__parameters": {...}}} for one run.
 
-    ``exchange_rate`` None picks `exchange_rate_for`; the simulator's ground truth and /clock
-    go out at the mocap rate (`ground_truth_rate_for`), and each controller is told the exchange
-    period and the physics tick (its lockstep braking plan, ``lf_nav.drive.lockstep_lag``).
+    The simulator, mocap, sensor and recorder get the world as ``world_description``
+    (`lf_sim.model.world_description`); the simulator, sensor, recorder and every controller
+    get every parameter of the control law as a number. ``exchange_rate`` None picks
+    `exchange_rate_for`; the simulator's ground truth and /clock go out at the mocap rate
+    (`ground_truth_rate_for`), and each controller is told the exchange period and the physics
+    tick (its lockstep braking plan, ``lf_nav.drive.lockstep_lag``).
     """
     from lf_nav.core.params import PRESETS
+    from lf_sim.model.world_description import describe_world
     core = _core_values(world.params)
+    described = {"world_description": describe_world(world)}
     rate = mocap_rate or mocap_rate_for(physics_rate, world.params.T)
     exchange = exchange_rate or exchange_rate_for(physics_rate, world.params.T,
                                                   lockstep=lockstep)
-    sim = {"world_file": world_path, "physics_rate": float(physics_rate),
+    sim = {**described, "physics_rate": float(physics_rate),
            "exchange_rate": float(exchange),
            "ground_truth_rate": ground_truth_rate_for(exchange, rate),
            # /clock with the ground truth: no lf node reads ROS time (they use the stamps).
@@ -147,20 +150,20 @@ def node_parameters(world_path: str, world: Any, *, lockstep: bool, physics_rate
            "max_duration": float(max_duration),
            "status_file": str(Path(run_dir) / "status.json"),
            "trajectory_file": str(Path(run_dir) / "ground_truth.csv"), **core}
-    mocap = {"use_sim_time": True, "world_file": world_path, "rate": float(rate),
+    mocap = {"use_sim_time": True, **described, "rate": float(rate),
              "lockstep": bool(lockstep)}
-    sensor = {"use_sim_time": True, "world_file": world_path, "lockstep": bool(lockstep),
+    sensor = {"use_sim_time": True, **described, "lockstep": bool(lockstep),
               "n_rays": int(world.n_rays), "circles": bool(world.circles_mode), **core}
     controller = {"use_sim_time": True, "lockstep": bool(lockstep), "role": "follower",
                   "physics_tick": 1.0 / float(physics_rate), "odom_interval": 1.0 / exchange,
                   "use_circles": bool(world.circles_mode), **core}
     if world.params_source in PRESETS:
         controller["preset"] = world.params_source
-    out = {"simulator": {"ros__parameters": sim}, "mocap": {"ros__parameters": mocap},
-           "sensor": {"ros__parameters": sensor},
-           "/**/controller": {"ros__parameters": controller},
-           "recorder": {"ros__parameters": {"use_sim_time": True}}}
-    return out
+    recorder = {"use_sim_time": True, **described, **core}
+    return {"simulator": {"ros__parameters": sim}, "mocap": {"ros__parameters": mocap},
+            "sensor": {"ros__parameters": sensor},
+            "/**/controller": {"ros__parameters": controller},
+            "recorder": {"ros__parameters": recorder}}
 
 
 def leader_arguments(world: Any) -> list[str]:
@@ -199,8 +202,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     from lf_sim.model.world import WorldError
     os.makedirs(args.out, exist_ok=True)
     try:
-        path, world = resolve_world(args.world, args.n, args.out)
-        mapping = node_parameters(path, world, lockstep=args.lockstep,
+        _, world = resolve_world(args.world, args.n, args.out)
+        mapping = node_parameters(world, lockstep=args.lockstep,
                                   physics_rate=args.physics_rate, real_time_factor=args.rtf,
                                   mocap_rate=args.mocap_rate, run_dir=args.out,
                                   max_duration=args.duration,
