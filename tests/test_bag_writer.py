@@ -107,3 +107,29 @@ def test_recover_keeps_every_complete_chunk_of_a_torn_file(tmp_path, cut):
     # a prefix of what was written, nothing invented, nothing reordered
     assert got == [1_000_000_000 + k * 1000 for k in range(len(got))]
     assert read_metadata(torn)["message_count"] == len(got)
+
+
+def test_metadata_records_are_stored_and_survive_recovery(tmp_path):
+    from lf_sim.bag.run_record import custom_data, read_run_record
+    record = {"world_description": "name: w\nmax_steps: 3\n", "parameters": "/**: {}\n"}
+    w = _bag(tmp_path / "b", 0, chunk_size=4096)
+    w.add_metadata("lf_sim", record)
+    with pytest.raises(ValueError, match="rosbag2"):
+        w.add_metadata("rosbag2", {})
+    for k in range(300):
+        w.write("/a", b"\x00\x01\x00\x00" + bytes(14), 1_000_000_000 + k)
+    w.flush()
+    torn = tmp_path / "torn"
+    shutil.copytree(tmp_path / "b", torn)  # as a SIGKILL after the flush would leave it
+    w.close()
+    with BagReader(tmp_path / "b") as r:
+        records = r.metadata_records()
+    assert records["lf_sim"] == record and "serialized_metadata" in records["rosbag2"]
+    assert read_run_record(tmp_path / "b") == record
+    (torn / "b_0.mcap").rename(torn / "torn_0.mcap")
+    recover(torn)
+    with BagReader(torn) as r:
+        assert r.metadata_records()["lf_sim"] == record
+    custom = read_metadata(torn)["custom_data"]
+    assert custom == {"recovered_from": "torn_0.mcap.torn", **custom_data(record)}
+    assert custom["lf_sim.world_description"] == record["world_description"]

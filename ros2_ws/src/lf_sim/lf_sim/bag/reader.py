@@ -1,7 +1,8 @@
 """Read rosbag2 MCAP bags from the files alone (no ROS install needed to read or decode).
 
 * :class:`BagReader`: topics, types, counts, offered QoS and embedded definitions from the MCAP
-  summary; raw messages in log-time order; decoded messages through mcap_ros2.
+  summary; metadata records; raw messages in log-time order; decoded messages through
+  mcap_ros2.
 * :func:`typestore_from_bag`: a rosbags type store built only from the definitions embedded in
   the bag (so lf_msgs decode without lf_msgs installed).
 """
@@ -149,6 +150,11 @@ class BagReader:
         stats = self._summary.statistics
         self.start_ns = int(stats.message_start_time) if stats else 0
         self.end_ns = int(stats.message_end_time) if stats else 0
+
+    def metadata_records(self) -> dict[str, dict[str, str]]:
+        """The MCAP metadata records by name (``rosbag2``, ``lf_sim``, ...); the last of a
+        name wins."""
+        return {m.name: dict(m.metadata) for m in self._reader.iter_metadata()}
 
     @property
     def message_count(self) -> int:

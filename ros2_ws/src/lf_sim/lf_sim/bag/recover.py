@@ -7,7 +7,8 @@ Usage::
 The MCAP file of a killed recorder has every flushed chunk but no summary or footer, and its
 ``metadata.yaml`` holds the counts of the last periodic rewrite. This reads the file linearly up
 to its last complete (CRC-valid) chunk, writes a complete MCAP with those messages (the torn file
-is kept as ``<name>.mcap.torn``) and rebuilds ``metadata.yaml`` from it.
+is kept as ``<name>.mcap.torn``) and rebuilds ``metadata.yaml`` from it; metadata records such
+as the run's world (``lf_sim``) are kept.
 """
 
 from __future__ import annotations
@@ -19,19 +20,23 @@ from pathlib import Path
 from typing import Any
 
 import yaml
-from mcap.records import Channel, Message, Schema
+from mcap.records import Channel, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader
 from mcap.writer import CompressionType, Writer as McapWriter
 
 from lf_sim.bag.reader import BagError, qos_list_from_yaml, mcap_path
+from lf_sim.bag.run_record import RECORD, custom_data
 from lf_sim.bag.writer import LIBRARY, PROFILE, TopicSpec, build_metadata, write_metadata_yaml
 
 
-def _scan(path: Path) -> tuple[dict[int, Schema], dict[int, Channel], list[Message], str]:
-    """Schemas, channels and messages of every complete record; and why the scan stopped."""
+def _scan(path: Path) -> tuple[dict[int, Schema], dict[int, Channel], list[Message],
+                              list[Metadata], str]:
+    """Schemas, channels, messages and metadata records (but ``rosbag2``, which is rebuilt) of
+    every complete record; and why the scan stopped."""
     schemas: dict[int, Schema] = {}
     channels: dict[int, Channel] = {}
     messages: list[Message] = []
+    metadata: list[Metadata] = []
     reason = "end of file"
     with open(path, "rb") as f:
         try:
@@ -42,9 +47,11 @@ def _scan(path: Path) -> tuple[dict[int, Schema], dict[int, Channel], list[Messa
                     channels[rec.id] = rec
                 elif isinstance(rec, Message):
                     messages.append(rec)
+                elif isinstance(rec, Metadata) and rec.name != "rosbag2":
+                    metadata.append(rec)
         except Exception as e:  # noqa: BLE001 - a torn tail raises EndOfFile, CRC or length errors
             reason = f"{type(e).__name__} {e}".strip()
-    return schemas, channels, messages, reason
+    return schemas, channels, messages, metadata, reason
 
 
 def recover(bag_dir: str | os.PathLike) -> dict[str, Any]:
@@ -57,7 +64,7 @@ def recover(bag_dir: str | os.PathLike) -> dict[str, Any]:
     """
     bag_dir = Path(bag_dir)
     path = mcap_path(bag_dir)
-    schemas, channels, messages, reason = _scan(path)
+    schemas, channels, messages, metadata, reason = _scan(path)
     if not channels:
         raise BagError(f"{path}: no complete chunk with channel records ({reason})")
     torn = path.with_name(path.name + ".torn")
@@ -88,8 +95,12 @@ def recover(bag_dir: str | os.PathLike) -> dict[str, Any]:
                   for cid, c in sorted(channels.items())]
         start = messages[0].log_time if messages else 1
         end = messages[-1].log_time if messages else 0
+        records = {m.name: dict(m.metadata) for m in metadata}
+        for name, data in records.items():
+            w.add_metadata(name, data)
         info = build_metadata(topics, path.name, start, end,
-                              custom_data={"recovered_from": torn.name})
+                              custom_data={"recovered_from": torn.name,
+                                           **custom_data(records.get(RECORD, {}))})
         w.add_metadata("rosbag2", {"serialized_metadata": yaml.safe_dump(
             info, sort_keys=False).strip()})
         w.finish()

@@ -9,7 +9,8 @@ mcap_ros2 decoding:
   ``====...\\nMSG: pkg/Type`` blocks; one channel per topic, message encoding ``cdr``, channel
   metadata ``offered_qos_profiles`` (YAML string) and ``topic_type_hash`` (RIHS01); messages
   with ``log_time`` = receive time and ``publish_time`` = source time [ns]; a metadata record
-  ``rosbag2`` holding ``serialized_metadata``; chunked (default 1 MiB, zstd) with a summary.
+  ``rosbag2`` holding ``serialized_metadata`` (and any other the caller adds, `add_metadata`);
+  chunked (default 1 MiB, zstd) with a summary.
 * ``<bag>/metadata.yaml``: ``rosbag2_bagfile_information`` version 9, every field rosbag2 Jazzy
   decodes (``rosbag2_storage/yaml.hpp``), offered QoS profiles as a YAML list (v9 convention).
 
@@ -107,7 +108,14 @@ class TopicSpec:
     message_count: int = 0
 
 
-_DUMPER = getattr(yaml, "CSafeDumper", yaml.SafeDumper)
+class _Dumper(getattr(yaml, "CSafeDumper", yaml.SafeDumper)):  # type: ignore[misc]
+    """The fast dumper; texts of several lines (the run's world in ``custom_data``) as literal
+    blocks."""
+
+
+_Dumper.add_representer(str, lambda d, s: d.represent_scalar(
+    "tag:yaml.org,2002:str", s, style="|" if "\n" in s else None))
+_DUMPER = _Dumper
 
 
 def _dump_yaml(data: Any) -> str:
@@ -292,6 +300,16 @@ class BagWriter:
                       "topic_type_hash": topic.type_description_hash})
         topic = dataclasses.replace(topic, message_count=0)
         self.topics[topic.name] = topic
+
+    def add_metadata(self, name: str, data: Mapping[str, str]) -> None:
+        """Write an MCAP metadata record ``name`` (string -> string) now.
+
+        ``rosbag2`` is the record `close` writes (the bagfile information); other names are
+        the writer's caller's (``lf_sim``: the run's world, `lf_sim.bag.run_record`).
+        """
+        if name == "rosbag2":
+            raise ValueError("the metadata record 'rosbag2' is written by close()")
+        self._mcap.add_metadata(name, {str(k): str(v) for k, v in data.items()})
 
     def has_topic(self, name: str) -> bool:
         """Whether ``name`` was added."""
