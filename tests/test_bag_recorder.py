@@ -410,6 +410,25 @@ def test_sigkill_leaves_a_bag_the_recover_command_repairs(ros_domain, ros_contex
     assert xs == pytest.approx([0.5 * k for k in range(25)])
 
 
+def test_recorder_refuses_a_bad_world_before_creating_the_bag(ros_context, tmp_path):
+    from rclpy.parameter import Parameter
+    from lf_nav.param_table import NodeConfigError
+    with pytest.raises(NodeConfigError, match=r"(?s)parameter 'world_description'.*path: is "
+                                              r"required"):
+        Recorder(str(tmp_path / "bag"), context=ros_context, parameter_overrides=[
+            Parameter("world_description", value="name: x\nparams: simulation\n")])
+    assert not (tmp_path / "bag").exists()
+
+
+def test_recorder_without_a_world_stores_none(ros_context, tmp_path):
+    from lf_sim.bag.run_record import read_run_record
+    rec = Recorder(str(tmp_path / "bag"), context=ros_context)
+    rec.close()
+    rec.destroy_node()
+    assert read_run_record(tmp_path / "bag") == {}
+    assert read_metadata(tmp_path / "bag")["custom_data"] == {"recorded_by": "lf_sim recorder"}
+
+
 def test_recorder_help_explains_usage():
     res = subprocess.run(["ros2", "run", "lf_sim", "recorder", "--help"], capture_output=True,
                          text=True, timeout=60)

@@ -9,13 +9,14 @@ from lf_nav.config import CONTROLLER_PARAMETERS, ControllerConfig, validate
 from lf_nav.core.params import PARAMETER_TABLE, ParameterError
 from lf_nav.param_table import (REQUIRED, NodeConfigError, Spec, config_class, doc_blocks,
                                 markdown_table, update_docs)
-from lf_sim.config import (MOCAP_PARAMETERS, SENSOR_PARAMETERS, SIMULATOR_PARAMETERS,
-                           MocapConfig, SensorConfig, SimulatorConfig, validate_mocap)
+from lf_sim.config import (MOCAP_PARAMETERS, RECORDER_PARAMETERS, SENSOR_PARAMETERS,
+                           SIMULATOR_PARAMETERS, MocapConfig, SensorConfig, SimulatorConfig,
+                           validate_mocap)
 from lf_sim.param_docs import doc_tables
 
 ROOT = Path(__file__).resolve().parents[1]
 DOCS = {"core": "CONTROLLER.md", "controller": "CONTROLLER.md", "simulator": "ROS_STACK.md",
-        "mocap": "ROS_STACK.md", "sensor": "ROS_STACK.md"}
+        "mocap": "ROS_STACK.md", "sensor": "ROS_STACK.md", "recorder": "BAGS.md"}
 
 
 @pytest.mark.parametrize("key", sorted(DOCS))
@@ -173,8 +174,10 @@ def test_declare_core_checks_once(ros_context):
 
 def test_each_node_declares_its_table_and_the_core(ros_context, tmp_path):
     from lf_nav.nodes.controller import Controller
-    from lf_sim.model.world import dump_world
+    from lf_sim.model.world import dump_world, load_world
+    from lf_sim.model.world_description import describe_world
     from lf_sim.nodes.mocap import Mocap
+    from lf_sim.nodes.recorder import Recorder
     from lf_sim.nodes.sensor import Sensor
     from lf_sim.nodes.simulator import Simulator
     world = tmp_path / "w.yaml"
@@ -185,13 +188,16 @@ def test_each_node_declares_its_table_and_the_core(ros_context, tmp_path):
                 "max_steps": 10}, world)
     core = {s.name for s in PARAMETER_TABLE}
     own = {"use_sim_time", "start_type_description_service"}
+    text = describe_world(load_world(world))
     for cls, table, has_core in ((Simulator, SIMULATOR_PARAMETERS, True),
                                  (Mocap, MOCAP_PARAMETERS, False),
                                  (Sensor, SENSOR_PARAMETERS, True),
-                                 (Controller, CONTROLLER_PARAMETERS, True)):
+                                 (Controller, CONTROLLER_PARAMETERS, True),
+                                 (Recorder, RECORDER_PARAMETERS, True)):
         kwargs = {"namespace": "robot_1"} if cls is Controller else {}
-        node = cls(context=ros_context, parameter_overrides=[
-            Parameter("world_file", value=str(world))] if cls is not Controller else [],
+        args = (str(tmp_path / "bag"),) if cls is Recorder else ()
+        node = cls(*args, context=ros_context, parameter_overrides=[
+            Parameter("world_description", value=text)] if cls is not Controller else [],
             **kwargs)
         try:
             want = {s.name for s in table} | (core if has_core else set()) | own
@@ -206,16 +212,19 @@ def test_the_run_params_file_fits_the_tables(tmp_path):
     """Every value the spawn script writes for a node is a row of that node's table (or of the
     control law's), of the row's type: the run's one params file and the nodes cannot drift."""
     from lf_sim.launch_tools import leader_arguments, node_parameters, resolve_world
-    path, world = resolve_world(str(ROOT / "worlds" / "sec6_l_corridor.yaml"), None,
-                                str(tmp_path))
-    mapping = node_parameters(path, world, lockstep=True, physics_rate=50.0,
+    _, world = resolve_world(str(ROOT / "worlds" / "sec6_l_corridor.yaml"), None, str(tmp_path))
+    mapping = node_parameters(world, lockstep=True, physics_rate=50.0,
                               real_time_factor=1.0, mocap_rate=None, run_dir=str(tmp_path))
     core = {s.name for s in PARAMETER_TABLE}
     kinds = {"double": float, "integer": int, "bool": bool, "string": str}
     for node, table in (("simulator", SIMULATOR_PARAMETERS), ("mocap", MOCAP_PARAMETERS),
-                        ("sensor", SENSOR_PARAMETERS), ("/**/controller", CONTROLLER_PARAMETERS)):
+                        ("sensor", SENSOR_PARAMETERS), ("/**/controller", CONTROLLER_PARAMETERS),
+                        ("recorder", RECORDER_PARAMETERS)):
         rows = {s.name: s for s in table}
-        for name, value in mapping[node]["ros__parameters"].items():
+        values = mapping[node]["ros__parameters"]
+        if node != "mocap":
+            assert core <= set(values), f"{node}: every core parameter given, none defaulted"
+        for name, value in values.items():
             if name in core:
                 assert type(value) is float, (node, name)
             elif name != "use_sim_time":

@@ -1,8 +1,8 @@
 """The docs' parameter tables, generated from the nodes' tables.
 
-``python -m lf_sim.param_docs docs/ROS_STACK.md docs/CONTROLLER.md`` rewrites every block
-between ``<!-- params:KEY -->`` and ``<!-- /params -->``; ``tests/test_param_docs.py`` fails when
-a block and its table disagree.
+``python -m lf_sim.param_docs docs/ROS_STACK.md docs/CONTROLLER.md docs/BAGS.md`` rewrites
+every block between ``<!-- params:KEY -->`` and ``<!-- /params -->``;
+``tests/test_param_docs.py`` fails when a block and its table disagree.
 """
 
 from __future__ import annotations
@@ -13,7 +13,8 @@ from typing import Sequence
 
 from lf_nav.config import CONTROLLER_PARAMETERS
 from lf_nav.param_table import core_markdown_table, markdown_table, update_docs
-from lf_sim.config import MOCAP_PARAMETERS, SENSOR_PARAMETERS, SIMULATOR_PARAMETERS
+from lf_sim.config import (MOCAP_PARAMETERS, RECORDER_PARAMETERS, SENSOR_PARAMETERS,
+                           SIMULATOR_PARAMETERS)
 
 __all__ = ["doc_tables", "main"]
 
@@ -23,7 +24,8 @@ def doc_tables() -> dict[str, str]:
     return {"core": core_markdown_table(), "controller": markdown_table(CONTROLLER_PARAMETERS),
             "simulator": markdown_table(SIMULATOR_PARAMETERS),
             "mocap": markdown_table(MOCAP_PARAMETERS),
-            "sensor": markdown_table(SENSOR_PARAMETERS)}
+            "sensor": markdown_table(SENSOR_PARAMETERS),
+            "recorder": markdown_table(RECORDER_PARAMETERS)}
 
 
 def main(argv: Sequence[str] | None = None) -> int:

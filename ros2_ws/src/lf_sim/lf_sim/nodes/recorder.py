@@ -3,7 +3,9 @@
 ``ros2 run lf_sim recorder --out DIR [--topics T ...]``
 
 Thin node: discovery and QoS matching here, serialized bytes straight to
-:class:`lf_sim.bag.writer.BagWriter` (no deserialization). Topics that appear later are picked
+:class:`lf_sim.bag.writer.BagWriter` (no deserialization); the run's world and parameters
+(ROS parameters ``world_description`` / ``world_file``) go into the bag once, at the start
+(`lf_sim.bag.run_record`). Topics that appear later are picked
 up by a discovery timer. SIGINT and SIGTERM stop spinning, drain the queues and close the bag
 (MCAP summary + ``metadata.yaml``); after SIGKILL run ``python -m lf_sim.bag.recover DIR``.
 """
@@ -24,9 +26,13 @@ from rclpy.node import Node
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProfile,
                        ReliabilityPolicy)
 
+from lf_nav.param_table import NodeConfigError
+from lf_nav.ros_toolkit import declare_core, refuse
 from lf_sim.bag.msgdefs import MessageDefinitions, UnknownTypeError
+from lf_sim.bag.run_record import RECORD, custom_data, run_record
 from lf_sim.bag.writer import (DEFAULT_CHUNK_SIZE, QosProfileSpec, TopicSpec, BagWriter,
                                now_ns)
+from lf_sim.nodes.world_param import declare_world
 
 DEFAULT_DEPTH = 1000
 
@@ -104,17 +110,30 @@ class Recorder(Node):
         Graph polling period [s; wall time].
     flush_period : float
         Period [s] of MCAP flushes and ``metadata.yaml`` rewrites (bounds SIGKILL loss).
+    **node_kwargs
+        For `rclpy.node.Node` (e.g. ``parameter_overrides``).
+
+    With the ROS parameter ``world_description`` or ``world_file`` (`RECORDER_PARAMETERS`) it
+    declares the control law's parameters too (defaults: the world's) and stores both in the bag
+    (`lf_sim.bag.run_record`); a bad world or parameter raises `NodeConfigError`.
     """
 
     def __init__(self, out: str, topics: Sequence[str] = (), *, discovery_period: float = 0.5,
                  flush_period: float = 1.0, depth: int = DEFAULT_DEPTH,
                  chunk_size: int = DEFAULT_CHUNK_SIZE, compression: str = "zstd",
-                 context: Any = None) -> None:
-        super().__init__("recorder", context=context, start_parameter_services=False)
+                 context: Any = None, **node_kwargs: Any) -> None:
+        super().__init__("recorder", context=context, start_parameter_services=False,
+                         **node_kwargs)
         self.only = set(topics)
         self.depth = depth
+        world = declare_world(self, required=False)
+        self.run_record = {} if world is None else run_record(world,
+                                                              declare_core(self, world.params))
         self.writer = BagWriter(out, chunk_size=chunk_size, compression=compression,
-                                custom_data={"recorded_by": "lf_sim recorder"})
+                                custom_data={"recorded_by": "lf_sim recorder",
+                                             **custom_data(self.run_record)})
+        if self.run_record:
+            self.writer.add_metadata(RECORD, self.run_record)
         self.defs = MessageDefinitions()
         self._recording: dict[str, Any] = {}
         self._skipped: set[str] = set()
@@ -243,6 +262,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                         flush_period=args.flush_period, depth=args.depth,
                         chunk_size=args.chunk_size, compression=args.compression)
         spin_until_stopped(node, stop)
+    except NodeConfigError as e:
+        return refuse("recorder", e)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
