@@ -20,10 +20,12 @@ from __future__ import annotations
 
 import json
 import math
+import shutil
 import subprocess
 
 import numpy as np
 import pytest
+import yaml
 
 rclpy = pytest.importorskip("rclpy")
 
@@ -35,6 +37,7 @@ from std_msgs.msg import Header  # noqa: E402
 
 from lf_sim.bag.analysis import (AnalysisError, Track, analyze_bag, find_world,  # noqa: E402
                                  ground_truth_tracks, resample)
+from lf_sim.bag.reader import read_metadata  # noqa: E402
 from lf_sim.model.metrics import METRIC_KEYS  # noqa: E402
 from lf_sim.nodes.recorder import Recorder  # noqa: E402
 
@@ -88,16 +91,16 @@ def ground_truth_messages():
     return out
 
 
-@pytest.fixture
-def recorded_bag(ros_context, executor, tmp_path):
-    """The ground truth above, published over ROS and recorded by the Recorder."""
+def record(ros_context, executor, bag, parameters=()):
+    """The ground truth above, published over ROS and recorded by the Recorder (with the ROS
+    ``parameters``)."""
     node = rclpy.create_node("gt_source", context=ros_context)
     pubs = {f"/robot_{i}/ground_truth": node.create_publisher(Odometry,
                                                               f"/robot_{i}/ground_truth", 10)
             for i in (1, 2, 3)}
     clock = node.create_publisher(Clock, "/clock", 10)
-    bag = tmp_path / "run" / "bag"
-    rec = Recorder(str(bag), context=ros_context, discovery_period=0.1)
+    rec = Recorder(str(bag), context=ros_context, discovery_period=0.1,
+                   parameter_overrides=list(parameters))
     executor.add_node(rec)
     executor.add_node(node)
     assert spin_until(executor, lambda: all(p.get_subscription_count() for p in pubs.values())
@@ -113,8 +116,25 @@ def recorded_bag(ros_context, executor, tmp_path):
     rec.close()
     rec.destroy_node()
     node.destroy_node()
-    (tmp_path / "run" / "world.yaml").write_text(WORLD)  # where spawn_robots.sh puts it
     return bag
+
+
+@pytest.fixture
+def recorded_bag(ros_context, executor, tmp_path):
+    """An old-style bag: no world in it, the world beside it where spawn_robots.sh put it."""
+    bag = record(ros_context, executor, tmp_path / "run" / "bag")
+    (tmp_path / "run" / "world.yaml").write_text(WORLD)
+    return bag
+
+
+@pytest.fixture
+def bag_with_world(ros_context, executor, tmp_path):
+    """A bag whose recorder was given the world as spawn_robots.sh gives it (and d_l)."""
+    from rclpy.parameter import Parameter
+    from lf_sim.model.world_description import describe_world, world_from_description
+    text = describe_world(world_from_description(WORLD))
+    return record(ros_context, executor, tmp_path / "run" / "bag", [
+        Parameter("world_description", value=text), Parameter("d_l", value=0.06)])
 
 
 def test_resample_to_the_control_period():
@@ -137,7 +157,7 @@ def test_recorded_bag_gives_the_hand_computed_metrics(recorded_bag, tmp_path):
     assert sorted(tracks) == ["robot_1", "robot_2", "robot_3"]
     np.testing.assert_allclose(tracks["robot_2"].yaw, 0.3)
     out = tmp_path / "analysis"
-    metrics = analyze_bag(recorded_bag, out)  # world found at <bag>/../world.yaml
+    metrics = analyze_bag(recorded_bag, out)  # no world stored: at <bag>/../world.yaml
     assert list(metrics) == list(METRIC_KEYS)
     assert json.loads((out / "metrics.json").read_text()) == metrics
     assert metrics["steps"] == 3
@@ -151,6 +171,41 @@ def test_recorded_bag_gives_the_hand_computed_metrics(recorded_bag, tmp_path):
     assert info["t_start"] == pytest.approx(10.0) and info["t_end"] == pytest.approx(10.3)
     for png in ("trajectories.png", "time_series.png", "snapshots.png"):
         assert (out / png).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", png
+
+
+def test_a_bag_copied_alone_analyses_with_its_stored_world(bag_with_world, tmp_path):
+    from lf_sim.bag.run_record import read_run_record
+    alone = tmp_path / "elsewhere" / "copy"
+    shutil.copytree(bag_with_world, alone)
+    assert [p.name for p in alone.parent.iterdir()] == ["copy"]
+    with pytest.raises(AnalysisError, match="no world file"):
+        find_world(alone)                           # nothing beside it: today's lookup fails
+    out = tmp_path / "analysis"
+    metrics = analyze_bag(alone, out)
+    assert metrics["steps"] == 3 and metrics["outcome"] == "stuck"
+    assert metrics["min_robot_distance"] == pytest.approx(0.55)
+    assert metrics["min_obstacle_distance"] == pytest.approx(1.2)
+    assert metrics["min_los_clearance"] == pytest.approx(1.2)
+    assert metrics["violations"] == {"d_c": 0, "d_o": 0, "d_n": 1, "los": 0}
+    info = json.loads((out / "analysis.json").read_text())
+    assert info["world"] == f"{alone} (stored world)"
+    # the run's parameters, the recorder's own (d_l given beside the world), are stored
+    record = read_run_record(alone)
+    stored = yaml.safe_load(record["parameters"])["/**"]["ros__parameters"]
+    assert stored["d_l"] == 0.06 and stored["d_n"] == 1.0
+    assert yaml.safe_load(record["world_description"])["param_overrides"] == stored
+    meta = read_metadata(alone)["custom_data"]
+    assert meta["lf_sim.world_description"] == record["world_description"]
+    assert meta["lf_sim.parameters"] == record["parameters"]
+
+
+def test_world_overrides_the_stored_world(bag_with_world, tmp_path):
+    other = tmp_path / "other.yaml"
+    other.write_text(WORLD.replace("{x: 0.6, y: 1.5, r: 0.3}", "{x: 0.6, y: 1.0, r: 0.3}"))
+    out = tmp_path / "analysis"
+    metrics = analyze_bag(bag_with_world, out, world=other)
+    assert metrics["min_obstacle_distance"] == pytest.approx(0.7)   # --world's circle
+    assert json.loads((out / "analysis.json").read_text())["world"] == str(other)
 
 
 def test_time_series_by_hand(recorded_bag):

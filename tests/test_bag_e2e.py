@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import subprocess
 
 import numpy as np
@@ -107,6 +108,30 @@ def test_stack_bag_analyzes_into_the_metrics_and_figures(stack_run):
         assert (out / png).stat().st_size > 10_000, png
 
 
+def test_stack_bag_copied_alone_analyses_as_with_its_world_file(stack_run, repo_root_module,
+                                                                tmp_path):
+    """The bag holds the run's world: copied to an empty folder it needs no other file, and
+    gives the metrics of the world file it ran (the lookup of older bags)."""
+    alone = tmp_path / "empty" / "bag"
+    shutil.copytree(stack_run / "bag", alone)
+    res = subprocess.run(["ros2", "run", "lf_sim", "analyze", str(alone), "--out",
+                          str(tmp_path / "alone"), "--no-progress"], capture_output=True,
+                         text=True, timeout=300)
+    assert res.returncode == 0, res.stderr
+    world = os.path.join(repo_root_module, "worlds", "short_corridor.yaml")
+    res = subprocess.run(["ros2", "run", "lf_sim", "analyze", str(stack_run / "bag"), "--out",
+                          str(tmp_path / "file"), "--world", world, "--no-progress"],
+                         capture_output=True, text=True, timeout=300)
+    assert res.returncode == 0, res.stderr
+    assert (tmp_path / "alone" / "metrics.json").read_text() == \
+        (tmp_path / "file" / "metrics.json").read_text()
+    sim = yaml.safe_load((stack_run / "params.yaml").read_text())["simulator"]
+    from lf_sim.bag.run_record import read_run_record
+    assert read_run_record(alone)["world_description"] == \
+        sim["ros__parameters"]["world_description"]
+    assert "world_file" not in sim["ros__parameters"]
+
+
 def _metadata_counts(bag):
     try:
         info = read_metadata(bag)
@@ -145,7 +170,8 @@ def _replay_and_record(bag, topics, ros_context, executor, ros_domain, again):
 
 def test_stack_bag_replays_into_the_same_messages(stack_run, ros_context, executor, ros_domain,
                                                   tmp_path):
-    bag = stack_run / "bag"
+    bag = tmp_path / "empty" / "bag"        # copied alone: replay needs no other file either
+    shutil.copytree(stack_run / "bag", bag)
     with BagReader(bag) as r:
         topics = [t for t in r.topics if t not in ("/rosout", "/parameter_events")]
         original = {t: [m.data for m in r.messages([t])] for t in topics}

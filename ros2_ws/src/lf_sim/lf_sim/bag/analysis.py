@@ -21,9 +21,9 @@ Steps (each a plain function, testable without ROS):
 4. :func:`write_figures`: trajectories with obstacles; Figs. 12-14 (``lf_sim.plots.
    plot_time_series``); Fig. 15-style snapshots (``lf_sim.plots.plot_snapshots``).
 
-The world (obstacles, parameters, leader, path, finish) is not in the bag: it is the ``--world``
-file, else ``<bag>/world.yaml``, else ``<bag>/../world.yaml`` (where
-``scripts/spawn_robots.sh`` stores a copy of the world it ran), see :func:`find_world`.
+The world (obstacles, parameters, leader, path, finish) is the ``--world`` file, else the one
+the recorder stored in the bag (`lf_sim.bag.run_record`), else, for older bags, the lookup of
+:func:`find_world`; see :func:`run_world`.
 """
 
 from __future__ import annotations
@@ -250,6 +250,20 @@ def find_world(bag: str | os.PathLike, world: str | os.PathLike | None = None) -
                         f"simulator.ros__parameters.world_file in {run})")
 
 
+def run_world(bag: str | os.PathLike, world: str | os.PathLike | None = None
+              ) -> tuple[Any, str]:
+    """The world of a bag's run and where it is from: the ``world`` file (``--world``), else
+    the world stored in the bag, else the file :func:`find_world` finds (older bags)."""
+    from lf_sim.bag.run_record import embedded_world
+    from lf_sim.model.world import load_world
+    if world is None:
+        stored = embedded_world(bag)
+        if stored is not None:
+            return stored, stored.source
+    path = find_world(bag, world)
+    return load_world(path), str(path)
+
+
 def snapshot_steps(n_steps: int, count: int = 6) -> list[int]:
     """``count`` evenly spread steps of a trajectory, first and last included."""
     return sorted({int(round(v)) for v in np.linspace(0, n_steps - 1, min(count, n_steps))})
@@ -311,8 +325,6 @@ def analyze_bag(bag: str | os.PathLike, out_dir: str | os.PathLike, *,
 
     Returns the metrics dict (keys ``lf_sim.model.metrics.METRIC_KEYS``).
     """
-    from lf_sim.model.world import load_world
-
     bar = None
     if progress:
         from functools import partial
@@ -321,8 +333,7 @@ def analyze_bag(bag: str | os.PathLike, out_dir: str | os.PathLike, *,
         bar = partial(tqdm, unit="msg", dynamic_ncols=True, mininterval=0.5)
     tracks = ground_truth_tracks(bag, progress=(lambda it: bar(it, desc="ground truth"))
                                  if bar else None)
-    world_path = find_world(bag, world)
-    w = load_world(world_path)
+    w, world_source = run_world(bag, world)
     traj = resample(tracks, w.names, period=w.params.T, grid=grid)
     metrics, sigma, series = analyze_arrays(
         traj, w, progress=(lambda it: bar(it, desc="G_sigma", unit="step")) if bar else None)
@@ -332,7 +343,7 @@ def analyze_bag(bag: str | os.PathLike, out_dir: str | os.PathLike, *,
     dt = float(np.median(np.diff(traj.t))) if len(traj.t) > 1 else None
     figures = write_figures(traj, sigma, series, w, out_dir, snapshots=snapshots, dt=dt)
     (out_dir / "analysis.json").write_text(json.dumps({
-        "bag": str(bag), "world": str(world_path), "grid": grid, "dt": dt,
+        "bag": str(bag), "world": world_source, "grid": grid, "dt": dt,
         "t_start": float(traj.t[0]), "t_end": float(traj.t[-1]), "robots": traj.names,
         "ground_truth_samples": {n: int(len(tr.t)) for n, tr in tracks.items()},
         "straight_steps": int(sum(len(b) + 1 for b in traj.between)),

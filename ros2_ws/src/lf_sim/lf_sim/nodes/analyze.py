@@ -26,8 +26,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("bag", help="bag directory (metadata.yaml + .mcap)")
     p.add_argument("--out", required=True, help="output directory (created)")
     p.add_argument("--world", default=None, metavar="FILE",
-                   help="world file of the run; default BAG/world.yaml, then BAG/../world.yaml "
-                        "(where scripts/spawn_robots.sh keeps a copy)")
+                   help="world file of the run, overriding the world stored in the bag; bags "
+                        "without one (recorded before, or without a world): default "
+                        "BAG/world.yaml, then BAG/../world.yaml, then the world_file of "
+                        "BAG/../params.yaml")
     p.add_argument("--grid", choices=GRIDS, default="period",
                    help="time grid: multiples of the control period T (default) or the first "
                         "robot's ground-truth stamps")
