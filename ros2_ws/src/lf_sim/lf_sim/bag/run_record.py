@@ -12,10 +12,12 @@ from __future__ import annotations
 import dataclasses
 import os
 from pathlib import Path
-from typing import Any, Mapping
+from typing import TYPE_CHECKING, Any, Mapping
 
-from lf_nav.core.params import Params
-from lf_nav.params_file import params_file_text
+from lf_sim.bag.reader import BagError, BagReader, read_metadata
+
+if TYPE_CHECKING:                      # the control law is imported only where it is needed
+    from lf_nav.core.params import Params
 
 __all__ = ["RECORD", "KEYS", "run_record", "custom_data", "read_run_record", "embedded_world"]
 
@@ -24,8 +26,9 @@ KEYS = ("world_description", "parameters")
 _PREFIX = RECORD + "."
 
 
-def run_record(world: Any, params: Params) -> dict[str, str]:
+def run_record(world: Any, params: "Params") -> dict[str, str]:
     """The record of a run of ``world`` with the control law's ``params``."""
+    from lf_nav.params_file import params_file_text
     from lf_sim.model.world_description import describe_world
     values = {f.name: float(getattr(params, f.name)) for f in dataclasses.fields(params)}
     return {"world_description": describe_world(world, params),
@@ -40,7 +43,6 @@ def custom_data(record: Mapping[str, str]) -> dict[str, str]:
 def read_run_record(bag: str | os.PathLike) -> dict[str, str]:
     """The record of a bag: the MCAP's ``lf_sim`` metadata record, else the ``custom_data``
     of its ``metadata.yaml``; empty for a bag recorded without a world (or before)."""
-    from lf_sim.bag.reader import BagError, BagReader, read_metadata
     with BagReader(bag) as reader:
         record = reader.metadata_records().get(RECORD, {})
     if record:

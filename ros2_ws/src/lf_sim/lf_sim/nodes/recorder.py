@@ -27,7 +27,7 @@ from rclpy.qos import (DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSPro
                        ReliabilityPolicy)
 
 from lf_nav.param_table import NodeConfigError
-from lf_nav.ros_toolkit import declare_core, refuse
+from lf_nav.ros_toolkit import declare_core, init_cli, refuse
 from lf_sim.bag.msgdefs import MessageDefinitions, UnknownTypeError
 from lf_sim.bag.run_record import RECORD, custom_data, run_record
 from lf_sim.bag.writer import (DEFAULT_CHUNK_SIZE, QosProfileSpec, TopicSpec, BagWriter,
@@ -254,7 +254,6 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``ros2 run lf_sim recorder``."""
-    from lf_nav.ros_toolkit import init_cli
     args, stop = init_cli(build_parser(), argv)
     node = None
     try:
