@@ -4,7 +4,7 @@
 #   scripts/spawn_robots.sh N [--world FILE] [--params FILE] [--bag DIR | --no-bag]
 #                             [--duration S] [--rtf X | --lockstep] [--out DIR]
 #                             [--physics-rate HZ] [--mocap-rate HZ] [--timeout S]
-#                             [--composed] [--exchange-rate HZ]
+#                             [--composed] [--exchange-rate HZ] [--method paper|extended]
 #
 #   N             number of robots; must match the world, or the world uses robots: {generate}
 #   --world       world file (default worlds/sec6_l_corridor.yaml)
@@ -21,6 +21,8 @@
 #   --exchange-rate HZ  rate of /clock, odom, tick_done and cmd_vel latching (default: lockstep
 #                 10 Hz at 50 Hz physics and T = 0.5 s, see docs/ROS_STACK.md; free-running
 #                 the physics rate); physics integrates in between with the held commands
+#   --method M    the controllers' control law: paper or extended (default: the world's
+#                 method key, else paper; docs/BEYOND.md)
 #
 # Runs until the simulator reports finish, stuck or duration, then stops every process (SIGINT,
 # then SIGTERM, then SIGKILL to each process group) and prints one line:
@@ -40,6 +42,7 @@ N=$1; shift
 WORLD="$ROOT/worlds/sec6_l_corridor.yaml"; USER_PARAMS=""; BAG=""; NO_BAG=""; DURATION=0
 RTF=1.0; LOCKSTEP=""; OUT=""; PHYSICS=50.0; MOCAP_RATE=""; TIMEOUT=0; COMPOSED=""
 EXCHANGE_RATE=""
+METHOD=""
 while [ $# -gt 0 ]; do
   case "$1" in
     --world) WORLD=$2; shift 2 ;;
@@ -55,6 +58,7 @@ while [ $# -gt 0 ]; do
     --timeout) TIMEOUT=$2; shift 2 ;;
     --composed) COMPOSED=1; shift ;;
     --exchange-rate) EXCHANGE_RATE=$2; shift 2 ;;
+    --method) METHOD=$2; shift 2 ;;
     -h|--help) usage; exit 0 ;;
     *) die "unknown option '$1' (see --help)" ;;
   esac
@@ -91,6 +95,7 @@ PREP=(--world "$WORLD" --n "$N" --out "$RUN" --rtf "$RTF" --physics-rate "$PHYSI
 [ -n "$LOCKSTEP" ] && PREP+=(--lockstep)
 [ -n "$MOCAP_RATE" ] && PREP+=(--mocap-rate "$MOCAP_RATE")
 [ -n "$EXCHANGE_RATE" ] && PREP+=(--exchange-rate "$EXCHANGE_RATE")
+[ -n "$METHOD" ] && PREP+=(--method "$METHOD")
 python -m lf_sim.launch_tools prepare "${PREP[@]}" >"$RUN/robots.txt" || exit 2
 
 PARAMS=(--params-file "$RUN/params.yaml")

@@ -141,6 +141,12 @@ def test_launch_tools_mocap_rate_and_params(repo_root, tmp_path):
         section = mapping[node]['ros__parameters']
         assert section['world_description'] == text and 'world_file' not in section, node
     assert 'world_description' not in ctl
+    assert ctl['method'] == 'paper' and ctl['extended_terms'] == ''
+    ext = world.with_method('extended')
+    ctl = node_parameters(ext, lockstep=True, physics_rate=50.0, real_time_factor=1.0,
+                          mocap_rate=None, run_dir=str(tmp_path))['/**/controller']
+    assert ctl['ros__parameters']['method'] == 'extended'
+    assert 'method: extended' in describe_world(ext)      # the method travels with the bag
     flat = ','.join(repr(float(v)) for v in world.path.reshape(-1))
     assert leader_arguments(world) == ['-p', 'role:=leader', '-p', f'path:=[{flat}]']
 

@@ -25,6 +25,7 @@ from visualization_msgs.msg import MarkerArray  # noqa: E402
 
 from lf_nav import conversions as conv  # noqa: E402
 from lf_nav.core import PRESETS, LocalObservation, compute_input, params_from_mapping  # noqa
+from lf_nav.core.extended import COMPACT, EXTENDED, PAPER  # noqa: E402
 from lf_nav.core.leader import path_to_body  # noqa: E402
 from lf_nav.drive import KOBUKI  # noqa: E402
 from lf_nav.core.params import PARAMETER_TABLE, ParameterError  # noqa: E402
@@ -186,6 +187,32 @@ def test_follower_rotates_then_drives_u(make_peer) -> None:
     assert markers[3].points[1].x == pytest.approx(expected.u[0])
 
 
+@pytest.mark.parametrize("method, terms, ext", [
+    ("paper", "", PAPER), ("extended", "", EXTENDED), ("extended", "compact", COMPACT)])
+def test_method_parameter_selects_the_control_law(make_peer, method, terms, ext) -> None:
+    """``method`` / ``extended_terms`` reach compute_input: the planned u_i is the core's for
+    that method, and the crafted view makes the methods differ (so the test can fail)."""
+    robots = np.array([[0.3, 0.85], [0.45, 0.3]])
+    period = 2.0
+    peer = make_peer(T=period, command_latency=0.0, method=method, extended_terms=terms)
+    params = params_from_mapping({"T": period})
+    obs = LocalObservation(robots=robots)
+    expected = compute_input(obs, params, ext=ext)
+    other = compute_input(obs, params, ext=EXTENDED if ext == PAPER else PAPER)
+    assert np.linalg.norm(expected.u - other.u) > 1e-4, "the view must tell the methods apart"
+    peer.publish_obs(0.0, robots=robots)
+    assert spin_until(peer.executor, lambda: len(peer.controller._obs) > 0, 5.0)
+    base = Base()
+    for k in range(int(round(period / DT))):
+        peer.publish_obs(k * DT, robots=robots)
+        peer.odom(k * DT, base)
+        if peer.of("state"):
+            break
+    states = peer.of("state")
+    assert states, "no plan"
+    np.testing.assert_allclose([states[0].u.x, states[0].u.y], expected.u, atol=1e-12)
+
+
 def test_stale_observation_gives_zero_twist(make_peer) -> None:
     peer = make_peer(observation_timeout=0.5)
     peer.publish_obs(0.0)
@@ -337,6 +364,9 @@ def test_leader_with_stale_mocap_stops(make_peer) -> None:
     ({"role": "boss"}, "role"),
     ({"role": "leader"}, "path"),
     ({"role": "leader", "path": [0.0, 1.0, 2.0]}, "path"),
+    ({"method": "fancy"}, "method"),
+    ({"extended_terms": "slide"}, "extended_terms"),             # terms need 'extended'
+    ({"method": "extended", "extended_terms": "slide,warp"}, "extended_terms"),
 ])
 def test_refuses_to_start_on_bad_parameters(ros_context, overrides, name) -> None:
     params = [Parameter(k, value=v) for k, v in overrides.items()]

@@ -12,6 +12,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from lf_nav import drive
+from lf_nav.core.extended import method_flags
 from lf_nav.core.params import PRESETS
 from lf_nav.param_table import KOBUKI_SPECS, LOCKSTEP, Spec, config_class
 
@@ -38,6 +39,12 @@ CONTROLLER_PARAMETERS = (
          "link deactivation (24); false keeps every E_n link (Fig. 7 comparison)"),
     Spec("use_circles", "bool", False,
          "u_bar_obs from the observation's circles, Appendix D (104)-(108)"),
+    Spec("method", "string", "paper",
+         "control law: 'paper' (Sec. IV exactly) or 'extended' (docs/BEYOND.md: another "
+         "direction v_i, the same bounds (36)-(50))"),
+    Spec("extended_terms", "string", "",
+         "method 'extended' only: comma-separated terms for ablations (slide, close, compact, "
+         "cohesion, wait); empty = the default set (slide, close, compact)"),
     LOCKSTEP.with_default(False),
     Spec("observation_timeout", "double", 1.0, "an observation (or the leader's mocap pose) "
          "older than this stops the robot", "s; sim time", 1e-3, math.inf),
@@ -102,7 +109,18 @@ def validate(cfg: "ControllerConfig") -> list[str]:
     elif cfg.role == "leader":
         problems.extend(p for p in leader_path(cfg.path)[1:] if p)
     try:
+        method_of(cfg)
+    except ValueError as exc:
+        problems.append(f"parameter 'method' / 'extended_terms': {exc}")
+    try:
         drive_limits(cfg)
     except ValueError as exc:
         problems.append(str(exc))
     return problems
+
+
+def method_of(cfg: "ControllerConfig") -> int:
+    """The core's ``ext`` flags of the parameters ``method`` and ``extended_terms``
+    (`lf_nav.core.extended.method_flags`); ValueError naming the choices."""
+    terms = [t.strip() for t in cfg.extended_terms.split(",") if t.strip()]
+    return method_flags(cfg.method, terms or None)

@@ -156,7 +156,8 @@ def node_parameters(world: Any, *, lockstep: bool, physics_rate: float,
               "n_rays": int(world.n_rays), "circles": bool(world.circles_mode), **core}
     controller = {"use_sim_time": True, "lockstep": bool(lockstep), "role": "follower",
                   "physics_tick": 1.0 / float(physics_rate), "odom_interval": 1.0 / exchange,
-                  "use_circles": bool(world.circles_mode), **core}
+                  "use_circles": bool(world.circles_mode), "method": world.method,
+                  "extended_terms": ",".join(world.raw.get("extended_terms") or []), **core}
     if world.params_source in PRESETS:
         controller["preset"] = world.params_source
     recorder = {"use_sim_time": True, **described, **core}
@@ -193,6 +194,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--mocap-rate", type=float)
     p.add_argument("--exchange-rate", type=float)
     p.add_argument("--duration", type=float, default=0.0)
+    p.add_argument("--method", choices=("paper", "extended"),
+                   help="override the world's method (docs/BEYOND.md)")
     s = sub.add_parser("summary", help="one-line outcome from DIR/status.json")
     s.add_argument("status")
     s.add_argument("--bag", default="")
@@ -203,6 +206,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     os.makedirs(args.out, exist_ok=True)
     try:
         _, world = resolve_world(args.world, args.n, args.out)
+        if args.method:
+            world = world.with_method(args.method)
         mapping = node_parameters(world, lockstep=args.lockstep,
                                   physics_rate=args.physics_rate, real_time_factor=args.rtf,
                                   mocap_rate=args.mocap_rate, run_dir=args.out,

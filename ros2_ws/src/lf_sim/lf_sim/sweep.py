@@ -198,15 +198,9 @@ def run(world_path: str, out: Path, *, seed: int | None = None, deactivation: bo
     world = load_world(world_path)
     if seed is not None:
         world = world.with_seed(seed)
-    if method is not None and method != world.method:
+    if method is not None:
         check_method(method)
-        from lf_sim.model.world import world_from_mapping
-        raw = {k: v for k, v in world.raw.items() if k != "extended_terms" or
-               method == "extended"}
-        raw["method"] = method
-        if world.generate is not None:
-            raw["robots"] = {"generate": dict(world.generate)}
-        world = world_from_mapping(raw, base_dir=world.base_dir, source=world.source)
+        world = world.with_method(method)
     for w in world.warnings:
         print(f"warning: {w}", file=sys.stderr)
     budget = world.max_steps if max_steps is None else max_steps

@@ -29,7 +29,8 @@ from lf_nav import drive
 from lf_nav.core.controller import compute_input
 from lf_nav.core.leader import path_to_body
 from lf_nav.core.observation import LocalObservation
-from lf_nav.config import DEFAULT_DT, ControllerConfig, drive_limits, leader_path, validate
+from lf_nav.config import (DEFAULT_DT, ControllerConfig, drive_limits, leader_path, method_of,
+                           validate)
 from lf_nav.core.params import PRESETS
 from lf_nav.param_table import NodeConfigError, require
 from lf_nav.ros_toolkit import (declare_all, declare_core, make_publisher, make_subscription,
@@ -100,7 +101,7 @@ class Controller(Node):
         path = path_to_body(self._path, np.zeros(2), 0.0) if self._leader else None
         try:
             compute_input(obs, self._params, path_body=path, deactivation=self._deactivation,
-                          use_circles=False)
+                          use_circles=False, ext=self._ext)
         except (ValueError, FloatingPointError):
             pass                       # only the loading matters
 
@@ -116,6 +117,7 @@ class Controller(Node):
         self._leader = self._role == "leader"
         self._path = leader_path(cfg.path)[0] if self._leader else np.zeros((0, 2))
         self._deactivation, self._use_circles = cfg.deactivation, cfg.use_circles
+        self._ext = method_of(cfg)
         self._lockstep = cfg.lockstep
         self._observation_timeout = cfg.observation_timeout
         self._wait_timeout = cfg.lockstep_wait_timeout
@@ -281,7 +283,8 @@ class Controller(Node):
                                    deactivation=self._deactivation,
                                    use_circles=self._use_circles,
                                    vertex_tolerance=drive.vertex_tolerance(
-                                       self._limits, self._params.u_max_leader))
+                                       self._limits, self._params.u_max_leader),
+                                   ext=self._ext)
         except conv.ObservationError as exc:
             return self._stop(f"observation rejected: {exc.reason}")
         except (ValueError, FloatingPointError) as exc:

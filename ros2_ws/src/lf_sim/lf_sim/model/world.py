@@ -147,6 +147,18 @@ class World:
         pts = [sample_polygon_boundary(p, self.spacing) for p in self.polygons]
         return np.concatenate(pts) if pts else np.zeros((0, 2))
 
+    def with_method(self, method: str) -> "World":
+        """The same world run with ``method`` (paper | extended); ``extended_terms`` are kept
+        only for extended. A generated group is drawn again from the same count and seed."""
+        if method == self.method:
+            return self
+        raw = {k: v for k, v in self.raw.items()
+               if k != "extended_terms" or method == "extended"}
+        raw["method"] = method
+        if self.generate is not None:
+            raw["robots"] = {"generate": dict(self.generate)}
+        return world_from_mapping(raw, base_dir=self.base_dir, source=self.source)
+
     def with_seed(self, seed: int) -> "World":
         """The same world with ``robots.generate.seed`` replaced (error if not generated)."""
         if self.generate is None:
