@@ -80,7 +80,7 @@ def test_cli_run_writes_files(tmp_path):
     m = json.loads((out / "metrics.json").read_text())
     assert list(m) == ["outcome", "steps", "min_fiedler", "min_robot_distance",
                        "min_obstacle_distance", "min_los_clearance", "violations",
-                       "along_step", "stop", "method"]
+                       "along_step", "clear_step", "regroup_steps", "stop", "method"]
     assert m["method"] == "paper"
     assert m["stop"] == "budget"
     assert m["steps"] == 40 and m["outcome"] == "stuck"

@@ -124,3 +124,45 @@ def test_shape_errors(bad):
     kw.update(bad)
     with pytest.raises(ValueError):
         compute_metrics(**kw)
+
+
+# ------------------------------------------------------------------------- regrouping
+def test_regroup_clock_counts_from_clear_to_cohesive() -> None:
+    """clear_step: first sample with every robot >= d_s from every obstacle; regroup_steps:
+    steps from it to the first sample with every robot within d_n sqrt(N) / 2 of the
+    centroid (docs/BEYOND.md "Regrouping")."""
+    from lf_nav.core.params import PRESETS
+    from lf_nav.core.sensing import Obstacles
+    from lf_sim.model.metrics import RegroupClock, cohesion_radius, spread
+    p = PRESETS["simulation"]
+    assert cohesion_radius(p, 4) == pytest.approx(1.0)
+    clock = RegroupClock(Obstacles(circles=[[0.0, 0.0, 0.5]]), p)
+    line = np.array([[1.0, 0.0], [2.0, 0.0], [3.0, 0.0], [4.0, 0.0]])
+    near = line + [0.0, 0.0]                     # robot 0 at 0.5 m from the circle: not clear
+    far = line + [2.0, 0.0]                      # 2.5 m from it: clear; spread 1.5 m > 1 m
+    tight = np.array([[5.0, 0.0], [5.5, 0.0], [6.0, 0.0], [6.5, 0.0]])   # spread 0.75 m
+    assert spread(far) == pytest.approx(1.5) and spread(tight) == pytest.approx(0.75)
+    for x in (near, near, far, far, far, tight, far):
+        clock.update(x)
+    assert clock.clear_step == 2 and clock.regroup_steps == 3 and clock.done
+    never = RegroupClock(Obstacles(circles=[[0.0, 0.0, 0.5]]), p)
+    for x in (near, far, far):
+        never.update(x)
+    assert never.clear_step == 1 and never.regroup_steps is None and not never.done
+
+
+def test_regroup_world_runs_on_after_success_until_regrouped() -> None:
+    """A Fig. 6 world with a free path: success is decided as before, the run goes on until
+    the group regroups, and the metric is reported; without the free path it is not."""
+    from lf_sim.model.batch import simulate
+    from lf_sim.model.envgen import Fig6Spec, fig6_world
+    from lf_sim.model.world import world_from_mapping
+    base = fig6_world(Fig6Spec(eta=0.3, ell_0=0.5), count=3, seed=0)
+    regroup = fig6_world(Fig6Spec(eta=0.3, ell_0=0.5, free_path=4.0), count=3, seed=0)
+    assert regroup["finish"] == {**base["finish"], "regroup": True}
+    a = simulate(world_from_mapping(base), record=True)
+    b = simulate(world_from_mapping(regroup), record=True)
+    assert a.metrics["outcome"] == b.metrics["outcome"] == "success"
+    assert b.metrics["regroup_steps"] is not None and b.metrics["clear_step"] is not None
+    assert len(b.positions) - 1 == b.metrics["clear_step"] + b.metrics["regroup_steps"]
+    assert b.metrics["steps"] < len(b.positions) - 1          # went on after success

@@ -106,9 +106,14 @@ def build_parser() -> argparse.ArgumentParser:
                    help="obstacle sensing: points = 360 rays, O_i sampled, u_bar_obs (44) "
                         "over the points (default); circles = the detected circles, "
                         "u_bar_obs of Appendix D (exact for the Fig. 6 worlds)")
-    s.add_argument("--method", nargs="+", choices=METHODS, default=["paper"],
-                   metavar="METHOD", help="control law(s): paper (default) and/or extended; "
+    s.add_argument("--method", nargs="+", default=["paper"], metavar="METHOD",
+                   help="control law(s): paper (default), extended, or an ablation "
+                   "extended:TERM+... (terms: slide, close, compact, cohesion, wait); "
                    "'--method paper extended' runs both into one CSV (column 'method')")
+    s.add_argument("--free-path", type=float, default=0.0, metavar="M",
+                   help="metres of free path after the finish line, where the leader stops; "
+                   "runs go on after success until the group regroups (regroup_steps; "
+                   "default 0: the paper's worlds)")
     s.add_argument("--quiet", action="store_true", help="no progress bar")
 
     q = sub.add_parser("plot", help="draw Figs. 7-9 from a sweep, or Figs. 10, 12-14 from a run",
@@ -139,6 +144,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="obstacle sensing mode written to the file (default points)")
     w.add_argument("--method", choices=METHODS, default="paper",
                    help="method written to the file (default paper)")
+    w.add_argument("--free-path", type=float, default=0.0, metavar="M",
+                   help="metres of free path after the finish line (a regroup world)")
     w.add_argument("--out", required=True, metavar="FILE")
     return p
 
@@ -168,7 +175,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                              widths=args.widths, cases=cases, max_steps=args.max_steps,
                              window=args.stuck_window, count=args.count,
                              sensing=args.sensing, methods=tuple(dict.fromkeys(args.method)),
-                             progress=not args.quiet)
+                             free_path=args.free_path, progress=not args.quiet)
                 print(f"wrote {path}", file=sys.stderr)
             if args.study in ("all", "examples"):
                 for d in run_examples(Path(args.out), sec6_world=args.sec6_world,
@@ -190,7 +197,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             from lf_sim.model.world import dump_world
             case = case_by_name(args.study, args.case) if args.case else STUDIES[args.study][0]
             dump_world(case_world(case, args.width, args.seed, count=args.count,
-                                  sensing=args.sensing, method=args.method), Path(args.out))
+                                  sensing=args.sensing, method=args.method,
+                                  free_path=args.free_path), Path(args.out))
             print(f"wrote {args.out}", file=sys.stderr)
     except WorldError as e:
         print(f"experiment: {e}", file=sys.stderr)

@@ -19,12 +19,15 @@ CSV_FIELDS = (
     "run_id", "study", "case", "width", "eta", "seed", "deactivation", "M", "phis", "ell_0",
     "outcome", "steps", "min_fiedler", "min_robot_distance", "min_obstacle_distance",
     "min_los_clearance", "v_d_c", "v_d_o", "v_d_n", "v_los", "wall_s", "sensing", "stop",
-    "checks", "method",
+    "checks", "method", "free_path", "clear_step", "regroup_steps",
 )
 """Columns of a sweep CSV. ``stop``: why the run ended (``success``, ``no_progress``: the stuck
 rule, ``budget``: max_steps); ``checks``: ``along_step`` when the violations were counted along
 every step x(k) -> x(k+1) (``lf_sim.model.metrics``); both empty in rows of older CSVs.
-``method``: ``paper`` or ``extended`` (docs/BEYOND.md); rows of older CSVs are ``paper``."""
+``method``: the method label, ``paper``, ``extended`` or an ablation ``extended:TERM+...``
+(docs/BEYOND.md); rows of older CSVs are ``paper``. ``free_path``: metres of free path after
+the finish line (0: the paper's worlds); ``clear_step``, ``regroup_steps``: the regroup metric
+(``lf_sim.model.metrics``), empty when not reached."""
 
 METHODS = ("paper", "extended")
 """The control law of a run: the paper's, or the extended method (`lf_nav.core.extended`)."""
@@ -73,23 +76,39 @@ def check_sensing(sensing: str) -> None:
         raise ValueError(f"sensing must be one of {', '.join(SENSING_MODES)}, got {sensing!r}")
 
 
-def check_method(method: str) -> None:
-    """ValueError naming the choices unless ``method`` is one of ``METHODS``."""
-    if method not in METHODS:
-        raise ValueError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
+def parse_method(label: str) -> tuple[str, list[str] | None]:
+    """(method, terms) of a method label: ``paper``, ``extended`` (its default terms) or
+    ``extended:TERM+TERM...`` (an ablation, terms of `lf_nav.core.extended.TERMS`).
+    ValueError naming the choices."""
+    from lf_nav.core.extended import TERMS, method_flags
+    method, _, rest = label.partition(":")
+    terms = rest.split("+") if rest else None
+    if method not in METHODS or (rest and method != "extended"):
+        raise ValueError(f"method must be one of {', '.join(METHODS)} or "
+                         f"extended:TERM+... (terms: {', '.join(TERMS)}), got {label!r}")
+    method_flags(method, terms)                      # ValueError on an unknown term
+    return method, terms
+
+
+def check_method(label: str) -> None:
+    """ValueError naming the choices unless ``label`` is a method label (`parse_method`)."""
+    parse_method(label)
 
 
 def run_id(case: Case, width: float, seed: int, sensing: str = "points",
-           method: str = "paper") -> str:
+           method: str = "paper", free_path: float = 0.0) -> str:
     """Stable identifier of one sweep run (the resume key).
 
     Points mode with the paper's method keeps the short form ``fig7/deact/w0.300/s0``;
-    circles mode inserts the mode (``fig7/deact/circles/w0.300/s0``), the extended method
-    inserts ``extended`` before it (``fig7/deact/extended/circles/w0.300/s0``).
+    circles mode inserts the mode (``fig7/deact/circles/w0.300/s0``), another method inserts
+    its label before it (``fig7/deact/extended/circles/w0.300/s0``,
+    ``fig8/phi90_l0-1/extended:slide/w0.350/s0``); a free path after the finish line inserts
+    ``free<metres>`` (``fig7/deact/free10/w0.300/s0``).
     """
     mode = "" if sensing == "points" else f"/{sensing}"
     meth = "" if method == "paper" else f"/{method}"
-    return f"{case.study}/{case.name}{meth}{mode}/w{width:.3f}/s{seed}"
+    free = f"/free{free_path:g}" if free_path > 0 else ""
+    return f"{case.study}/{case.name}{meth}{mode}{free}/w{width:.3f}/s{seed}"
 
 
 def case_by_name(study: str, name: str) -> Case:
@@ -103,16 +122,21 @@ def case_by_name(study: str, name: str) -> Case:
 
 def case_world(case: Case, width: float, seed: int, count: int = 10,
                max_steps: int | None = None, sensing: str = "points",
-               method: str = "paper") -> dict[str, Any]:
-    """The world mapping of one run (Fig. 6 environment, simulation preset)."""
+               method: str = "paper", free_path: float = 0.0) -> dict[str, Any]:
+    """The world mapping of one run (Fig. 6 environment, simulation preset); ``free_path``
+    [m] > 0 ends the path that far after the finish line and makes it a regroup world."""
     from lf_sim.model.envgen import Fig6Spec, fig6_world
     check_sensing(sensing)
     check_method(method)
-    spec = Fig6Spec(eta=width / 2.0, phis=case.phis, ells=case.ells, ell_0=case.ell_0)
+    spec = Fig6Spec(eta=width / 2.0, phis=case.phis, ells=case.ells, ell_0=case.ell_0,
+                    free_path=float(free_path))
     world = fig6_world(spec, count=count, seed=seed, max_steps=max_steps)
     world["sensing"]["circles"] = sensing == "circles"
-    if method != "paper":
-        world["method"] = method
+    name, terms = parse_method(method)
+    if name != "paper":
+        world["method"] = name
+    if terms:
+        world["extended_terms"] = terms
     return world
 
 

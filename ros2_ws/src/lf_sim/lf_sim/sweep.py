@@ -20,19 +20,20 @@ import numpy as np
 from lf_sim.studies import (CSV_FIELDS, EXAMPLES, FIG_WIDTHS, STUDIES, Case, case_world,
                             check_method, check_sensing, example_world, run_id)
 
-#: A sweep task: case, width, seed, max_steps, stuck window, robots, sensing, method.
-Task = tuple[Case, float, int, "int | None", "int | None", int, str, str]
+#: A sweep task: case, width, seed, max_steps, stuck window, robots, sensing, method, free path.
+Task = tuple[Case, float, int, "int | None", "int | None", int, str, str, float]
 
 def _sweep_task(task: Task) -> dict[str, Any]:
     """Worker: build the world, simulate without recording, return the CSV row."""
     from lf_sim.model.batch import simulate
     from lf_sim.model.stuck import StuckRule
     from lf_sim.model.world import world_from_mapping
-    case, width, seed, max_steps, window, count, sensing, method = task
+    case, width, seed, max_steps, window, count, sensing, method, free = task
     t0 = time.perf_counter()
-    rid = run_id(case, width, seed, sensing, method)
+    rid = run_id(case, width, seed, sensing, method, free)
     world = world_from_mapping(case_world(case, width, seed, count=count, max_steps=max_steps,
-                                          sensing=sensing, method=method), source=rid)
+                                          sensing=sensing, method=method, free_path=free),
+                               source=rid)
     rule = StuckRule.for_params(world.params)
     if window is not None:
         rule = StuckRule(window=window, eps=rule.eps)
@@ -50,7 +51,8 @@ def _sweep_task(task: Task) -> dict[str, Any]:
         "v_d_c": v["d_c"], "v_d_o": v["d_o"], "v_d_n": v["d_n"], "v_los": v["los"],
         "wall_s": f"{time.perf_counter() - t0:.2f}", "sensing": sensing,
         "stop": m["stop"], "checks": "along_step" if m.get("along_step") else "",
-        "method": method,
+        "method": method, "free_path": f"{free:g}",
+        **{k: "" if m[k] is None else m[k] for k in ("clear_step", "regroup_steps")},
     }
 
 
@@ -67,6 +69,7 @@ def read_rows(csv_path: Path) -> list[dict[str, str]]:
     for r in rows:  # CSVs written before the sensing / method columns: points, paper
         r["sensing"] = r.get("sensing") or "points"
         r["method"] = r.get("method") or "paper"
+        r["free_path"] = r.get("free_path") or "0"
     return rows
 
 
@@ -99,7 +102,7 @@ def sweep(study: str, out: Path, *, seeds: int = 30, jobs: int = 2,
           widths: Sequence[float] = FIG_WIDTHS, cases: Sequence[str] | None = None,
           max_steps: int | None = None, window: int | None = None, count: int = 10,
           sensing: str = "points", methods: Sequence[str] = ("paper",),
-          progress: bool = True) -> Path:
+          free_path: float = 0.0, progress: bool = True) -> Path:
     """Run one study into ``out/<study>.csv``, skipping runs already there (resume).
 
     Each finished run is appended as one CSV line and flushed; on Ctrl-C the workers are
@@ -118,9 +121,11 @@ def sweep(study: str, out: Path, *, seeds: int = 30, jobs: int = 2,
     _upgrade_header(csv_path)
     done = {r["run_id"] for r in read_rows(csv_path)}
     selected = [c for c in STUDIES[study] if cases is None or c.name in cases]
-    tasks = [(c, float(w), s, max_steps, window, count, sensing, m) for m in methods
-             for c in selected for w in widths for s in range(seeds)
-             if run_id(c, float(w), s, sensing, m) not in done]
+    if not free_path >= 0:
+        raise ValueError(f"free path must be >= 0 m, got {free_path}")
+    tasks = [(c, float(w), s, max_steps, window, count, sensing, m, float(free_path))
+             for m in methods for c in selected for w in widths for s in range(seeds)
+             if run_id(c, float(w), s, sensing, m, free_path) not in done]
     new_file = not csv_path.exists() or csv_path.stat().st_size == 0
     total = len(methods) * len(selected) * len(widths) * seeds
     with open(csv_path, "a", newline="") as f:
@@ -170,9 +175,9 @@ def _warm_kernels(task: Task) -> None:
     loaded (or, on a cold cache, freshly compiled) kernels instead of each compiling them."""
     from lf_sim.model.batch import simulate
     from lf_sim.model.world import world_from_mapping
-    case, width, seed, _, _, count, sensing, method = task
+    case, width, seed, _, _, count, sensing, method, free = task
     simulate(world_from_mapping(case_world(case, width, seed, count=count, sensing=sensing,
-                                           method=method)),
+                                           method=method, free_path=free)),
              deactivation=case.deactivation, record=False, max_steps=2)
 
 

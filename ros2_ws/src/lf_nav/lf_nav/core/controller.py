@@ -93,7 +93,7 @@ def control_step(robots: np.ndarray, points: np.ndarray, circles: np.ndarray,
     if v_leader.shape[0] == 2:
         v[0], v[1] = v_leader[0], v_leader[1]
         if ext:                                                       # extended: WAIT
-            limit = leader_limit(robots, sigma, v, limit, ext, prm)
+            limit = leader_limit(robots, sigma, points, v, limit, ext, prm)
     else:                                                             # (25)-(31)
         v = follower_direction_kernel(robots, r, sigma, points, prm)
     if not (math.isfinite(v[0]) and math.isfinite(v[1])):

@@ -20,9 +20,10 @@ Terms (bit flags of ``ext``; ``EXTENDED`` = all of them, each alone is an ablati
 - ``COHESION``: Psi_coh (31) switched on by local free space (no detected point closer than
   d_n) instead of by O_i being empty (no point within d_s), so the group regroups as soon as
   each robot is clear, not when the whole sensing disc is.
-- ``WAIT``: the leader's limit u_max^l scaled by (d_n - r_b) / (d_n - d_r), clipped to
-  [`wait_floor`, 1], with r_b its farthest preserved neighbour behind it (v^T x_ji <= 0): the
-  leader slows when the group lags, and keeps a minimum speed so it never waits forever.
+- ``WAIT``: in local free space (no detected point within d_n) the leader's limit u_max^l
+  scaled by (d_n - r_b) / (d_n - d_r), clipped to [``WAIT_FLOOR``, 1], with r_b its farthest
+  preserved neighbour behind it (v^T x_ji <= 0): the leader slows when the group lags once it
+  is out of the obstacles, and keeps a minimum speed so it never waits forever.
 
 Everything uses robot i's own body-frame view only (Remark 1): no data is transmitted.
 """
@@ -198,13 +199,17 @@ def extended_direction(robots: np.ndarray, r: np.ndarray, sigma: np.ndarray,
 
 
 @kernel
-def leader_limit(robots: np.ndarray, sigma: np.ndarray, v: np.ndarray, limit: float,
-                 ext: int, prm: np.ndarray) -> float:
+def leader_limit(robots: np.ndarray, sigma: np.ndarray, points: np.ndarray, v: np.ndarray,
+                 limit: float, ext: int, prm: np.ndarray) -> float:
     """WAIT: the leader's u_max^l scaled down when its farthest preserved neighbour behind it
-    is beyond d_r (see the module docstring); ``limit`` itself otherwise."""
+    is beyond d_r, in local free space only (no detected point within d_n: in a passage the
+    leader keeps the paper's speed); ``limit`` itself otherwise."""
     if not ext & WAIT:
         return limit
     p = prm[0]
+    for o in range(points.shape[0]):
+        if points[o, 0] * points[o, 0] + points[o, 1] * points[o, 1] < p.d_n * p.d_n:
+            return limit
     r_b = 0.0
     for j in range(robots.shape[0]):
         if sigma[j] and robots[j, 0] * v[0] + robots[j, 1] * v[1] <= 0.0:   # (38)

@@ -145,6 +145,10 @@ def simulate(world: World, *, deactivation: bool = True, record: bool = True,
         Overrides ``world.max_steps``.
     on_step : callable, optional
         Called as ``on_step(k, x)`` after each step's bookkeeping (e.g. a progress bar).
+
+    A world with ``finish.regroup`` goes on after success until the group has regrouped
+    (``regroup_steps``, `lf_sim.model.metrics`), at most ``rule.window`` more steps; the
+    metric ``steps`` stays the step of success.
     """
     rule = stuck_rule or StuckRule.for_params(world.params)
     budget = world.max_steps if max_steps is None else int(max_steps)
@@ -155,6 +159,7 @@ def simulate(world: World, *, deactivation: bool = True, record: bool = True,
     xs, sigmas = [], []
     outcome = STUCK
     k = 0
+    k_end = None
     while True:
         # one compiled call: u(k), G_sigma(k), x(k + 1) and the arc lengths of x(k)
         _, sigma, x_next, s = _advance(world, x, yaws, deactivation)
@@ -164,17 +169,22 @@ def simulate(world: World, *, deactivation: bool = True, record: bool = True,
             sigmas.append(sigma)
         if on_step is not None:
             on_step(k, x)
-        verdict = end.update(k, s)
+        verdict = end.update(k, s) if k_end is None else None
         if verdict is not None:            # SUCCESS, or the stuck rule's NO_PROGRESS
             outcome = SUCCESS if verdict == SUCCESS else STUCK
             stop = verdict
-            break
+            k_end = k
+        if k_end is not None and not (world.regroup and outcome == SUCCESS
+                                      and not acc.regroup.done and k - k_end < rule.window):
+            break                          # a regroup world goes on until regrouped
         if k >= budget:
             stop = "budget"
             break
         x = x_next
         k += 1
-    metrics = acc.result(outcome, k)       # measures the last sample too: series complete
+    if k_end is None:
+        k_end = k
+    metrics = acc.result(outcome, k_end)   # measures the last sample too: series complete
     metrics["stop"] = stop
     series = ({key: np.array(v, dtype=np.float64) for key, v in acc.series.items()}
               if keep_series else None)

@@ -69,6 +69,7 @@ class Fig6Spec:
     rho: float = RHO
     corner_radii: tuple[float, ...] = CORNER_RADII
     finish_margin: float | None = None
+    free_path: float = 0.0
 
     def __post_init__(self) -> None:
         if len(self.phis) != len(self.ells):
@@ -77,7 +78,7 @@ class Fig6Spec:
         for name in ("eta", "ell_0", "r_o", "rho"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
-        for name in ("ell_s", "ell_f"):
+        for name in ("ell_s", "ell_f", "free_path"):
             if getattr(self, name) < 0:
                 raise ValueError(f"{name} must be >= 0, got {getattr(self, name)}")
         for i, (phi, ell) in enumerate(zip(self.phis, self.ells), start=1):
@@ -111,7 +112,9 @@ class Fig6Spec:
 def fig6_path(spec: Fig6Spec) -> NDArray[np.float64]:
     """Vertices (M + 2, 2) [m; world frame] of the leader's target path."""
     lengths = [spec.ell_s + spec.ell_0, *spec.ells]
-    lengths[-1] += spec.ell_f
+    # regroup studies: the path ends free_path after the finish line and the leader stops there
+    lengths[-1] += (spec.finish - spec.s_out + spec.free_path if spec.free_path > 0
+                    else spec.ell_f)
     heading = 0.0
     pts = [np.zeros(2)]
     for i, length in enumerate(lengths):
@@ -212,7 +215,7 @@ def default_max_steps(spec: Fig6Spec, params: Any, count: int) -> int:
     stop it; the budget must leave it time (2 eta = 0.21 m needs more than 11,000 steps).
     """
     depth = 2 * params.d_n * max(1.0, math.sqrt(count / 2))
-    return int(math.ceil(40 * (spec.finish + depth) / params.u_max_leader))
+    return int(math.ceil(40 * (spec.finish + spec.free_path + depth) / params.u_max_leader))
 
 
 def fig6_world(spec: Fig6Spec, *, count: int = 10, seed: int = 0, params: str = "simulation",
@@ -237,7 +240,8 @@ def fig6_world(spec: Fig6Spec, *, count: int = 10, seed: int = 0, params: str = 
         "path": [[float(x), float(y)] for x, y in fig6_path(spec)],
         "obstacles": {"circles": [{"x": float(x), "y": float(y), "r": float(r)}
                                   for x, y, r in circles]},
-        "finish": {"arc_length": float(spec.finish)},
+        "finish": ({"arc_length": float(spec.finish), "regroup": True} if spec.free_path > 0
+                   else {"arc_length": float(spec.finish)}),
         "max_steps": int(max_steps),
         "sensing": {"n_rays": int(n_rays), "circles": False},
     }

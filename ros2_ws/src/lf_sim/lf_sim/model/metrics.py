@@ -37,6 +37,15 @@ has K + 1 checked steps, one per sample x(k), and its per-step series have K + 1
 k: step k). Theorem 2's promise that E_sigma(k - 1) stays inside E_n(k) is the end lambda = 1 of
 step k - 1.
 
+**Regrouping** (docs/BEYOND.md, "Regrouping"): the group is *clear* at the first sample x(k)
+at which no robot is within d_s of an obstacle (every O_i is empty: the paper's own condition
+for its cohesion term (31)); it is *cohesive* when every robot is within
+``cohesion_radius(params, N)`` = d_n sqrt(N) / 2 of the group's centroid (a disc that holds N
+robots at the rest spacing d_r of (27) with room to spare: 1.58 m for Sec. V's N = 10, d_n = 1).
+``regroup_steps`` is the number of steps from the first clear sample to the first cohesive
+sample at or after it (0 if the group is already cohesive then), None if either never happens in
+the run. ``clear_step`` is that first clear sample (None if never).
+
 A run's metrics are the minima over its steps and the sums of the counts; ``along_step`` (True)
 marks metrics measured this way (earlier versions checked the samples x(k) only). Quantities that
 do not exist (no obstacles, no preserved link, a single robot) are ``None``.
@@ -61,9 +70,48 @@ TOL = 1e-9
 LOS_SAMPLES = 33
 """Samples of lambda per straight step for the line of sight (35), both ends included."""
 METRIC_KEYS = ("outcome", "steps", "min_fiedler", "min_robot_distance", "min_obstacle_distance",
-               "min_los_clearance", "violations", "along_step")
+               "min_los_clearance", "violations", "along_step", "clear_step", "regroup_steps")
 VIOLATION_KEYS = ("d_c", "d_o", "d_n", "los")
 SERIES_KEYS = ("fiedler", "min_robot_distance", "min_obstacle_distance", "min_los_clearance")
+
+
+def cohesion_radius(params: Any, n: int) -> float:
+    """The cohesion reference [m]: d_n sqrt(n) / 2 (see the module docstring)."""
+    return float(params.d_n) * math.sqrt(n) / 2.0
+
+
+def spread(x: NDArray[np.float64]) -> float:
+    """Largest distance of a robot from the group's centroid [m]; x (N, 2)."""
+    x = np.asarray(x, dtype=np.float64)
+    return float(np.max(np.linalg.norm(x - x.mean(axis=0), axis=1)))
+
+
+class RegroupClock:
+    """Streaming ``clear_step`` and ``regroup_steps`` over the samples x(k) (module docstring)."""
+
+    def __init__(self, obstacles: Obstacles, params: Any) -> None:
+        self.obstacles, self.params = obstacles, params
+        self.clear_step: int | None = None
+        self.regroup_steps: int | None = None
+        self._k = 0
+
+    @property
+    def done(self) -> bool:
+        """The group has regrouped (the clock has stopped)."""
+        return self.regroup_steps is not None
+
+    def update(self, x: NDArray[np.float64]) -> None:
+        """Add the next sample x(k) (N, 2) [m; world frame]."""
+        k, self._k = self._k, self._k + 1
+        if self.done:
+            return
+        if self.clear_step is None:
+            from lf_nav.core.sensing import point_obstacle_distance
+            if float(np.min(point_obstacle_distance(x, self.obstacles))) < self.params.d_s:
+                return
+            self.clear_step = k
+        if spread(x) <= cohesion_radius(self.params, np.asarray(x).shape[0]):
+            self.regroup_steps = k - self.clear_step
 
 def preserved_links(sigma: NDArray[np.bool_]) -> NDArray[np.int64]:
     """Pairs (L, 2) i < j of the preserved graph G_sigma (an (N, N) bool adjacency)."""
@@ -260,6 +308,7 @@ class MetricsAccumulator:
         self.minima: dict[str, float | None] = dict.fromkeys(SERIES_KEYS)
         self.violations = dict.fromkeys(VIOLATION_KEYS, 0)
         self.n_steps = 0
+        self.regroup = RegroupClock(obstacles, params)
         self._pending: tuple[NDArray[np.float64], NDArray[np.bool_]] | None = None
         self._closed = False
 
@@ -283,6 +332,7 @@ class MetricsAccumulator:
         if self._closed:
             raise RuntimeError("MetricsAccumulator.update after close()")
         x = np.array(x, dtype=np.float64)
+        self.regroup.update(x)
         m = None
         if self._pending is not None:
             x0, s0 = self._pending
@@ -314,6 +364,8 @@ class MetricsAccumulator:
             "min_los_clearance": self.minima["min_los_clearance"],
             "violations": dict(self.violations),
             "along_step": True,
+            "clear_step": self.regroup.clear_step,
+            "regroup_steps": self.regroup.regroup_steps,
         }
 
 

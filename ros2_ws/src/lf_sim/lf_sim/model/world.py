@@ -96,6 +96,9 @@ class World:
         ``paper`` (the default) or ``extended`` (docs/BEYOND.md).
     ext : int
         The core's flags of ``method`` and ``extended_terms`` (`lf_nav.core.extended`).
+    regroup : bool
+        ``finish.regroup``: a batch run goes on after success until the group has regrouped
+        (``lf_sim.model.metrics``, "Regrouping"), at most the stuck rule's window of steps.
     warnings : tuple of str
         Non-fatal findings (Theorem 3 conditions not met).
     """
@@ -116,6 +119,7 @@ class World:
     generate: dict | None = None
     method: str = "paper"
     ext: int = 0
+    regroup: bool = False
     warnings: tuple[str, ...] = ()
     source: str = "<mapping>"
     raw: dict = field(default_factory=dict, repr=False, compare=False)
@@ -408,9 +412,15 @@ def world_from_mapping(mapping: Any, *, base_dir: str | None = None,
     if obs is not None:
         circles, polygons, spacing = _obstacles(obs, probs)
 
-    finish = None
+    finish, regroup = None, False
     if "finish" in top:
-        fin = _mapping(top["finish"], "finish", probs, ("arc_length",), ("arc_length",))
+        fin = _mapping(top["finish"], "finish", probs, ("arc_length", "regroup"),
+                       ("arc_length",))
+        if fin is not None and "regroup" in fin:
+            if not isinstance(fin["regroup"], bool):
+                probs.add("finish.regroup", "must be true or false", fin["regroup"])
+            else:
+                regroup = fin["regroup"]
         if fin is not None and "arc_length" in fin:
             finish = _number(fin["arc_length"], "finish.arc_length", probs, positive=True)
             if finish is not None and path is not None and finish > path_length(path) + 1e-9:
@@ -500,7 +510,7 @@ def world_from_mapping(mapping: Any, *, base_dir: str | None = None,
         name=name, params=params, params_source=str(top["params"]), robots=tuple(robots),
         leader=leader, path=path, circles=circles, polygons=tuple(polygons), spacing=spacing,
         finish_arc_length=float(finish), max_steps=int(max_steps), n_rays=n_rays,
-        circles_mode=circles_mode, generate=generate, method=method, ext=ext,
+        circles_mode=circles_mode, generate=generate, method=method, ext=ext, regroup=regroup,
         warnings=warnings, source=source,
         raw=dict(top), base_dir=base_dir)
 
