@@ -66,6 +66,19 @@ MUTATIONS = [
     ("control_step (49) drops the LOS bound", "controller.py",
      "u_bar = min(con1, con2, col, b_obs, b_los, limit)",
      "u_bar = min(con1, con2, col, b_obs, limit)"),
+    # the extended method (docs/BEYOND.md); run with
+    #   --tests tests/test_core_theorems.py tests/test_core_extended.py
+    ("extended: the paper direction's bound applied along the extended one", "controller.py",
+     "            v, bounds = w, b_w", "            v = w"),
+    ("extended: MARGIN widens (44) instead of narrowing it", "controller.py",
+     "margin_o = MARGIN_FRACTION * p.d_o if ext & MARGIN else 0.0",
+     "margin_o = -MARGIN_FRACTION * p.d_o if ext & MARGIN else 0.0"),
+    ("extended: SLIDE keeps the inward component", "extended.py",
+     "        return wx - d * nx, wy - d * ny", "        return wx, wy"),
+    ("extended: CLOSE pulls away from j*", "extended.py",
+     "                wx += CLOSE_GAIN * s * ux", "                wx -= CLOSE_GAIN * s * ux"),
+    ("extended: WAIT without its floor", "extended.py",
+     "return limit * min(max(f, WAIT_FLOOR), 1.0)", "return limit * min(max(f, 0.0), 1.0)"),
 ]
 
 

@@ -9,7 +9,8 @@ from hypothesis import strategies as st
 from core_helpers import (EXP, SIM, boundary_points, pairwise, random_connected_config,
                           random_obstacles, with_)
 from lf_nav.core.controller import compute_input, input_bounds
-from lf_nav.core.extended import COHESION, COMPACT, EXTENDED, PAPER, SLIDE, CLOSE, WAIT
+from lf_nav.core.extended import (CLOSE, COHESION, COMPACT, EXTENDED, MARGIN, PAPER, SLIDE,
+                                  WAIT)
 from core_oracles import in_T
 from lf_nav.core.geometry import point_segment_distance, rotation
 from lf_nav.core.graph import is_connected, keep_matrix
@@ -26,8 +27,8 @@ LAM = np.linspace(0.0, 1.0, 21)
 TOL = 1e-9
 #: The methods the Theorem 2 tests run: the paper, the extended default, each term alone and
 #: every term at once (docs/BEYOND.md: the bounds hold for any direction).
-METHODS = st.sampled_from([PAPER, EXTENDED, SLIDE, CLOSE, COMPACT, COHESION, WAIT,
-                           SLIDE | CLOSE | COMPACT | COHESION | WAIT])
+METHODS = st.sampled_from([PAPER, EXTENDED, SLIDE, CLOSE, COMPACT, COHESION, WAIT, MARGIN,
+                           SLIDE | CLOSE | COMPACT | COHESION | WAIT | MARGIN])
 
 
 # --------------------------------------------------------------------------- Theorem 1
@@ -201,7 +202,8 @@ def _theorem2_finite(seed, n, n_circ, n_seg, preset, ext, random_direction) -> N
             kept = np.ascontiguousarray(obs.robots[res.sigma])
             b = input_bounds(np.ascontiguousarray(obs.robots), kept,
                              np.ascontiguousarray(obs.obstacle_points), np.zeros((0, 3)),
-                             False, v, p.u_max_leader if i == leader else p.u_max, p.kernel)
+                             False, v, p.u_max_leader if i == leader else p.u_max, 0.0,
+                             p.kernel)
             u[i] = rot @ (b[5] * v / np.linalg.norm(v))
             assert np.linalg.norm(u[i]) <= p.u_max + 1e-15
         keep[i, idx[res.sigma]] = True

@@ -1,7 +1,8 @@
 """Figures and summaries of the batch experiments: Figs. 7-9 of a sweep, Figs. 10, 12-14 of a run.
 
 Reads what `lf_sim.sweep` writes (``<study>.csv``, ``runs/<name>/``); plots with `lf_sim.plots`,
-the paper-vs-ours report with `lf_sim.report`.
+the paper-vs-ours report with `lf_sim.report` (rows of the paper's method), the paper vs
+extended comparison with `lf_sim.beyond`.
 """
 
 from __future__ import annotations
@@ -25,9 +26,12 @@ def plot_sweep_dir(sweep_dir: Path, out: Path) -> list[Path]:
     written = []
     summary = []
     raw: dict[str, list[dict[str, str]]] = {}
+    from lf_sim import beyond
+    every: dict[str, list[dict[str, str]]] = {}
     for study in STUDIES:
         csv_path = sweep_dir / f"{study}.csv"
-        rows = read_rows(csv_path)
+        every[study] = read_rows(csv_path)
+        rows = beyond.paper_rows(every[study])      # the reproduction: the paper's method
         if not rows:
             continue
         raw[study] = rows
@@ -51,6 +55,9 @@ def plot_sweep_dir(sweep_dir: Path, out: Path) -> list[Path]:
     report.write_text(sweep_report(raw, {st: {c.name: c.label for c in STUDIES[st]}
                                          for st in raw}, examples=examples))
     written += [md, report]
+    written += beyond.write_all({k: v for k, v in every.items() if v},
+                                {st: {c.name: c.label for c in STUDIES[st]} for st in every},
+                                TITLES, out)
     return written
 
 

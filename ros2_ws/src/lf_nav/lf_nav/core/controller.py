@@ -22,7 +22,8 @@ from ._jit import kernel
 from .bounds import (input_from_bound_xy, u_bar_col, u_bar_con1, u_bar_con2, u_bar_los,
                      u_bar_obs_circles, u_bar_obs_points)
 from .deactivation import deactivated
-from .extended import FALLBACK, PAPER, extended_direction, leader_limit
+from .extended import (FALLBACK, MARGIN, MARGIN_FRACTION, PAPER, extended_direction,
+                       leader_limit)
 from .geometry import ROUNDOFF, as_points
 from .leader import (TIE, VERTEX_TOL, leader_direction_kernel, path_to_body_kernel,
                      project_on_polyline)
@@ -99,10 +100,12 @@ def control_step(robots: np.ndarray, points: np.ndarray, circles: np.ndarray,
     if not (math.isfinite(v[0]) and math.isfinite(v[1])):
         return 2, u, v, neighbors, sigma, bounds
     kept = robots[sigma]                                              # N_i^sigma
-    bounds = input_bounds(robots, kept, points, circles, use_circles, v, limit, prm)
+    margin_o = MARGIN_FRACTION * p.d_o if ext & MARGIN else 0.0
+    bounds = input_bounds(robots, kept, points, circles, use_circles, v, limit, margin_o, prm)
     if ext and v_leader.shape[0] != 2:                                # extended direction
         w = extended_direction(robots, r, sigma, points, v, ext, prm)
-        b_w = input_bounds(robots, kept, points, circles, use_circles, w, limit, prm)
+        b_w = input_bounds(robots, kept, points, circles, use_circles, w, limit, margin_o,
+                           prm)
         # the extended direction unless it is blocked where the paper's is not (FALLBACK)
         if b_w[5] >= FALLBACK * bounds[5] and math.hypot(w[0], w[1]) > 0.0:
             v, bounds = w, b_w
@@ -116,8 +119,9 @@ def control_step(robots: np.ndarray, points: np.ndarray, circles: np.ndarray,
 @kernel
 def input_bounds(robots: np.ndarray, kept: np.ndarray, points: np.ndarray,
                  circles: np.ndarray, use_circles: bool, v: np.ndarray, limit: float,
-                 prm: np.ndarray):
-    """(36)-(49) for the direction v: the 6-tuple of `BOUND_KEYS` [m]; kept = N_i^sigma."""
+                 margin_o: float, prm: np.ndarray):
+    """(36)-(49) for the direction v: the 6-tuple of `BOUND_KEYS` [m]; kept = N_i^sigma;
+    (44) over the detected points with d_o + margin_o (0: the paper; `extended.MARGIN`)."""
     p = prm[0]
     con1 = u_bar_con1(kept, v, p.d_n)                                 # (36)
     con2 = u_bar_con2(kept, v)                                        # (40)
@@ -132,9 +136,10 @@ def input_bounds(robots: np.ndarray, kept: np.ndarray, points: np.ndarray,
                 if gap <= ON_CIRCLE_TOL:
                     keep[o] = False
                     break
-        b_obs = min(b_obs, u_bar_obs_points(points[keep], v, p.d_o, p.u_obs_resolution))
+        b_obs = min(b_obs, u_bar_obs_points(points[keep], v, p.d_o + margin_o,
+                                            p.u_obs_resolution))
     else:                                                             # (44)
-        b_obs = u_bar_obs_points(points, v, p.d_o, p.u_obs_resolution)
+        b_obs = u_bar_obs_points(points, v, p.d_o + margin_o, p.u_obs_resolution)
     b_los = u_bar_los(kept, points, v, p.d_l)                         # (45)-(48)
     u_bar = min(con1, con2, col, b_obs, b_los, limit)                 # (49)
     return con1, con2, col, b_obs, b_los, u_bar

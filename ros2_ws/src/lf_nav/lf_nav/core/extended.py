@@ -25,6 +25,12 @@ Terms (bit flags of ``ext``; ``EXTENDED`` = all of them, each alone is an ablati
   preserved neighbour behind it (v^T x_ji <= 0): the leader slows when the group lags once it
   is out of the obstacles, and keeps a minimum speed so it never waits forever.
 
+- ``MARGIN``: the one change of a bound, and only downwards: (44) over the *detected points*
+  is computed with d_o (1 + ``MARGIN_FRACTION``). The points sample the boundary (rays), and a
+  robot sliding along a wall at exactly d_o dips below it by the sampling residual
+  (micrometres); a smaller step keeps every condition of Theorem 2 (they ask ||u_i|| <= each
+  bound, docs/BEYOND.md).
+
 Everything uses robot i's own body-frame view only (Remark 1): no data is transmitted.
 """
 
@@ -37,7 +43,8 @@ import numpy as np
 from ._jit import kernel
 from .potentials import dphi_col_z
 
-__all__ = ["SLIDE", "CLOSE", "COHESION", "WAIT", "PAPER", "EXTENDED", "TERMS", "METHODS",
+__all__ = ["SLIDE", "CLOSE", "COHESION", "WAIT", "COMPACT", "MARGIN", "PAPER", "EXTENDED",
+           "TERMS", "METHODS", "MARGIN_FRACTION",
            "FALLBACK", "method_flags", "extended_direction", "leader_limit", "margin"]
 
 PAPER = 0
@@ -46,10 +53,15 @@ CLOSE = 2
 COHESION = 4
 WAIT = 8
 COMPACT = 16
-EXTENDED = SLIDE | CLOSE | COMPACT
+MARGIN = 32
+EXTENDED = SLIDE | CLOSE | COMPACT | MARGIN
 #: Sub-switch names (world-file ``extended_terms`` list, ``--extended-terms``) -> flag.
 TERMS = {"slide": SLIDE, "close": CLOSE, "cohesion": COHESION, "wait": WAIT,
-         "compact": COMPACT}
+         "compact": COMPACT, "margin": MARGIN}
+#: MARGIN's sampling margin of (44) for detected points, a fraction of d_o (100 um at d_o =
+#: 0.1 m: above the ray-sampling shortfall bound of docs/CONTROL_LAW.md "Sensing", 51 um for
+#: the smallest circles of Sec. V at 360 rays).
+MARGIN_FRACTION = 1e-3
 #: COMPACT's rest length d_r' = d_c + COMPACT_FRACTION (d_r - d_c).
 COMPACT_FRACTION = 0.2
 #: The public switch ``method``.

@@ -1,0 +1,154 @@
+"""The extended method's terms (lf_nav.core.extended, docs/BEYOND.md), one at a time.
+
+Each test builds a body-frame view where the term must act and checks what it changes; the
+Theorem 2 property tests in test_core_theorems.py run every term with random views.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from core_helpers import SIM
+from lf_nav.core import extended as X
+from lf_nav.core.controller import compute_input
+from lf_nav.core.observation import LocalObservation
+from lf_nav.core.potentials import follower_direction
+
+
+def _direction(robots, points, ext, sigma=None, p=SIM, v=None):
+    """(unit paper direction, extended direction); ``v`` replaces the paper's direction."""
+    robots = np.asarray(robots, dtype=np.float64).reshape(-1, 2)
+    points = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+    r = np.hypot(robots[:, 0], robots[:, 1])
+    sig = np.ones(len(robots), dtype=bool) if sigma is None else np.asarray(sigma, bool)
+    if v is None:
+        v = follower_direction(robots, r, sig, points, p)
+    v = np.asarray(v, dtype=np.float64)
+    w = X.extended_direction(robots, r, sig, points, v, ext, p.kernel)
+    return v / np.linalg.norm(v), w
+
+
+def test_method_flags_and_errors() -> None:
+    assert X.method_flags("paper") == X.PAPER == 0
+    assert X.method_flags("extended") == X.EXTENDED == X.SLIDE | X.CLOSE | X.COMPACT | X.MARGIN
+    assert X.method_flags("extended", ["wait", "cohesion"]) == X.WAIT | X.COHESION
+    with pytest.raises(ValueError, match="method must be one of paper, extended"):
+        X.method_flags("fancy")
+    with pytest.raises(ValueError, match="unknown extended term 'warp'"):
+        X.method_flags("extended", ["slide", "warp"])
+    with pytest.raises(ValueError, match="method: extended"):
+        X.method_flags("paper", ["slide"])
+
+
+def test_paper_flags_leave_compute_input_unchanged() -> None:
+    """ext = 0 is the paper bit for bit (the default of compute_input)."""
+    obs = LocalObservation(robots=np.array([[0.3, 0.85], [0.45, 0.3]]),
+                           obstacle_points=np.array([[0.2, -0.15], [0.5, 0.6]]))
+    a, b = compute_input(obs, SIM), compute_input(obs, SIM, ext=X.PAPER)
+    assert np.array_equal(a.u, b.u) and np.array_equal(a.v, b.v) and a.bounds == b.bounds
+
+
+@pytest.mark.parametrize("gap, active", [(0.005, True), (0.015, True), (0.03, False)])
+def test_slide_removes_the_component_into_a_touched_wall(gap: float, active: bool) -> None:
+    """A wall d_o + gap below the robot and a direction 45 deg into it: within the margin
+    (2 u_max) SLIDE keeps the along-wall part and drops the part into the wall; beyond it,
+    or heading away from the wall, it changes nothing."""
+    wall = np.array([[x, -(SIM.d_o + gap)] for x in np.linspace(-0.3, 0.3, 61)])
+    robot = [[-0.9, 0.2]]
+    into = np.array([1.0, -1.0]) / math.sqrt(2.0)
+    _, w = _direction(robot, wall, X.SLIDE, v=into)
+    if active:
+        assert w[1] >= -1e-12 and w[0] > 0.5, w
+    else:
+        np.testing.assert_allclose(w, into, atol=1e-12)
+    _, w = _direction(robot, wall, X.SLIDE, v=-into)
+    np.testing.assert_allclose(w, -into, atol=1e-12)
+
+
+def test_close_pulls_towards_the_occluded_neighbour_only_when_heading_there() -> None:
+    """An obstacle point 6 cm from the line to j (inside the Phi_los band d_lr): a robot
+    already heading for j turns further towards it; one heading away is left alone; with
+    the point outside the band nothing changes."""
+    j = np.array([0.8, 0.0])
+    o = np.array([[0.4, 0.06]])
+    toward = np.array([0.6, 0.8])                  # v^T x_j > 0
+    _, w = _direction([j], o, X.CLOSE, v=toward)
+    assert (w / np.linalg.norm(w)) @ (j / 0.8) > toward @ (j / 0.8) + 1e-3
+    away = np.array([-0.6, 0.8])
+    _, w = _direction([j], o, X.CLOSE, v=away)
+    np.testing.assert_allclose(w, away, atol=1e-12)
+    _, w = _direction([j], o + [0.0, 0.1], X.CLOSE, v=toward)   # 16 cm > d_lr: no pull
+    np.testing.assert_allclose(w, toward, atol=1e-12)
+
+
+def test_compact_pulls_towards_neighbours_ahead_inside_the_rest_length() -> None:
+    """A neighbour ahead at 0.5 m (between d_r' and d_r): the paper's Phi_col pushes it away,
+    COMPACT's shorter rest length pulls it in."""
+    robots = np.array([[0.95, 0.0], [0.35, 0.35]])
+    v, w = _direction(robots, np.zeros((0, 2)), X.COMPACT)
+    u = robots[1] / np.linalg.norm(robots[1])
+    assert v @ robots[1] > 0, "the second robot must be ahead for this test"
+    assert (w / np.linalg.norm(w)) @ u > v @ u + 1e-6
+
+
+def test_cohesion_on_local_free_space() -> None:
+    """A robot 1.5 m away (sensed, beyond d_n) and an obstacle point 1.2 m away (O_i not
+    empty: the paper has no cohesion term): COHESION pulls towards the far robot; with the
+    point within d_n it does not."""
+    robots = np.array([[0.5, 0.0], [0.0, 1.5]])
+    sigma = [True, False]
+    pts_far = np.array([[-1.2, 0.0]])
+    v, w = _direction(robots, pts_far, X.COHESION, sigma)
+    u = robots[1] / 1.5
+    assert (w / np.linalg.norm(w)) @ u > v @ u + 1e-3
+    v2, w2 = _direction(robots, np.array([[-0.6, 0.0]]), X.COHESION, sigma)
+    np.testing.assert_allclose(w2 / np.linalg.norm(w2), v2, atol=1e-12)
+
+
+@pytest.mark.parametrize("r_back, factor", [(0.5, 1.0), (0.8, 2.0 / 3.0), (0.9, 1.0 / 3.0),
+                                            (0.99, X.WAIT_FLOOR)])
+def test_wait_scales_the_leader_limit_in_free_space(r_back: float, factor: float) -> None:
+    """(d_n - r_b) / (d_n - d_r) clipped to [WAIT_FLOOR, 1]; no scaling near obstacles."""
+    robots = np.array([[-r_back, 0.0]])
+    v = np.array([1.0, 0.0])
+    none = np.zeros((0, 2))
+    lim = X.leader_limit(robots, np.array([True]), none, v, 0.006, X.WAIT, SIM.kernel)
+    assert lim == pytest.approx(0.006 * factor)
+    near = np.array([[0.5, 0.5]])
+    assert X.leader_limit(robots, np.array([True]), near, v, 0.006, X.WAIT,
+                          SIM.kernel) == 0.006
+    assert X.leader_limit(robots, np.array([True]), none, v, 0.006, X.SLIDE,
+                          SIM.kernel) == 0.006
+
+
+def test_margin_keeps_the_step_off_d_o_by_the_margin() -> None:
+    """MARGIN: the step towards a point stops MARGIN_FRACTION d_o short of d_o."""
+    obs = LocalObservation(robots=np.array([[0.9, 0.0]]),
+                           obstacle_points=np.array([[SIM.d_o + 0.004, 0.5]]))
+    a = compute_input(obs, SIM, ext=X.SLIDE)       # no margin
+    b = compute_input(obs, SIM, ext=X.SLIDE | X.MARGIN)
+    o = obs.obstacle_points[0]
+    da, db = np.linalg.norm(o - a.u), np.linalg.norm(o - b.u)
+    assert db >= SIM.d_o * (1 + X.MARGIN_FRACTION) - 1e-12
+    assert db >= da - 1e-12
+    assert math.isfinite(b.bounds["u_bar"])
+
+
+def test_fallback_takes_the_paper_step_where_the_extended_one_is_blocked() -> None:
+    """control_step keeps the extended direction only if its bound (49) is at least
+    FALLBACK times the paper's; the chosen step is never shorter than FALLBACK x the paper's."""
+    rng = np.random.default_rng(3)
+    for _ in range(200):
+        robots = rng.uniform(-1.0, 1.0, (3, 2))
+        robots = robots[np.hypot(robots[:, 0], robots[:, 1]) > SIM.d_c + 0.01]
+        pts = rng.uniform(-0.6, 0.6, (5, 2))
+        pts = pts[np.hypot(pts[:, 0], pts[:, 1]) > SIM.d_o + 0.01]
+        if robots.shape[0] == 0:
+            continue
+        obs = LocalObservation(robots=robots, obstacle_points=pts)
+        a = compute_input(obs, SIM)
+        b = compute_input(obs, SIM, ext=X.EXTENDED & ~X.MARGIN)
+        assert b.bounds["u_bar"] >= X.FALLBACK * a.bounds["u_bar"] - 1e-15
