@@ -10,10 +10,12 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from core_helpers import SIM
 from lf_nav.core import extended as X
-from lf_nav.core.controller import compute_input
+from lf_nav.core.controller import compute_input, input_bounds
 from lf_nav.core.observation import LocalObservation
 from lf_nav.core.potentials import follower_direction
 
@@ -152,3 +154,36 @@ def test_fallback_takes_the_paper_step_where_the_extended_one_is_blocked() -> No
         a = compute_input(obs, SIM)
         b = compute_input(obs, SIM, ext=X.EXTENDED & ~X.MARGIN)
         assert b.bounds["u_bar"] >= X.FALLBACK * a.bounds["u_bar"] - 1e-15
+
+
+@settings(max_examples=300, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), ext=st.sampled_from(
+    [X.PAPER, X.EXTENDED, X.SLIDE, X.CLOSE, X.COMPACT, X.COHESION, X.MARGIN,
+     X.SLIDE | X.CLOSE | X.COMPACT | X.COHESION | X.WAIT | X.MARGIN]),
+       leader=st.booleans())
+def test_the_applied_step_is_bounded_for_the_applied_direction(seed, ext, leader) -> None:
+    """The invariant Theorem 2's argument needs (docs/CONTROL_LAW.md, "The extended method"):
+    whatever direction the step takes, u_i = u_bar(v) v / ||v|| (or v) with u_bar(v) the bounds
+    (36)-(49) *of that direction* v, recomputed here independently by `input_bounds`."""
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(1, 6))
+    robots = rng.uniform(-1.0, 1.0, (n, 2))
+    robots = robots[np.hypot(robots[:, 0], robots[:, 1]) > SIM.d_c]
+    pts = rng.uniform(-0.8, 0.8, (int(rng.integers(0, 12)), 2))
+    pts = pts[np.hypot(pts[:, 0], pts[:, 1]) > SIM.d_o]
+    obs = LocalObservation(robots=robots, obstacle_points=pts)
+    path = np.array([[0.0, 0.0], [rng.uniform(-2, 2), rng.uniform(-2, 2)]]) if leader else None
+    res = compute_input(obs, SIM, path_body=path, ext=ext)
+    limit = SIM.u_max_leader if leader else SIM.u_max
+    if leader and ext & X.WAIT:
+        limit = X.leader_limit(np.ascontiguousarray(robots), res.sigma, np.ascontiguousarray(pts),
+                               res.v, limit, ext, SIM.kernel)
+    margin = X.MARGIN_FRACTION * SIM.d_o if ext & X.MARGIN else 0.0
+    b = input_bounds(np.ascontiguousarray(robots), np.ascontiguousarray(robots[res.sigma]),
+                     np.ascontiguousarray(pts), np.zeros((0, 3)), False, res.v, limit, margin,
+                     SIM.kernel)
+    assert res.bounds["u_bar"] == pytest.approx(b[5], abs=1e-15)
+    nu, nv = np.linalg.norm(res.u), np.linalg.norm(res.v)
+    assert nu <= b[5] + 1e-15
+    if nu > 0:
+        assert abs(res.u[0] * res.v[1] - res.u[1] * res.v[0]) <= 1e-12 * nv and res.u @ res.v > 0

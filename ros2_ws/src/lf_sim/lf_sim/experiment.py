@@ -27,8 +27,8 @@ for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
 from lf_sim.figures import plot_run_dir, plot_sweep_dir  # noqa: E402
-from lf_sim.studies import (FIG_WIDTHS, METHODS, SENSING_MODES, STUDIES, case_by_name,  # noqa: E402
-                            case_world)
+from lf_sim.studies import (FIG_WIDTHS, METHODS, SENSING_MODES, STUDIES,  # noqa: E402
+                            case_by_name, case_world)
 from lf_sim.sweep import run, run_examples, sweep  # noqa: E402
 
 
