@@ -77,6 +77,8 @@ MUTATIONS = [
      "        return wx - d * nx, wy - d * ny", "        return wx, wy"),
     ("extended: CLOSE pulls away from j*", "extended.py",
      "                wx += CLOSE_GAIN * s * ux", "                wx -= CLOSE_GAIN * s * ux"),
+    ("extended: TURN takes a turned direction with the unturned bound", "controller.py",
+     "                best, v, bounds = b_w[5], w, b_w", "                best, v = b_w[5], w"),
     ("extended: WAIT without its floor", "extended.py",
      "return limit * min(max(f, WAIT_FLOOR), 1.0)", "return limit * min(max(f, 0.0), 1.0)"),
 ]

@@ -35,7 +35,8 @@ def _direction(robots, points, ext, sigma=None, p=SIM, v=None):
 
 def test_method_flags_and_errors() -> None:
     assert X.method_flags("paper") == X.PAPER == 0
-    assert X.method_flags("extended") == X.EXTENDED == X.SLIDE | X.CLOSE | X.COMPACT | X.MARGIN
+    assert X.method_flags("extended") == X.EXTENDED == (X.SLIDE | X.CLOSE | X.COMPACT | X.MARGIN
+                                                         | X.TURN)
     assert X.method_flags("extended", ["wait", "cohesion"]) == X.WAIT | X.COHESION
     with pytest.raises(ValueError, match="method must be one of paper, extended"):
         X.method_flags("fancy")
@@ -158,8 +159,8 @@ def test_fallback_takes_the_paper_step_where_the_extended_one_is_blocked() -> No
 
 @settings(max_examples=300, deadline=None)
 @given(seed=st.integers(0, 2**32 - 1), ext=st.sampled_from(
-    [X.PAPER, X.EXTENDED, X.SLIDE, X.CLOSE, X.COMPACT, X.COHESION, X.MARGIN,
-     X.SLIDE | X.CLOSE | X.COMPACT | X.COHESION | X.WAIT | X.MARGIN]),
+    [X.PAPER, X.EXTENDED, X.SLIDE, X.CLOSE, X.COMPACT, X.COHESION, X.MARGIN, X.TURN,
+     X.SLIDE | X.CLOSE | X.COMPACT | X.COHESION | X.WAIT | X.MARGIN | X.TURN]),
        leader=st.booleans())
 def test_the_applied_step_is_bounded_for_the_applied_direction(seed, ext, leader) -> None:
     """The invariant Theorem 2's argument needs (docs/CONTROL_LAW.md, "The extended method"):
@@ -187,3 +188,20 @@ def test_the_applied_step_is_bounded_for_the_applied_direction(seed, ext, leader
     assert nu <= b[5] + 1e-15
     if nu > 0:
         assert abs(res.u[0] * res.v[1] - res.u[1] * res.v[0]) <= 1e-12 * nv and res.u @ res.v > 0
+
+
+def test_turn_frees_a_leader_blocked_by_a_neighbour_beside_it() -> None:
+    """The leader at a 90 deg vertex, its follower right behind on the old leg and a hair ahead
+    along the new one: (40) gives ~0 along the path (the paper's leader stalls); TURN takes a
+    direction at most 30 deg off the path with a positive bound."""
+    obs = LocalObservation(robots=np.array([[-0.76, 1e-9]]))
+    path = np.array([[0.0, 0.0], [0.0, 2.0]])                   # the new leg, straight up
+    a = compute_input(obs, SIM, path_body=path)
+    b = compute_input(obs, SIM, path_body=path, ext=X.TURN)
+    assert a.bounds["u_bar"] < 1e-8
+    assert b.bounds["u_bar"] > 0.5 * SIM.u_max_leader
+    ang = math.degrees(math.atan2(abs(b.v[0]), b.v[1]))
+    assert 14.9 < ang < 30.1 and b.v[1] > 0
+    free = compute_input(LocalObservation(robots=np.array([[0.0, -0.5]])), SIM, path_body=path,
+                         ext=X.TURN)                           # not blocked: no turn
+    np.testing.assert_allclose(free.v / np.linalg.norm(free.v), [0.0, 1.0], atol=1e-12)

@@ -44,7 +44,8 @@ CONTROLLER_PARAMETERS = (
          "direction v_i, the same bounds (36)-(50))"),
     Spec("extended_terms", "string", "",
          "method 'extended' only: comma-separated terms for ablations (slide, close, compact, "
-         "cohesion, wait); empty = the default set (slide, close, compact)"),
+         "margin, turn, cohesion, wait); empty = the default set (slide, close, compact, "
+         "margin, turn)"),
     LOCKSTEP.with_default(False),
     Spec("observation_timeout", "double", 1.0, "an observation (or the leader's mocap pose) "
          "older than this stops the robot", "s; sim time", 1e-3, math.inf),

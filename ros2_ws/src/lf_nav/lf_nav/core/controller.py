@@ -22,8 +22,8 @@ from ._jit import kernel
 from .bounds import (input_from_bound_xy, u_bar_col, u_bar_con1, u_bar_con2, u_bar_los,
                      u_bar_obs_circles, u_bar_obs_points)
 from .deactivation import deactivated
-from .extended import (FALLBACK, MARGIN, MARGIN_FRACTION, PAPER, extended_direction,
-                       leader_limit)
+from .extended import (FALLBACK, MARGIN, MARGIN_FRACTION, PAPER, TURN, TURN_ANGLES,
+                       extended_direction, leader_limit)
 from .geometry import ROUNDOFF, as_points
 from .leader import (TIE, VERTEX_TOL, leader_direction_kernel, path_to_body_kernel,
                      project_on_polyline)
@@ -109,6 +109,17 @@ def control_step(robots: np.ndarray, points: np.ndarray, circles: np.ndarray,
         # the extended direction unless it is blocked where the paper's is not (FALLBACK)
         if b_w[5] >= FALLBACK * bounds[5] and math.hypot(w[0], w[1]) > 0.0:
             v, bounds = w, b_w
+    elif ext & TURN and bounds[5] < FALLBACK * limit:                 # extended: TURN
+        best = bounds[5]
+        v0x, v0y = v[0], v[1]
+        for a in TURN_ANGLES:
+            c, s = math.cos(a), math.sin(a)
+            w = np.empty(2)
+            w[0], w[1] = c * v0x - s * v0y, s * v0x + c * v0y
+            b_w = input_bounds(robots, kept, points, circles, use_circles, w, limit,
+                               margin_o, prm)
+            if b_w[5] > best:
+                best, v, bounds = b_w[5], w, b_w
     u_bar = bounds[5]
     u[0], u[1] = input_from_bound_xy(v[0], v[1], u_bar)               # (50)
     if not (math.isfinite(u[0]) and math.isfinite(u[1])):

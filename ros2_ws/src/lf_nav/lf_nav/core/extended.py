@@ -25,6 +25,11 @@ Terms (bit flags of ``ext``; ``EXTENDED`` = all of them, each alone is an ablati
   preserved neighbour behind it (v^T x_ji <= 0): the leader slows when the group lags once it
   is out of the obstacles, and keeps a minimum speed so it never waits forever.
 
+- ``TURN``: when the leader's bound (49) along its path direction is below ``FALLBACK`` of
+  its limit, it also evaluates that direction turned by +-15 and +-30 deg and takes the one
+  with the largest bound (ties: the smallest turn). At a 90 deg vertex the robot right behind
+  is almost perpendicular to the new leg, and (40) for a neighbour a hair ahead gives ~0: the
+  paper's leader then waits for the follower to drop back, which may never come.
 - ``MARGIN``: the one change of a bound, and only downwards: (44) over the *detected points*
   is computed with d_o (1 + ``MARGIN_FRACTION``). The points sample the boundary (rays), and a
   robot sliding along a wall at exactly d_o dips below it by the sampling residual
@@ -44,7 +49,7 @@ from ._jit import kernel
 from .potentials import dphi_col_z
 
 __all__ = ["SLIDE", "CLOSE", "COHESION", "WAIT", "COMPACT", "MARGIN", "PAPER", "EXTENDED",
-           "TERMS", "METHODS", "MARGIN_FRACTION",
+           "TERMS", "METHODS", "MARGIN_FRACTION", "TURN", "TURN_ANGLES",
            "FALLBACK", "method_flags", "extended_direction", "leader_limit", "margin"]
 
 PAPER = 0
@@ -54,10 +59,14 @@ COHESION = 4
 WAIT = 8
 COMPACT = 16
 MARGIN = 32
-EXTENDED = SLIDE | CLOSE | COMPACT | MARGIN
+TURN = 64
+EXTENDED = SLIDE | CLOSE | COMPACT | MARGIN | TURN
 #: Sub-switch names (world-file ``extended_terms`` list, ``--extended-terms``) -> flag.
 TERMS = {"slide": SLIDE, "close": CLOSE, "cohesion": COHESION, "wait": WAIT,
-         "compact": COMPACT, "margin": MARGIN}
+         "compact": COMPACT, "margin": MARGIN, "turn": TURN}
+#: TURN's candidate rotations of the leader's direction [rad], tried in this order.
+TURN_ANGLES = (math.radians(15.0), -math.radians(15.0), math.radians(30.0),
+               -math.radians(30.0))
 #: MARGIN's sampling margin of (44) for detected points, a fraction of d_o (100 um at d_o =
 #: 0.1 m: above the ray-sampling shortfall bound of docs/CONTROL_LAW.md "Sensing", 51 um for
 #: the smallest circles of Sec. V at 360 rays).
