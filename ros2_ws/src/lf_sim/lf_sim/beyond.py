@@ -65,7 +65,7 @@ def comparison(study: str, paper: Rows, other: Rows, labels: Mapping[str, str],
                 continue
             (ka, na), (kb, nb) = a[(c, w)], b[(c, w)]
             cells.append(f"{ka}/{na} → **{kb}/{nb}**")
-            if ka - kb > TARGET_SLACK:
+            if (ka / na - kb / nb) * max(na, nb) > TARGET_SLACK + 1e-9:
                 worse.append(f"{labels.get(c, c)} at {w:.2f}: {ka} → {kb}")
             if study != "fig7" and w >= TARGET_WIDTH - 1e-9 and 100.0 * kb / nb < TARGET_RATE:
                 below.append(f"{labels.get(c, c)} at {w:.2f}: {100.0 * kb / nb:.0f} %")
@@ -197,6 +197,17 @@ def beyond_report(rows_by_study: Mapping[str, Rows],
                    f"{e['median']:.0f} ({e['q1']:.0f}-{e['q3']:.0f})")
             out.append(f"| {study} | {case} | {method} | {e['runs']} | {e['successes']} | "
                        f"{e['regrouped']} | {med} | {e['median_all']:.0f} |")
+        out.append("")
+        summ = regroup_summary(regroup)
+        for (study, case, method), e in sorted(summ.items()):
+            ref = summ.get((study, case, "paper"))
+            if method == "paper" or ref is None:
+                continue
+            ratio = e["median_all"] / ref["median_all"] if ref["median_all"] > 0 else np.inf
+            out.append(f"- {study} {case}, `{method}`: median regroup time {ratio:.2f} x the "
+                       f"paper's (target <= 0.5: **{'met' if ratio <= 0.5 else 'not met'}**); "
+                       f"successes {e['successes']}/{e['runs']} vs the paper's "
+                       f"{ref['successes']}/{ref['runs']}")
         out.append("")
     return "\n".join(out) + "\n"
 

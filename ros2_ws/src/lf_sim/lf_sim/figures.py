@@ -46,19 +46,20 @@ def plot_sweep_dir(sweep_dir: Path, out: Path) -> list[Path]:
         if (run_dir / "trajectory.npz").exists():
             written += plot_run_dir(run_dir, out / name)
             examples[name] = json.loads((run_dir / "metrics.json").read_text())
-    if not written:
+    others = beyond.write_all({k: v for k, v in every.items() if v},
+                              {st: {c.name: c.label for c in STUDIES[st]} for st in every},
+                              TITLES, out)
+    if not written and not others:
         raise FileNotFoundError(f"no sweep CSV (fig7.csv, fig8.csv, fig9.csv) and no example "
                                 f"runs (runs/{{{','.join(EXAMPLES)}}}) in {sweep_dir}")
-    md = out / "summary.md"
-    md.write_text("\n\n".join(summary) + "\n" if summary else "no sweep CSV\n")
-    report = out / "report.md"
-    report.write_text(sweep_report(raw, {st: {c.name: c.label for c in STUDIES[st]}
-                                         for st in raw}, examples=examples))
-    written += [md, report]
-    written += beyond.write_all({k: v for k, v in every.items() if v},
-                                {st: {c.name: c.label for c in STUDIES[st]} for st in every},
-                                TITLES, out)
-    return written
+    if written:                 # the paper's reproduction (rows of the paper's method)
+        md = out / "summary.md"
+        md.write_text("\n\n".join(summary) + "\n" if summary else "no sweep CSV\n")
+        report = out / "report.md"
+        report.write_text(sweep_report(raw, {st: {c.name: c.label for c in STUDIES[st]}
+                                             for st in raw}, examples=examples))
+        written += [md, report]
+    return written + others
 
 
 def _curves(study: str, rows: Sequence[dict[str, str]]

@@ -1,0 +1,70 @@
+"""lf_sim.beyond: the paper vs extended tables, targets and figures from sweep rows."""
+
+from __future__ import annotations
+
+from lf_sim import beyond
+from lf_sim.figures import plot_sweep_dir
+from lf_sim.studies import CSV_FIELDS
+
+
+def _row(case, width, seed, ok, method="paper", sensing="points", free="0", regroup=""):
+    r = dict.fromkeys(CSV_FIELDS, "")
+    r.update(run_id=f"{case}/{method}/{sensing}/{free}/{width}/{seed}", study="fig8", case=case,
+             width=f"{width:.3f}", seed=str(seed), outcome="success" if ok else "stuck",
+             steps="100", min_fiedler="0.1", min_robot_distance="0.3",
+             min_obstacle_distance="0.1", min_los_clearance="0.05", v_d_c="0", v_d_o="0",
+             v_d_n="0", v_los="0", wall_s="1.0", sensing=sensing, stop="success",
+             checks="along_step", method=method, free_path=free, regroup_steps=regroup)
+    return r
+
+
+def _rows(paper_ok, ext_ok, width=0.35):
+    return ([_row("phi90_l0-1", width, s, s < paper_ok) for s in range(30)]
+            + [_row("phi90_l0-1", width, s, s < ext_ok, "extended") for s in range(30)])
+
+
+def test_comparison_cells_and_targets() -> None:
+    rows = _rows(0, 27)
+    by = beyond.split(rows)
+    text = "\n".join(beyond.comparison("fig8", by[("paper", "points", "0")],
+                                       by[("extended", "points", "0")], {}, "extended", "points"))
+    assert "0/30 → **27/30**" in text
+    assert "90 % at every width ≥ 0.35 m: **met**" in text
+    assert "more than 1 run worse than the paper: **met**" in text
+    text = "\n".join(beyond.comparison("fig8", *[beyond.split(_rows(29, 26))[k] for k in
+                                                 (("paper", "points", "0"),
+                                                  ("extended", "points", "0"))],
+                                       {}, "extended", "points"))
+    assert "**not met**: phi90_l0-1 at 0.35: 87 %" in text         # 26/30 < 90 %
+    assert "worse than the paper: **not met**: phi90_l0-1 at 0.35: 29 → 26" in text
+
+
+def test_regroup_summary_counts_a_run_that_never_regrouped_as_never() -> None:
+    rows = [_row("deact", 0.4, s, True, m, free="10", regroup=v) for s, (m, v) in
+            enumerate([("paper", "600"), ("paper", "800"), ("paper", ""),
+                       ("extended", "200"), ("extended", "300"), ("extended", "400")])]
+    for r in rows:
+        r["study"] = "fig7"
+    s = beyond.regroup_summary(rows)
+    p, e = s[("fig7", "deact", "paper")], s[("fig7", "deact", "extended")]
+    assert (p["runs"], p["regrouped"], p["median"], p["median_all"]) == (3, 2, 700.0, 800.0)
+    assert (e["regrouped"], e["median"], e["median_all"]) == (3, 300.0, 300.0)
+    report = beyond.beyond_report({"fig7": rows}, {})
+    assert "median regroup time 0.38 x the paper's (target <= 0.5: **met**)" in report
+
+
+def test_plot_sweep_dir_writes_the_comparison_only_with_another_method(tmp_path) -> None:
+    import csv
+    for name, rows in (("only_paper", _rows(20, 20)[:30]), ("both", _rows(20, 25))):
+        d = tmp_path / name
+        d.mkdir()
+        with open(d / "fig8.csv", "w", newline="") as f:
+            w = csv.DictWriter(f, fieldnames=CSV_FIELDS)
+            w.writeheader()
+            w.writerows(rows)
+        files = {p.name for p in plot_sweep_dir(d, d / "plots")}
+        assert {"fig8.png", "summary.md", "report.md"} <= files
+        assert ("beyond.md" in files) == (name == "both")
+        assert ("fig8_methods.png" in files) == (name == "both")
+    report = (tmp_path / "both" / "plots" / "report.md").read_text()
+    assert "60 runs" not in report and "30 runs" in report     # the paper's rows only
