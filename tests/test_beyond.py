@@ -68,3 +68,13 @@ def test_plot_sweep_dir_writes_the_comparison_only_with_another_method(tmp_path)
         assert ("fig8_methods.png" in files) == (name == "both")
     report = (tmp_path / "both" / "plots" / "report.md").read_text()
     assert "60 runs" not in report and "30 runs" in report     # the paper's rows only
+
+
+def test_methods_table_puts_ablations_side_by_side() -> None:
+    rows = _rows(0, 27) + [_row("phi90_l0-1", 0.35, s, s < 2, "extended:slide")
+                           for s in range(5)]
+    table = beyond.methods_table("fig8", rows, {})
+    assert table[0] == "### fig8: every method side by side (successes / runs)"
+    assert "| `paper` | 0/30 |" in table and "| `extended` | 27/30 |" in table
+    assert "| `extended:slide` | 2/5 |" in table
+    assert beyond.methods_table("fig8", _rows(0, 27), {}) == []      # two methods: no table

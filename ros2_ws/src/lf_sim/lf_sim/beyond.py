@@ -90,6 +90,33 @@ def comparison(study: str, paper: Rows, other: Rows, labels: Mapping[str, str],
     return lines
 
 
+def methods_table(study: str, rows: Rows, labels: Mapping[str, str]) -> list[str]:
+    """Markdown: one row per method label, one column per (case, width, mode) where a method
+    other than the paper's ran; cells successes / runs, "-" where a method did not run
+    (ablations side by side; only with at least three methods)."""
+    by = split(rows)
+    keys = [k for k in by if k[2] == "0"]
+    per: dict[tuple[str, str], dict] = {}
+    for (method, mode, _) in keys:
+        per[(method, mode)] = _successes(by[(method, mode, "0")])
+    cols = {(c, w, mode) for (method, mode), succ in per.items() if method != "paper"
+            for c, w in succ}                 # where another method ran
+    if not cols or len({m for m, _ in per}) < 3:
+        return []
+    cols_sorted = sorted(cols, key=lambda k: (k[2] != "points", k[2], k[0], k[1]))
+    out = [f"### {study}: every method side by side (successes / runs)", "",
+           "| method | " + " | ".join(f"{labels.get(c, c)}, {w:.2f}, {m}"
+                                      for c, w, m in cols_sorted) + " |",
+           "|" + "---|" * (len(cols_sorted) + 1)]
+    for method in sorted({m for m, _ in per}, key=lambda m: (m != "paper", m)):
+        cells = []
+        for c, w, m in cols_sorted:
+            k, n = per.get((method, m), {}).get((c, w), (None, None))
+            cells.append("-" if k is None else f"{k}/{n}")
+        out.append(f"| `{method}` | " + " | ".join(cells) + " |")
+    return out + [""]
+
+
 def plot_methods(study: str, by_key: Mapping[tuple[str, str, str], Rows],
                  labels: Mapping[str, str], out: Path, title: str) -> Path:
     """Success rate vs 2 eta: one panel per sensing mode, one colour per case, the paper
@@ -180,6 +207,7 @@ def beyond_report(rows_by_study: Mapping[str, Rows],
     for study, rows in rows_by_study.items():
         by_key = split(rows)
         labels = labels_by_study.get(study, {})
+        out += methods_table(study, rows, labels)
         for (method, mode, free), mrows in sorted(by_key.items()):
             if free != "0":
                 regroup += mrows
