@@ -1,41 +1,39 @@
-"""The extended method: a different direction v_i, the same bounds (docs/BEYOND.md).
+"""The extended method: another direction v_i, the paper's bounds (docs/BEYOND.md).
 
-``method: extended`` changes only *where* a robot heads, never *how far* it may go: the
-direction below replaces (25)-(31) (followers) or scales the leader's speed limit, and
-`controller.control_step` then applies the paper's bounds (36)-(50) to it unchanged. Theorems
-1-3 hold for any direction v_i (docs/BEYOND.md, "Why the guarantees survive").
+``method: extended`` changes *where* a robot heads, and only ever lowers *how far* it may go:
+the terms below change the direction of (25)-(31) (followers) or of the leader, and
+`controller.control_step` applies the paper's bounds (36)-(50) to the direction it takes.
+Why Theorems 1-3 still hold: docs/CONTROL_LAW.md, "The extended method".
 
-Terms (bit flags of ``ext``; ``EXTENDED`` = all of them, each alone is an ablation):
+Terms (bit flags of ``ext``; ``EXTENDED``, the default of ``method: extended``, is SLIDE,
+CLOSE, COMPACT, TURN and MARGIN; COHESION and WAIT are for ablations and regrouping):
 
-- ``SLIDE``: v projected onto the cone of directions that do not tighten an active
-  constraint: an obstacle point closer than d_o + m, a preserved neighbour farther than
-  d_n - m, a robot closer than d_c + m, a preserved link whose LOS clearance is below d_l + m
-  (m = `margin`). The paper's v often points slightly into a wall the robot touches, and (44)
-  then gives u = 0: the robot stops against the wall although it could slide along it.
-- ``CLOSE``: at a corner, close up on the preserved neighbour whose line of sight is the most
-  occluded (the j* of (29)-(30)): a unit pull towards j*, weighted by how far the clearance
-  has fallen into the Phi_los band, (d_lr - dist) / (d_lr - d_l). Moving towards j along L_ij
-  keeps the new L_ij inside the old one, so the pull is LOS-safe for that link; a shorter link
-  turns round a corner with less sweep (the paper's conclusion).
-- ``COHESION``: Psi_coh (31) switched on by local free space (no detected point closer than
-  d_n) instead of by O_i being empty (no point within d_s), so the group regroups as soon as
-  each robot is clear, not when the whole sensing disc is.
-- ``WAIT``: in local free space (no detected point within d_n) the leader's limit u_max^l
-  scaled by (d_n - r_b) / (d_n - d_r), clipped to [``WAIT_FLOOR``, 1], with r_b its farthest
-  preserved neighbour behind it (v^T x_ji <= 0): the leader slows when the group lags once it
-  is out of the obstacles, and keeps a minimum speed so it never waits forever.
-
-- ``TURN``: when the leader's bound (49) along its path direction is below ``FALLBACK`` of
-  its limit, it also evaluates that direction turned by +-15 and +-30 deg and takes the one
-  with the largest bound (ties: the smallest turn). At a 90 deg vertex the robot right behind
-  is almost perpendicular to the new leg, and (40) for a neighbour a hair ahead gives ~0: the
-  paper's leader then waits for the follower to drop back, which may never come.
+- ``SLIDE``: the inward component removed for every obstacle point closer than d_o + m and
+  every robot closer than d_c + m (m = `margin`, 2 u_max), kept only if the projection keeps
+  ``SLIDE_KEEP`` of the length. The paper's v often points slightly into a wall the robot
+  touches, and (44) then gives u = 0: the robot stops although it could slide along it.
+- ``CLOSE``: close up on the preserved neighbour whose line of sight is the most occluded
+  (the j* of (29)-(30)): a unit pull towards j*, weighted by (d_lr - dist) / (d_lr - d_l),
+  only when v already heads for j*. Moving towards j along L_ij keeps the new L_ij inside the
+  old one; a shorter link turns round a corner with less sweep (the paper's conclusion).
+- ``COMPACT``: (27) with the rest length d_r' = d_c + ``COMPACT_FRACTION`` (d_r - d_c) for
+  the preserved neighbours ahead (v^T x_ji > 0): the chain closes up before a corner.
+- ``TURN`` (leader): when its bound (49) along the path direction is below ``FALLBACK`` of
+  its limit, the leader also evaluates that direction turned by ``TURN_ANGLES`` and takes the
+  one with the largest bound (ties: the first, the smallest turn). At a 90 deg vertex the
+  robot right behind is almost perpendicular to the new leg, and (40) for a neighbour a hair
+  ahead gives ~0: the paper's leader then waits for it to drop back, which may never come.
 - ``MARGIN``: the one change of a bound, and only downwards: (44) over the *detected points*
-  is computed with d_o (1 + ``MARGIN_FRACTION``). The points sample the boundary (rays), and a
-  robot sliding along a wall at exactly d_o dips below it by the sampling residual
-  (micrometres); a smaller step keeps every condition of Theorem 2 (they ask ||u_i|| <= each
-  bound, docs/BEYOND.md).
+  with d_o (1 + ``MARGIN_FRACTION``). The points sample the boundary (rays), and a robot
+  sliding along a wall at exactly d_o dips below it by the sampling residual (micrometres).
+- ``COHESION``: Psi_coh (31) switched on by local free space (no detected point closer than
+  d_n) instead of by O_i being empty (no point within d_s).
+- ``WAIT`` (leader): in local free space (no detected point within d_n) u_max^l scaled by
+  (d_n - r_b) / (d_n - d_r), clipped to [``WAIT_FLOOR``, 1], r_b its farthest preserved
+  neighbour behind it (v^T x_ji <= 0).
 
+``FALLBACK`` (in `controller.control_step`): a follower takes the extended direction unless
+its bound is below ``FALLBACK`` times the paper direction's, then the paper's step.
 Everything uses robot i's own body-frame view only (Remark 1): no data is transmitted.
 """
 
