@@ -180,9 +180,9 @@ def test_the_applied_step_is_bounded_for_the_applied_direction(seed, ext, leader
         limit = X.leader_limit(np.ascontiguousarray(robots), res.sigma, np.ascontiguousarray(pts),
                                res.v, limit, ext, SIM.kernel)
     margin = X.MARGIN_FRACTION * SIM.d_o if ext & X.MARGIN else 0.0
+    pts = np.ascontiguousarray(pts)
     b = input_bounds(np.ascontiguousarray(robots), np.ascontiguousarray(robots[res.sigma]),
-                     np.ascontiguousarray(pts), np.zeros((0, 3)), False, res.v, limit, margin,
-                     SIM.kernel)
+                     pts, pts, np.zeros((0, 3)), False, res.v, limit, margin, SIM.kernel)
     assert res.bounds["u_bar"] == pytest.approx(b[5], abs=1e-15)
     nu, nv = np.linalg.norm(res.u), np.linalg.norm(res.v)
     assert nu <= b[5] + 1e-15

@@ -200,10 +200,10 @@ def _theorem2_finite(seed, n, n_circ, n_seg, preset, ext, random_direction) -> N
             res = compute_input(obs, p, path_body=path)
             v = direction[i]
             kept = np.ascontiguousarray(obs.robots[res.sigma])
-            b = input_bounds(np.ascontiguousarray(obs.robots), kept,
-                             np.ascontiguousarray(obs.obstacle_points), np.zeros((0, 3)),
-                             False, v, p.u_max_leader if i == leader else p.u_max, 0.0,
-                             p.kernel)
+            pts = np.ascontiguousarray(obs.obstacle_points)
+            b = input_bounds(np.ascontiguousarray(obs.robots), kept, pts, pts,
+                             np.zeros((0, 3)), False, v,
+                             p.u_max_leader if i == leader else p.u_max, 0.0, p.kernel)
             u[i] = rot @ (b[5] * v / np.linalg.norm(v))
             assert np.linalg.norm(u[i]) <= p.u_max + 1e-15
         keep[i, idx[res.sigma]] = True

@@ -15,8 +15,8 @@ import numpy as np
 
 from lf_sim.report import Rows, rates, totals
 
-__all__ = ["split", "comparison", "plot_methods", "regroup_summary", "plot_regroup",
-           "beyond_report"]
+__all__ = ["split", "comparison", "methods_table", "plot_methods", "regroup_summary",
+           "plot_regroup", "beyond_report", "write_all", "paper_rows"]
 
 #: The issue's targets (docs/BEYOND.md): success at every width >= this in Figs. 8-9 ...
 TARGET_WIDTH = 0.35

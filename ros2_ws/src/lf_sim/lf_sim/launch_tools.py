@@ -182,6 +182,7 @@ def write_params(mapping: dict, path: str) -> None:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """CLI: ``prepare --world F --out DIR [--n N] ...`` (prints ``name role`` per robot)."""
+    from lf_nav.core.extended import METHODS
     ap = argparse.ArgumentParser(prog="python -m lf_sim.launch_tools")
     sub = ap.add_subparsers(dest="cmd", required=True)
     p = sub.add_parser("prepare", help="resolve the world and write DIR/params.yaml")
@@ -194,7 +195,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--mocap-rate", type=float)
     p.add_argument("--exchange-rate", type=float)
     p.add_argument("--duration", type=float, default=0.0)
-    p.add_argument("--method", choices=("paper", "extended"),
+    p.add_argument("--method", choices=METHODS,
                    help="override the world's method (docs/BEYOND.md)")
     s = sub.add_parser("summary", help="one-line outcome from DIR/status.json")
     s.add_argument("status")

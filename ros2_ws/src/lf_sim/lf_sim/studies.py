@@ -12,6 +12,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from lf_nav.core.extended import METHODS  # the control laws of a run: paper | extended
+
 FIG_WIDTHS = (0.21, 0.23, 0.25, 0.30, 0.35, 0.40, 0.45, 0.50, 0.55, 0.60)
 """Passage widths 2 eta [m] of the studies (Fig. 7: 2 eta from 0.21 to 0.6)."""
 
@@ -29,8 +31,6 @@ every step x(k) -> x(k+1) (``lf_sim.model.metrics``); both empty in rows of olde
 the finish line (0: the paper's worlds); ``clear_step``, ``regroup_steps``: the regroup metric
 (``lf_sim.model.metrics``), empty when not reached."""
 
-METHODS = ("paper", "extended")
-"""The control law of a run: the paper's, or the extended method (`lf_nav.core.extended`)."""
 
 SENSING_MODES = ("points", "circles")
 """Obstacle sensing of a run: ``points``, O_i sampled by rays (9), (10) and u_bar_obs over the

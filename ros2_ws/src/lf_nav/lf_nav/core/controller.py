@@ -101,11 +101,14 @@ def control_step(robots: np.ndarray, points: np.ndarray, circles: np.ndarray,
         return 2, u, v, neighbors, sigma, bounds
     kept = robots[sigma]                                              # N_i^sigma
     margin_o = MARGIN_FRACTION * p.d_o if ext & MARGIN else 0.0
-    bounds = input_bounds(robots, kept, points, circles, use_circles, v, limit, margin_o, prm)
+    # (44) is over the detected points off the circles in circles mode (Appendix D), all else
+    pts44 = points_off_circles(points, circles) if use_circles else points
+    bounds = input_bounds(robots, kept, points, pts44, circles, use_circles, v, limit,
+                          margin_o, prm)
     if ext and v_leader.shape[0] != 2:                                # extended direction
         w = extended_direction(robots, r, sigma, points, v, ext, prm)
-        b_w = input_bounds(robots, kept, points, circles, use_circles, w, limit, margin_o,
-                           prm)
+        b_w = input_bounds(robots, kept, points, pts44, circles, use_circles, w, limit,
+                           margin_o, prm)
         # the extended direction unless it is blocked where the paper's is not (FALLBACK)
         if b_w[5] >= FALLBACK * bounds[5] and math.hypot(w[0], w[1]) > 0.0:
             v, bounds = w, b_w
@@ -116,7 +119,7 @@ def control_step(robots: np.ndarray, points: np.ndarray, circles: np.ndarray,
             c, s = math.cos(a), math.sin(a)
             w = np.empty(2)
             w[0], w[1] = c * v0x - s * v0y, s * v0x + c * v0y
-            b_w = input_bounds(robots, kept, points, circles, use_circles, w, limit,
+            b_w = input_bounds(robots, kept, points, pts44, circles, use_circles, w, limit,
                                margin_o, prm)
             if b_w[5] > best:
                 best, v, bounds = b_w[5], w, b_w
@@ -128,29 +131,34 @@ def control_step(robots: np.ndarray, points: np.ndarray, circles: np.ndarray,
 
 
 @kernel
+def points_off_circles(points: np.ndarray, circles: np.ndarray) -> np.ndarray:
+    """The detected points farther than `ON_CIRCLE_TOL` from every circle's boundary (the
+    ones (104)-(108) do not cover, Appendix D)."""
+    keep = np.ones(points.shape[0], dtype=np.bool_)
+    for o in range(points.shape[0]):
+        for c in range(circles.shape[0]):
+            gap = abs(math.sqrt((points[o, 0] - circles[c, 0]) ** 2
+                                + (points[o, 1] - circles[c, 1]) ** 2) - circles[c, 2])
+            if gap <= ON_CIRCLE_TOL:
+                keep[o] = False
+                break
+    return points[keep]
+
+
+@kernel
 def input_bounds(robots: np.ndarray, kept: np.ndarray, points: np.ndarray,
-                 circles: np.ndarray, use_circles: bool, v: np.ndarray, limit: float,
-                 margin_o: float, prm: np.ndarray):
-    """(36)-(49) for the direction v: the 6-tuple of `BOUND_KEYS` [m]; kept = N_i^sigma;
-    (44) over the detected points with d_o + margin_o (0: the paper; `extended.MARGIN`)."""
+                 pts44: np.ndarray, circles: np.ndarray, use_circles: bool, v: np.ndarray,
+                 limit: float, margin_o: float, prm: np.ndarray):
+    """(36)-(49) for the direction v: the 6-tuple of `BOUND_KEYS` [m]; kept = N_i^sigma,
+    points = O_i (LOS bound), pts44 the points of (44) (`points_off_circles` in circles mode,
+    else O_i), with d_o + margin_o (0: the paper; `extended.MARGIN`)."""
     p = prm[0]
     con1 = u_bar_con1(kept, v, p.d_n)                                 # (36)
     con2 = u_bar_con2(kept, v)                                        # (40)
     col = u_bar_col(robots, v, p.d_c)                                 # (43)
-    if use_circles:                                                   # (104)-(108), (44)
-        b_obs = u_bar_obs_circles(circles, v, p.d_o)
-        keep = np.ones(points.shape[0], dtype=np.bool_)
-        for o in range(points.shape[0]):
-            for c in range(circles.shape[0]):
-                gap = abs(math.sqrt((points[o, 0] - circles[c, 0]) ** 2
-                                    + (points[o, 1] - circles[c, 1]) ** 2) - circles[c, 2])
-                if gap <= ON_CIRCLE_TOL:
-                    keep[o] = False
-                    break
-        b_obs = min(b_obs, u_bar_obs_points(points[keep], v, p.d_o + margin_o,
-                                            p.u_obs_resolution))
-    else:                                                             # (44)
-        b_obs = u_bar_obs_points(points, v, p.d_o + margin_o, p.u_obs_resolution)
+    b_obs = u_bar_obs_points(pts44, v, p.d_o + margin_o, p.u_obs_resolution)   # (44)
+    if use_circles:                                                   # (104)-(108)
+        b_obs = min(u_bar_obs_circles(circles, v, p.d_o), b_obs)
     b_los = u_bar_los(kept, points, v, p.d_l)                         # (45)-(48)
     u_bar = min(con1, con2, col, b_obs, b_los, limit)                 # (49)
     return con1, con2, col, b_obs, b_los, u_bar

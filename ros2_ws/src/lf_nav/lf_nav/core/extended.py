@@ -121,6 +121,15 @@ def _remove_inward(wx: float, wy: float, nx: float, ny: float) -> tuple[float, f
 
 
 @kernel
+def _free_within(points: np.ndarray, radius: float) -> bool:
+    """Local free space: no detected point closer than ``radius`` [m] (COHESION, WAIT)."""
+    for o in range(points.shape[0]):
+        if points[o, 0] * points[o, 0] + points[o, 1] * points[o, 1] < radius * radius:
+            return False
+    return True
+
+
+@kernel
 def _los_critical(robots: np.ndarray, r: np.ndarray, sigma: np.ndarray, points: np.ndarray,
                   reach: float) -> tuple[int, int, float]:
     """(j, o, dist): the preserved neighbour j and the point o of D_ij (16) closest to the line
@@ -165,12 +174,7 @@ def extended_direction(robots: np.ndarray, r: np.ndarray, sigma: np.ndarray,
         wx, wy = wx / nv, wy / nv
     n_pts = points.shape[0]
     if ext & COHESION and n_pts:
-        near = False
-        for o in range(n_pts):
-            if points[o, 0] * points[o, 0] + points[o, 1] * points[o, 1] < p.d_n * p.d_n:
-                near = True
-                break
-        if not near:                    # (31) with "O_i empty" read as "no point within d_n"
+        if _free_within(points, p.d_n):  # (31) with "O_i empty" read as "none within d_n"
             fx, fy = 0.0, 0.0
             for j in range(robots.shape[0]):
                 if r[j] > p.d_n:
@@ -226,9 +230,8 @@ def leader_limit(robots: np.ndarray, sigma: np.ndarray, points: np.ndarray, v: n
     if not ext & WAIT:
         return limit
     p = prm[0]
-    for o in range(points.shape[0]):
-        if points[o, 0] * points[o, 0] + points[o, 1] * points[o, 1] < p.d_n * p.d_n:
-            return limit
+    if not _free_within(points, p.d_n):
+        return limit
     r_b = 0.0
     for j in range(robots.shape[0]):
         if sigma[j] and robots[j, 0] * v[0] + robots[j, 1] * v[1] <= 0.0:   # (38)

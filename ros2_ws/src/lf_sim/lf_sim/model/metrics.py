@@ -62,7 +62,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from lf_nav.core.graph import fiedler_value, sigma_graph
-from lf_nav.core.sensing import Obstacles
+from lf_nav.core.sensing import Obstacles, point_obstacle_distance
 from lf_sim.model.along_step import step_extremes
 
 TOL = 1e-9
@@ -106,7 +106,6 @@ class RegroupClock:
         if self.done:
             return
         if self.clear_step is None:
-            from lf_nav.core.sensing import point_obstacle_distance
             if float(np.min(point_obstacle_distance(x, self.obstacles))) < self.params.d_s:
                 return
             self.clear_step = k
