@@ -15,13 +15,14 @@ from typing import Any, Mapping
 
 import yaml
 
+from lf_nav.errors import InputError
 from lf_nav.core.params import Params, params_from_mapping
 
 __all__ = ["ParamsFileError", "read_params_file", "params_file_text", "write_params_file",
            "core_params_of", "node_parameter"]
 
 
-class ParamsFileError(ValueError):
+class ParamsFileError(InputError):
     """A parameters file that cannot be used; ``key`` is where (``""``: the whole file)."""
 
     def __init__(self, key: str, rule: str) -> None:

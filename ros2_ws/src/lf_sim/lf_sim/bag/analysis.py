@@ -38,6 +38,7 @@ from typing import Any, Callable, Iterable, Sequence
 import numpy as np
 from numpy.typing import NDArray
 
+from lf_nav.errors import InputError
 from lf_nav.conversions import seconds_from_time, yaw_from_quaternion
 from lf_sim.bag.reader import BagReader, typestore_from_msgdefs
 
@@ -46,7 +47,7 @@ ODOMETRY_TYPE = "nav_msgs/msg/Odometry"
 GRIDS = ("period", "stamps")
 
 
-class AnalysisError(RuntimeError):
+class AnalysisError(InputError, RuntimeError):
     """The bag (or world) cannot be analyzed; the message says why."""
 
 

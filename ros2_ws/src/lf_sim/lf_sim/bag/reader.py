@@ -18,11 +18,12 @@ from typing import Any, Iterable, Iterator
 import yaml
 from mcap.reader import make_reader
 
+from lf_nav.errors import InputError
 from lf_sim.bag.msgdefs import SEPARATOR
 from lf_sim.bag.writer import QosProfileSpec, TopicSpec, qos_from_dict
 
 
-class BagError(RuntimeError):
+class BagError(InputError, RuntimeError):
     """A bag that cannot be read (missing, truncated without recovery, ...)."""
 
 

@@ -21,6 +21,7 @@ import numpy as np
 import yaml
 from numpy.typing import NDArray
 
+from lf_nav.errors import InputError
 from lf_nav.core import params as core_params
 from lf_nav.params_file import ParamsFileError, core_params_of, read_params_file
 from lf_nav.core.sensing import Obstacles
@@ -38,7 +39,7 @@ DEFAULT_SPACING = 0.05
 DEFAULT_N_RAYS = 360
 
 
-class WorldError(ValueError):
+class WorldError(InputError):
     """A world file broke one or more rules; ``problems`` lists every one of them."""
 
     def __init__(self, source: str, problems: Sequence[str]) -> None:
