@@ -85,7 +85,7 @@ def check_prefix(u: np.ndarray, yaw0: float, traj: np.ndarray, cmds, base: Unicy
 @pytest.mark.parametrize("dt", [0.005, 0.01, 0.02])
 def test_aligned_segment_is_driven_to_its_end(dt: float, delay_ticks: int) -> None:
     u = np.array([0.04, 0.0])
-    traj, cmds, base, state = run_period(u, 0.3, 2.0, dt, delay_ticks)
+    traj, cmds, base, state = run_period(u, 0.3, 6.0, dt, delay_ticks)
     check_prefix(u, 0.3, traj, cmds, base)
     assert np.hypot(*traj[-1]) == pytest.approx(0.04, abs=1e-3)
     assert state.phase == drive.DONE and cmds[-1].done
@@ -94,7 +94,7 @@ def test_aligned_segment_is_driven_to_its_end(dt: float, delay_ticks: int) -> No
 
 def test_rotates_in_place_toward_u_then_drives() -> None:
     u = np.array([0.0, 0.03])  # 90 degrees to the left: positive yaw rate
-    traj, cmds, base, _ = run_period(u, 0.0, 3.0, 0.01)
+    traj, cmds, base, _ = run_period(u, 0.0, 6.0, 0.01)
     check_prefix(u, 0.0, traj, cmds, base)
     rotating = [c for c in cmds if c.w != 0.0]
     assert rotating and all(c.w > 0.0 and c.v == 0.0 for c in rotating)
@@ -196,9 +196,11 @@ def test_lockstep_lag_is_the_hold_with_margin_plus_one_physics_tick() -> None:
 
 @pytest.mark.parametrize("dt, physics", [(0.02, 0.02), (0.1, 0.02), (0.1, 0.01), (0.05, 0.01)])
 def test_zero_order_hold_drives_most_of_an_aligned_segment(dt: float, physics: float) -> None:
-    """At a 10 Hz exchange the lockstep lag keeps the per-period reach of the 50 Hz exchange."""
+    """At a 10 Hz exchange the lockstep lag keeps the per-period reach of the 50 Hz exchange
+    (planned for a controller that never dies: watchdog 0)."""
     u = np.array([0.04, 0.0])
-    traj, cmds, base, _ = run_period_zoh(u, 0.0, 0.5, dt, physics)
+    limits = drive.DriveLimits(watchdog=0.0)
+    traj, cmds, base, _ = run_period_zoh(u, 0.0, 0.5, dt, physics, limits)
     check_prefix(u, 0.0, traj, cmds, base)
     assert np.hypot(*traj[-1]) > 0.012, "the rest-to-rest reach in T = 0.5 s is ~0.014 m"
 
@@ -245,11 +247,14 @@ def run_period_catch_up(u: np.ndarray, yaw0: float, period: float, dt: float, ga
 
 def test_catch_up_without_latency_overruns_the_segment() -> None:
     """The negative control: catch-ups of 5 ticks at every other odometry, planned for no extra
-    latency, overrun u_i (1.4 mm); planned for 5 ticks of latency, they do not."""
+    latency, overrun u_i (1.4 mm); planned for 5 ticks of latency, they do not. (Watchdog 0:
+    the Kobuki's 0.6 s watchdog margin would also absorb these catch-ups.)"""
     u = np.array([0.04, 0.0])
-    traj, *_ = run_period_catch_up(u, 0.0, 1.0, 0.02, [1, 5])
+    limits = drive.DriveLimits(watchdog=0.0)
+    traj, *_ = run_period_catch_up(u, 0.0, 1.0, 0.02, [1, 5], limits=limits)
     assert traj[:, 0].max() > 0.04 + 1e-3
-    traj, cmds, base, _ = run_period_catch_up(u, 0.0, 1.0, 0.02, [1, 5], latency=0.1)
+    traj, cmds, base, _ = run_period_catch_up(u, 0.0, 1.0, 0.02, [1, 5], latency=0.1,
+                                              limits=limits)
     check_prefix(u, 0.0, traj, cmds, base)
 
 
@@ -308,3 +313,111 @@ def test_leader_passes_a_corner_on_the_kobuki_drive():
     assert tol > lim.min_segment + lim.arrive_tolerance
     assert _leader_on_the_base(tol) > 1.95
     assert _leader_on_the_base(1e-9) < 1.0 + 1e-3
+
+
+# ---------------------------------------------------------------- a controller that dies
+def run_until_death(u: np.ndarray, yaw0: float, period: float, dt: float, death: float,
+                    watchdog: float, delay_ticks: int = 0, latency: float = 0.0,
+                    substeps: int = 1, limits: drive.DriveLimits = LIMITS,
+                    lockstep: bool = False) -> np.ndarray:
+    """Track u until the controller dies at sim time ``death`` (it sends nothing from then on),
+    then let the base run on as a Kobuki does: it keeps its last received command until it
+    has had none for ``watchdog`` seconds, then commands zero and brakes through its limiter;
+    run until at rest. Commands sent before the death still arrive ``delay_ticks`` late.
+    ``substeps`` > 1: each command is held over that many physics ticks (lockstep's
+    zero-order hold, planned with `drive.lockstep_lag`). Returns the trajectory."""
+    physics = dt / substeps
+    base = Unicycle(yaw0, limits, 0)
+    n_ticks = int(round(period / dt))
+    state = drive.start(drive.plan_segment(np.zeros(2), yaw0, u, n_ticks * dt), limits)
+    lag = drive.lockstep_lag(dt, physics) if lockstep else None
+    sent: list[tuple[float, float, float]] = []        # (arrival time, v, w)
+    traj = [(0.0, 0.0)]
+    held, last_rx = (0.0, 0.0), -math.inf
+    t, k = 0.0, 0
+    tail = watchdog + limits.v_max / limits.a_max + limits.w_max / limits.alpha_max + 1.0
+    while t < max(death, 0.0) + tail + delay_ticks * dt:
+        if k % substeps == 0 and t < death - 1e-12 and k // substeps < n_ticks:
+            state, cmd = drive.step(state, np.array([base.x, base.y]), base.yaw, base.v,
+                                    base.w, t, dt, limits, latency, lag=lag)
+            sent.append((t + delay_ticks * dt, cmd.v, cmd.w))
+        while sent and sent[0][0] <= t + 1e-12:
+            _, v, w = sent.pop(0)
+            held, last_rx = (v, w), t
+        cmd_v, cmd_w = held if t - last_rx <= watchdog + 1e-12 else (0.0, 0.0)
+        base.tick(cmd_v, cmd_w, physics)
+        traj.append((base.x, base.y))
+        k += 1
+        t = k * physics
+    assert abs(base.v) < 1e-9, "the base did not come to rest"
+    return np.array(traj)
+
+
+def overshoot(u: np.ndarray, yaw0: float, traj: np.ndarray) -> float:
+    """How far the trajectory left the segment [0, u] along it or from its start [m]."""
+    heading = yaw0 + math.atan2(u[1], u[0])
+    length = float(np.hypot(*u))
+    along = traj @ np.array([math.cos(heading), math.sin(heading)])
+    return float(max(along.max(), np.hypot(traj[:, 0], traj[:, 1]).max()) - length)
+
+
+@settings(max_examples=300, deadline=None)
+@given(length=st.floats(0.0, 0.05), angle=st.floats(-math.pi, math.pi),
+       yaw0=st.floats(-math.pi, math.pi), period=st.sampled_from([0.5, 1.0, 3.0]),
+       death=st.floats(0.0, 1.0), watchdog=st.sampled_from([0.0, 0.1, 0.3, 0.6, 1.0]),
+       delay_ticks=st.sampled_from([0, 1, 2]))
+def test_a_dead_controller_stops_its_robot_on_the_planned_segment(length, angle, yaw0, period,
+                                                                  death, watchdog,
+                                                                  delay_ticks) -> None:
+    """Free-running: killed at any instant of a period (death as a fraction of it), the robot
+    stays on its planned segment when the plan knows the base's watchdog."""
+    dt = 0.02
+    u = length * np.array([math.cos(angle), math.sin(angle)])
+    limits = drive.DriveLimits(watchdog=watchdog)
+    traj = run_until_death(u, yaw0, period, dt, death * period, watchdog, delay_ticks,
+                           delay_ticks * dt, limits=limits)
+    assert overshoot(u, yaw0, traj) <= 1e-9
+
+
+@settings(max_examples=300, deadline=None)
+@given(length=st.floats(0.0, 0.05), angle=st.floats(-math.pi, math.pi),
+       period=st.sampled_from([0.5, 1.0, 3.0]), death=st.floats(0.0, 1.0),
+       watchdog=st.sampled_from([0.0, 0.1, 0.6, 1.0]),
+       rates=st.sampled_from([(0.1, 0.02), (0.05, 0.01), (0.02, 0.02)]))
+def test_a_dead_controller_in_lockstep_stops_on_the_segment(length, angle, period, death,
+                                                            watchdog, rates) -> None:
+    """Lockstep (a command held over the exchange, physics ticks in between): the same."""
+    dt, physics = rates
+    u = length * np.array([math.cos(angle), math.sin(angle)])
+    limits = drive.DriveLimits(watchdog=watchdog)
+    traj = run_until_death(u, 0.0, period, dt, death * period, watchdog,
+                           substeps=int(round(dt / physics)), limits=limits, lockstep=True)
+    assert overshoot(u, 0.0, traj) <= 1e-9
+
+
+def test_a_plan_that_ignores_the_watchdog_overshoots() -> None:
+    """The negative control, the issue's measurement: planned for watchdog 0, a follower
+    killed mid-drive on a 0.6 s watchdog base overruns its 10 mm step by millimetres."""
+    u = np.array([0.01, 0.0])
+    worst = max(overshoot(u, 0.0, run_until_death(u, 0.0, 0.5, 0.02, d, 0.6, 1, 0.02,
+                                                  limits=drive.DriveLimits(watchdog=0.0)))
+                for d in np.linspace(0.0, 0.5, 26))
+    assert worst > 2e-3
+    worst = max(overshoot(u, 0.0, run_until_death(u, 0.0, 0.5, 0.02, d, 0.6, 1, 0.02))
+                for d in np.linspace(0.0, 0.5, 26))
+    assert worst <= 1e-9
+
+
+@pytest.mark.parametrize("watchdog", [0.1, 0.3, 0.6])
+def test_the_watchdog_costs_reach_no_scheme_can_avoid(watchdog: float) -> None:
+    """Any plan that keeps v t_w <= remaining at every instant has d(remaining)/dt >=
+    -remaining / t_w, so one period of length T covers at most 1 - exp(-T / t_w) of the
+    segment; the drive's plan stays within that bound and gets a stated part of it."""
+    T, u = 0.5, np.array([0.01, 0.0])
+    traj, cmds, base, _ = run_period_zoh(u, 0.0, T, 0.1, 0.02,
+                                         drive.DriveLimits(watchdog=watchdog))
+    check_prefix(u, 0.0, traj, cmds, base)
+    reach = float(np.hypot(*traj[-1])) / 0.01
+    bound = 1.0 - math.exp(-T / watchdog)
+    assert reach <= bound
+    assert reach >= 0.6 * bound

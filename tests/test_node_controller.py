@@ -151,7 +151,9 @@ def run_period(peer: Peer, base: Base, period: float, obs_each_tick: bool = True
 def test_follower_rotates_then_drives_u(make_peer) -> None:
     """Pure rotation toward u_i (left: w > 0), then pure forward motion of length ||u_i||."""
     period = 2.0
-    peer = make_peer(T=period, command_latency=0.0)   # this base applies commands at once
+    # This base applies commands at once; planned for a base without a watchdog, the whole of
+    # u_i fits in the period (with the Kobuki's 0.6 s one it takes several: tests/test_drive.py)
+    peer = make_peer(T=period, command_latency=0.0, cmd_vel_timeout=0.0)
     params = params_from_mapping({"T": period})
     expected = compute_input(LocalObservation(robots=NEIGHBOUR), params)
     length = float(np.hypot(*expected.u))
@@ -270,21 +272,84 @@ def _bad_observations():
         FRAME)
     wrong_frame = conv.observation_msg(LocalObservation(robots=NEIGHBOUR), 0,
                                           "robot_7/base_link")
+    far_robot = conv.observation_msg(LocalObservation(robots=np.array([[1e300, 0.0]])), 0,
+                                     FRAME)
+    far_point = conv.observation_msg(        # d_s = 2 m in the simulation preset
+        LocalObservation(robots=NEIGHBOUR, obstacle_points=np.array([[0.0, -2.01]])), 0, FRAME)
     return {"nan": nan, "mismatched": mismatched, "inf_obstacle": inf_obstacle,
-            "wrong_frame": wrong_frame}
+            "wrong_frame": wrong_frame, "far_robot": far_robot, "far_point": far_point}
 
 
 @pytest.mark.parametrize("case", sorted(_bad_observations()))
 def test_bad_observation_gives_zero_twist_and_no_control_state(make_peer, case) -> None:
     peer = make_peer(T=2.0)
     peer.publish_obs(0.0, msg=_bad_observations()[case])
-    assert spin_until(peer.executor, lambda: len(peer.controller._obs) > 0, 5.0)
+    assert spin_until(peer.executor, lambda: peer.controller.rejected.get("observation"), 5.0)
+    assert not peer.controller._obs, "a rejected observation was kept"
     base = Base()
     for k in range(5):
         cmd = peer.odom(k * DT, base)
         assert cmd is not None and (cmd.linear.x, cmd.angular.z) == (0.0, 0.0), case
     assert not peer.of("state") and not peer.of("markers"), case
     assert peer.controller.plans == 0
+
+
+@pytest.mark.parametrize("ahead", [1000.0, 0.31])
+def test_observation_from_the_future_is_rejected(make_peer, ahead) -> None:
+    """Stamped more than max_stamp_skew (0.3 s) ahead of the odometry: rejected, no plan."""
+    peer = make_peer(T=2.0)
+    base = Base()
+    assert peer.odom(0.0, base) is not None
+    peer.publish_obs(ahead)
+    assert spin_until(peer.executor, lambda: peer.controller.rejected.get("observation"), 5.0)
+    for k in range(1, 4):
+        cmd = peer.odom(k * DT, base)
+        assert cmd is not None and (cmd.linear.x, cmd.angular.z) == (0.0, 0.0)
+    assert peer.controller.plans == 0
+
+
+def test_observation_within_the_skew_is_used(make_peer) -> None:
+    """The control: 0.2 s ahead (within the default 0.3 s) is kept, and the robot plans."""
+    peer = make_peer(T=2.0)
+    base = Base()
+    assert peer.odom(0.0, base) is not None
+    peer.publish_obs(0.2)
+    assert spin_until(peer.executor, lambda: len(peer.controller._obs) > 0, 5.0)
+    assert not peer.controller.rejected
+
+
+def test_rejection_mid_drive_stops_the_robot(make_peer) -> None:
+    """A malformed observation while driving drops the plan: the next command is zero."""
+    peer = make_peer(T=2.0, command_latency=0.0)
+    base = Base()
+    moving = None
+    for k in range(60):
+        peer.publish_obs(k * DT)
+        cmd = peer.odom(k * DT, base)
+        base.tick(cmd)
+        if cmd.linear.x > 0.0 or cmd.angular.z != 0.0:
+            moving = k
+            break
+    assert moving is not None, "the follower never started to move"
+    peer.publish_obs(0.0, msg=_bad_observations()["nan"])
+    assert spin_until(peer.executor, lambda: peer.controller.rejected.get("observation"), 5.0)
+    cmd = peer.odom((moving + 1) * DT, base)
+    assert (cmd.linear.x, cmd.angular.z) == (0.0, 0.0)
+
+
+@pytest.mark.parametrize("bad", ["nan", "frame", "future", "quaternion"])
+def test_leader_rejects_a_malformed_mocap_pose(make_peer, bad) -> None:
+    peer = make_peer(T=1.0, role="leader", path=[0.0, 0.0, 5.0, 0.0])
+    assert spin_until(peer.executor, lambda: peer.mocap_pub.get_subscription_count(), 5.0)
+    assert peer.odom(0.0, Base()) is not None
+    msg = PoseStamped()
+    msg.header.frame_id = "map" if bad == "frame" else "world"
+    msg.header.stamp = conv.time_from_ns(int(1000e9) if bad == "future" else 0)
+    msg.pose.position.x = math.nan if bad == "nan" else 0.0
+    msg.pose.orientation.w = 0.0 if bad == "quaternion" else 1.0
+    peer.mocap_pub.publish(msg)
+    assert spin_until(peer.executor, lambda: peer.controller.rejected.get("mocap pose"), 5.0)
+    assert not peer.controller._mocap
 
 
 def test_lockstep_tick_done_only_after_the_boundary_observation(make_peer) -> None:
@@ -294,7 +359,7 @@ def test_lockstep_tick_done_only_after_the_boundary_observation(make_peer) -> No
     assert peer.odom(0.0, base, wait_for="done", timeout=0.5) is None, \
         "tick_done before the boundary observation arrived"
     assert not peer.of("cmd"), "cmd_vel before the boundary observation arrived"
-    peer.publish_obs(0.5)   # wrong stamp: still waiting
+    peer.publish_obs(0.2)   # not the boundary's stamp (within max_stamp_skew): still waiting
     peer.spin_for(0.2)
     assert not peer.of("done")
     # The simulator re-sends a tick nobody answered: keep waiting, do not release it.

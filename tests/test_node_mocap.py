@@ -81,6 +81,21 @@ def test_publishes_at_the_rate_with_measurement_stamps(ros_context, executor, wo
     assert (x, y, yaw) == pytest.approx((0.15, 1.0, 0.2))
 
 
+@pytest.mark.parametrize('bad', ['nan', 'frame'])
+def test_malformed_ground_truth_is_not_measured(ros_context, executor, world_file, bad):
+    """A NaN pose or one in another frame: no mocap pose for it, counted, the rest go on."""
+    rig = Rig(ros_context, executor, world_file, rate=50.0)
+    msg = conv.odometry_msg(0, 'map' if bad == 'frame' else 'world', 'robot_1/base_link',
+                            math.nan if bad == 'nan' else 0.0, 1.0, 0.0, 0.0, 0.0)
+    rig.gt['robot_1'].publish(msg)
+    assert spin_until(executor, lambda: rig.mocap.rejected[0] == 1, 5.0)
+    rig.feed(3)
+    assert spin_until(executor, lambda: len(rig.poses['robot_2']) == 3, 5.0)
+    assert spin_until(executor, lambda: len(rig.poses['robot_1']) == 3, 5.0)
+    assert all(math.isfinite(conv.stamped_xy_yaw(p)[1]) for p in rig.poses['robot_1'])
+    assert rig.mocap.rejected == [1, 0]
+
+
 def test_noise_statistics_and_seeded_determinism(ros_context, executor, world_file):
     rig = Rig(ros_context, executor, world_file, rate=50.0, noise_std_xy=0.1,
               noise_std_yaw=0.05, seed=7)

@@ -66,6 +66,22 @@ def test_a_stale_command_stops_the_robot():
     assert eng.state.v[0] == pytest.approx(0.0, abs=1e-12), 'no cmd_vel for 0.8 s: at rest'
 
 
+@pytest.mark.parametrize('bad', [(math.nan, 0.0), (0.1, math.inf), (-math.inf, math.nan)])
+def test_a_non_finite_command_is_a_zero_command_and_counted(bad):
+    eng = engine(make_world([('robot_1', 0.0, 0.0, 0.0)]))
+    eng.start()
+    eng.command(0, 0.3, 0.5)
+    eng.step()
+    assert eng.state.v[0] > 0.0
+    assert eng.command(0, *bad) is False
+    for _ in range(20):
+        eng.step()
+    assert eng.state.v[0] == 0.0 and eng.state.w[0] == 0.0
+    assert np.isfinite(eng.state.positions).all()
+    assert eng.status('x')['rejected_cmd_vel'] == 1
+    assert eng.command(0, 0.1, 0.0) is True and eng.status('x')['rejected_cmd_vel'] == 1
+
+
 def test_schedule_sends_a_due_clock_with_the_next_exchange():
     eng = engine(make_world([('robot_1', 0.0, 0.0, 0.0)], param_overrides={'T': 0.4}),
                  exchange_rate=10.0, ground_truth_rate=5.0, clock_rate=5.0)

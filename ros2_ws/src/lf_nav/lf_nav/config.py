@@ -49,6 +49,10 @@ CONTROLLER_PARAMETERS = (
     LOCKSTEP.with_default(False),
     Spec("observation_timeout", "double", 1.0, "an observation (or the leader's mocap pose) "
          "older than this stops the robot", "s; sim time", 1e-3, math.inf),
+    Spec("max_stamp_skew", "double", 0.3, "an observation or mocap pose stamped more than "
+         "this ahead of the robot's newest odometry is rejected and the robot stops (covers "
+         "the order in which odometry and observations of one instant arrive: keep it >= 2 "
+         "odometry intervals)", "s; sim time", 0.0, math.inf),
     Spec("lockstep_wait_timeout", "double", 10.0, "lockstep: give up waiting for the boundary "
          "observation after this, stop and publish tick_done", "s; wall time", 0.1, math.inf),
     Spec("command_latency", "double", 0.1, "free-running only: extra delay with which the base "
@@ -93,7 +97,8 @@ def drive_limits(cfg: "ControllerConfig") -> drive.DriveLimits:
     """The tracker's limits of a config (raises ValueError as `drive.DriveLimits` does)."""
     return drive.DriveLimits(v_max=cfg.v_max, w_max=cfg.w_max, a_max=cfg.a_max,
                              alpha_max=cfg.alpha_max, heading_tolerance=cfg.heading_tolerance,
-                             kp_heading=cfg.kp_heading, brake_fraction=cfg.brake_fraction)
+                             kp_heading=cfg.kp_heading, brake_fraction=cfg.brake_fraction,
+                             watchdog=cfg.cmd_vel_timeout)
 
 
 def validate(cfg: "ControllerConfig") -> list[str]:

@@ -33,10 +33,17 @@ __all__ = [
     "clock_msg", "yaw_to_quaternion", "yaw_from_quaternion", "stamped_xy_yaw",
     "pose_from_odometry", "pose_from_pose_stamped", "odometry_msg", "fill_odometry",
     "pose_stamped_msg", "twist_msg", "twist_to_command", "observation_from_msg",
-    "observation_msg", "control_state_msg", "markers_msg",
+    "observation_msg", "control_state_msg", "markers_msg", "WORLD_FRAME", "RANGE_TOLERANCE",
+    "stamp_problem", "pose_problem", "twist_problem",
 ]
 
 _NS = 1_000_000_000
+
+#: The frame of mocap poses and ground truth.
+WORLD_FRAME = "world"
+#: How far beyond the sensing range d_s an observed coordinate may lie [m] (rounding of the
+#: sensor's body-frame transform; docs/ROS_STACK.md "Input rules").
+RANGE_TOLERANCE = 1e-6
 
 #: Marker colours (RGBA): preserved link, deactivated link, sensing range, u_i.
 COLOR_PRESERVED = (0.1, 0.8, 0.1, 1.0)
@@ -118,8 +125,8 @@ def _stack(name: str, *columns: Sequence[float]) -> NDArray[np.float64]:
     return out
 
 
-def observation_from_msg(msg: LocalObservationMsg,
-                         expected_frame: str | None = None) -> LocalObservation:
+def observation_from_msg(msg: LocalObservationMsg, expected_frame: str | None = None,
+                         max_range: float | None = None) -> LocalObservation:
     """Return the core observation of a LocalObservation message.
 
     Parameters
@@ -128,6 +135,10 @@ def observation_from_msg(msg: LocalObservationMsg,
         The message [m; body frame of robot i].
     expected_frame : str, optional
         Required ``header.frame_id`` (``"<robot>/base_link"``); None skips the check.
+    max_range : float, optional
+        The sensing range d_s [m]: a robot or obstacle point farther than d_s +
+        `RANGE_TOLERANCE`, or a circle whose nearest boundary point is, cannot have been
+        sensed; None skips the check.
 
     Returns
     -------
@@ -137,8 +148,8 @@ def observation_from_msg(msg: LocalObservationMsg,
     Raises
     ------
     ObservationError
-        Wrong frame, arrays of different lengths, NaN/inf, a robot at the origin or a circle
-        radius <= 0; ``reason`` names the problem.
+        Wrong frame, arrays of different lengths, NaN/inf, a robot at the origin, a circle
+        radius <= 0 or a coordinate beyond ``max_range``; ``reason`` names the field and rule.
     """
     if expected_frame is not None and msg.header.frame_id != expected_frame:
         raise ObservationError(f"malformed: frame_id {msg.header.frame_id!r}, expected "
@@ -150,6 +161,16 @@ def observation_from_msg(msg: LocalObservationMsg,
         raise ObservationError("malformed: a robot at the origin (x_ji = 0)")
     if circles.size and np.any(circles[:, 2] <= 0.0):
         raise ObservationError("malformed: circle radius <= 0")
+    if max_range is not None:
+        limit = max_range + RANGE_TOLERANCE
+        for name, dist in (("robot_x/robot_y", np.hypot(robots[:, 0], robots[:, 1])),
+                           ("obstacle_x/obstacle_y", np.hypot(points[:, 0], points[:, 1])),
+                           ("circle_x/circle_y/circle_r",
+                            np.hypot(circles[:, 0], circles[:, 1]) - circles[:, 2])):
+            if dist.size and dist.max() > limit:
+                raise ObservationError(f"malformed: {name} at {dist.max():.6g} m, beyond the "
+                                       f"sensing range d_s = {max_range:g} m (+ "
+                                       f"{RANGE_TOLERANCE:g} m)")
     return LocalObservation(robots=robots, obstacle_points=points, obstacle_circles=circles)
 
 
@@ -331,6 +352,44 @@ def pose_stamped_msg(ns: int, frame_id: str, x: float, y: float, yaw: float) -> 
     msg.pose.position.y = float(y)
     msg.pose.orientation = yaw_to_quaternion(float(yaw))
     return msg
+
+
+def stamp_problem(stamp_ns: int, now_ns: int | None, max_skew: float,
+                  field: str = "header.stamp") -> str | None:
+    """The rule for input stamps: not more than ``max_skew`` [s] ahead of ``now_ns`` (the
+    receiver's sim time; None: not known yet, no check). Returns the problem or None."""
+    if now_ns is None:
+        return None
+    ahead = (stamp_ns - now_ns) / _NS
+    if ahead > max_skew:
+        return (f"{field} {stamp_ns / _NS:.3f} s is {ahead:.3f} s in the future (> max skew "
+                f"{max_skew:g} s)")
+    return None
+
+
+def pose_problem(msg: PoseStamped | Odometry, frame: str = WORLD_FRAME) -> str | None:
+    """The rule for mocap poses and ground truth: ``header.frame_id`` is ``frame`` and the
+    position and orientation are finite (a unit quaternion up to 1e-3). None when good."""
+    if msg.header.frame_id != frame:
+        return f"header.frame_id {msg.header.frame_id!r}, expected {frame!r}"
+    pose = msg.pose.pose if hasattr(msg.pose, "pose") else msg.pose
+    p, q = pose.position, pose.orientation
+    if not all(math.isfinite(float(c)) for c in (p.x, p.y, p.z)):
+        return "pose.position is not finite (NaN/inf)"
+    values = [float(c) for c in (q.x, q.y, q.z, q.w)]
+    if not all(math.isfinite(c) for c in values):
+        return "pose.orientation is not finite (NaN/inf)"
+    if abs(math.fsum(c * c for c in values) - 1.0) > 1e-3:
+        return "pose.orientation is not a unit quaternion"
+    return None
+
+
+def twist_problem(msg: Twist) -> str | None:
+    """The rule for cmd_vel: linear.x and angular.z are finite. None when good."""
+    v, w = float(msg.linear.x), float(msg.angular.z)
+    if not (math.isfinite(v) and math.isfinite(w)):
+        return f"cmd_vel not finite (linear.x = {v!r}, angular.z = {w!r})"
+    return None
 
 
 def twist_to_command(msg: Twist) -> tuple[float, float]:

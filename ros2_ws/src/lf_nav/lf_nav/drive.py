@@ -34,12 +34,13 @@ class BaseLimits:
     w_max: float      #: yaw rate [rad/s]
     a_max: float      #: linear acceleration of the base's velocity smoother [m/s^2]
     alpha_max: float  #: angular acceleration of the base's velocity smoother [rad/s^2]
+    watchdog: float   #: cmd_vel watchdog t_w: without a command for this long, v = w = 0 [s]
 
 
 #: The Kobuki's limits (its velocity smoother's defaults): the one definition behind the drive's
 #: `DriveLimits`, the simulator's base model (`lf_sim.kinematics.KobukiLimits`) and both nodes'
 #: parameter defaults.
-KOBUKI = BaseLimits(v_max=0.7, w_max=math.pi, a_max=0.3, alpha_max=3.5)
+KOBUKI = BaseLimits(v_max=0.7, w_max=math.pi, a_max=0.3, alpha_max=3.5, watchdog=0.6)
 
 #: Tracker phases: rotating in place, driving straight, finished (at rest).
 ROTATE, DRIVE, DONE = "rotate", "drive", "done"
@@ -59,6 +60,13 @@ class DriveLimits:
         Linear acceleration limit of the base's limiter [m/s^2] (Kobuki 0.3).
     alpha_max : float
         Angular acceleration limit of the base's limiter [rad/s^2] (Kobuki 3.5).
+    watchdog : float
+        The base's cmd_vel watchdog t_w [s] (Kobuki 0.6): a base that receives no command for
+        t_w stops (v = w = 0, then it brakes at a_max). The straight drive plans every speed v
+        so that v (lag + t_w) + v^2 / (2 brake_fraction a_max) fits in what is left of the
+        segment: if the controller dies right after a command, the base holds it for t_w,
+        brakes, and still stops on the segment (docs/CONTROLLER.md). 0 plans for a controller
+        that never dies.
     heading_tolerance : float
         Largest heading error with which the straight drive may start [rad].
     kp_heading : float
@@ -79,6 +87,7 @@ class DriveLimits:
     w_max: float = KOBUKI.w_max
     a_max: float = KOBUKI.a_max
     alpha_max: float = KOBUKI.alpha_max
+    watchdog: float = KOBUKI.watchdog
     heading_tolerance: float = 0.01
     kp_heading: float = 10.0
     brake_fraction: float = 0.8
@@ -100,9 +109,10 @@ class DriveLimits:
         if self.heading_tolerance >= math.pi / 2.0:
             raise ValueError(f"DriveLimits.heading_tolerance must be < pi/2 rad, got "
                              f"{self.heading_tolerance!r}")
-        for name in ("min_segment", "arrive_tolerance"):
-            if not getattr(self, name) >= 0.0:
-                raise ValueError(f"DriveLimits.{name} must be >= 0, got {getattr(self, name)!r}")
+        for name in ("min_segment", "arrive_tolerance", "watchdog"):
+            if not (getattr(self, name) >= 0.0 and math.isfinite(getattr(self, name))):
+                raise ValueError(f"DriveLimits.{name} must be finite and >= 0, got "
+                                 f"{getattr(self, name)!r}")
 
 
 @dataclass(frozen=True)
@@ -287,14 +297,19 @@ def _rotate(state: TrackerState, yaw: float, v: float, w: float, t: float, lag: 
 
 def _drive(state: TrackerState, xy: NDArray[np.float64], v: float, t: float, lag: float,
            limits: DriveLimits) -> tuple[TrackerState, DriveCommand]:
-    """Straight-drive phase: zero angular rate, speed that stops by segment and period end."""
+    """Straight-drive phase: zero angular rate, speed that stops by segment and period end.
+
+    The speed also stops within the segment if it is the last command the base ever gets
+    (held for the watchdog t_w, then braked): v (lag + t_w) + v^2 / (2 decel) <= remaining.
+    """
     seg = state.segment
     travelled = float(np.hypot(*(np.asarray(xy, dtype=np.float64) - seg.start)))
     remaining = seg.length - travelled
     accel = limits.brake_fraction * limits.a_max
     speed = 0.0
     if remaining > limits.arrive_tolerance:
-        speed = max(0.0, min(limits.v_max, brake_speed(remaining, accel, lag),
+        speed = max(0.0, min(limits.v_max,
+                             brake_speed(remaining, accel, lag + limits.watchdog),
                              accel * (seg.t_end - t - lag)))
     if speed <= 0.0 and abs(v) <= limits.rest_speed:
         return replace(state, phase=DONE), DriveCommand(0.0, 0.0, True, DONE)

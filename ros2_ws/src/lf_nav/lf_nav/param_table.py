@@ -144,6 +144,11 @@ KOBUKI_SPECS = (
          "smoother)", "m/s^2", 1e-6, math.inf),
     Spec("alpha_max", "double", KOBUKI.alpha_max, "angular acceleration limit (Kobuki "
          "velocity smoother)", "rad/s^2", 1e-6, math.inf),
+    Spec("cmd_vel_timeout", "double", KOBUKI.watchdog, "the base's cmd_vel watchdog t_w "
+         "(Kobuki 0.6): a robot without a cmd_vel for this long gets v = w = 0 (then "
+         "decelerates at a_max); the controller plans every speed so that a robot whose "
+         "controller dies stops within its planned step; set the same value for both",
+         "s; sim time", 0.0, 1e6),
 )
 
 

@@ -46,8 +46,6 @@ SIMULATOR_PARAMETERS = (
          "controllers", "s; sim time", 0.0, 10.0),
     LOCKSTEP,
     *KOBUKI_SPECS,
-    Spec("cmd_vel_timeout", "double", 0.6, "a robot without a cmd_vel for this long gets "
-         "v = w = 0 (then decelerates at a_max)", "s; sim time", 0.0, 1e6),
     Spec("contact_distance", "double", KOBUKI_DIAMETER, "robot-robot physical contact: centre "
          "distance below this (Kobuki diameter)", "m", 0.0, 100.0),
     Spec("robot_radius", "double", KOBUKI_DIAMETER / 2.0, "robot-obstacle contact: centre "

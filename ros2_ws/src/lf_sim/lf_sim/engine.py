@@ -297,6 +297,7 @@ class SimEngine:
         self.has_obstacles = not self.obstacles.empty
         self.cmd = np.zeros((self.n, 2))
         self.cmd_ns = np.full(self.n, -1, dtype=np.int64)   # sim time of the last cmd_vel
+        self.rejected_cmd_vel = np.zeros(self.n, dtype=np.int64)   # non-finite ones, per robot
         self.k = 0                       # physics tick index; sim time t = k dt
         self.started = False
         self.finished = False
@@ -338,10 +339,17 @@ class SimEngine:
         return self.k * self.timing.dt_ns
 
     # -------------------------------------------------------------- input
-    def command(self, i: int, v: float, w: float) -> None:
-        """Robot i's cmd_vel (v [m/s], w [rad/s]; body frame), latched at the current tick."""
-        self.cmd[i] = (v, w)
+    def command(self, i: int, v: float, w: float) -> bool:
+        """Robot i's cmd_vel (v [m/s], w [rad/s]; body frame), latched at the current tick.
+
+        A non-finite command is latched as v = w = 0 and counted (``rejected_cmd_vel``);
+        returns False for it."""
+        good = math.isfinite(v) and math.isfinite(w)
+        self.cmd[i] = (v, w) if good else (0.0, 0.0)
         self.cmd_ns[i] = self.t_ns
+        if not good:
+            self.rejected_cmd_vel[i] += 1
+        return good
 
     def tick_done(self, i: int, stamp_ns: int) -> bool:
         """Robot i's tick_done stamped ``stamp_ns``; True when the next exchange may go."""
@@ -504,6 +512,7 @@ class SimEngine:
             + self.counts['d_o_violations'],
             'step_violations': dict(self.step_violations), 'along_step': True,
             'contacts': self.counts['robot_contacts'] + self.counts['obstacle_contacts'],
+            'rejected_cmd_vel': int(self.rejected_cmd_vel.sum()),
             **{k: num(v) for k, v in self.minima.items()},
             'arc_lengths': [round(float(a), 4) for a in self.arcs],
             'leader_arc_length': round(float(self.arcs[self.world.leader]), 4),

@@ -66,6 +66,7 @@ class Controller(Node):
         self._pending: conv.Pose2D | None = None    # lockstep: odom at a boundary, waiting
         self._pending_since = 0.0
         self.plans = 0
+        self.rejected: dict[str, int] = {}          # malformed inputs, per kind
 
         self._cmd_pub = make_publisher(self, Twist, "cmd_vel")
         self._state_pub = make_publisher(self, ControlState, "control_state")
@@ -120,6 +121,7 @@ class Controller(Node):
         self._ext = method_of(cfg)
         self._lockstep = cfg.lockstep
         self._observation_timeout = cfg.observation_timeout
+        self._max_skew = cfg.max_stamp_skew
         self._wait_timeout = cfg.lockstep_wait_timeout
         self._latency = 0.0 if cfg.lockstep else cfg.command_latency
         self._physics_tick = cfg.physics_tick
@@ -138,12 +140,33 @@ class Controller(Node):
 
     # ---------------------------------------------------------------- callbacks
     def _on_observation(self, msg: LocalObservationMsg) -> None:
+        try:
+            conv.observation_from_msg(msg, self._frame, self._params.d_s)
+        except conv.ObservationError as exc:
+            return self._reject("observation", exc.reason)
+        problem = conv.stamp_problem(conv.ns_from_time(msg.header.stamp), self._last_odom_ns,
+                                     self._max_skew)
+        if problem is not None:
+            return self._reject("observation", problem)
         self._obs.append(msg)
         self._try_pending()
 
     def _on_mocap(self, msg: PoseStamped) -> None:
+        problem = conv.pose_problem(msg) or conv.stamp_problem(
+            conv.ns_from_time(msg.header.stamp), self._last_odom_ns, self._max_skew)
+        if problem is not None:
+            return self._reject("mocap pose", problem)
         self._mocap.append(conv.pose_from_pose_stamped(msg))
         self._try_pending()
+
+    def _reject(self, what: str, problem: str) -> None:
+        """Malformed input (docs/ROS_STACK.md "Input rules"): not kept, the robot stops (a
+        waiting lockstep boundary is released at once), one rate-limited warning."""
+        reason = f"{what} rejected: {problem}"
+        self.rejected[what] = self.rejected.get(what, 0) + 1
+        if self._pending is not None:
+            return self._release(self._pending, reason)
+        self._stop(reason)
 
     def _on_odom(self, msg: Odometry) -> None:
         pose = conv.pose_from_odometry(msg)
@@ -228,15 +251,22 @@ class Controller(Node):
         timeout = self._observation_timeout
         if obs is None:
             return "no observation received yet"
-        age = self._age(now_ns, conv.ns_from_time(obs.header.stamp))
+        stamp = conv.ns_from_time(obs.header.stamp)
+        age = self._age(now_ns, stamp)
         if age > timeout:
             return f"observation stale: {age:.3f} s old > observation_timeout {timeout:g} s"
+        problem = conv.stamp_problem(stamp, now_ns, self._max_skew)
+        if problem is not None:
+            return f"observation rejected: {problem}"
         if self._leader:
             if mocap is None:
                 return "no mocap pose received yet"
             age = self._age(now_ns, mocap.stamp_ns)
             if age > timeout:
                 return f"mocap pose stale: {age:.3f} s old > observation_timeout {timeout:g} s"
+            problem = conv.stamp_problem(mocap.stamp_ns, now_ns, self._max_skew)
+            if problem is not None:
+                return f"mocap pose rejected: {problem}"
             if not mocap.is_finite():
                 return "mocap pose contains NaN/inf"
         return None
@@ -276,7 +306,7 @@ class Controller(Node):
         if reason is not None:
             return self._stop(reason)
         try:
-            obs = conv.observation_from_msg(obs_msg, self._frame)
+            obs = conv.observation_from_msg(obs_msg, self._frame, self._params.d_s)
             path_body = (path_to_body(self._path, mocap.xy, mocap.yaw)
                          if self._leader else None)
             result = compute_input(obs, self._params, path_body=path_body,

@@ -49,6 +49,7 @@ class Mocap(Node):
         self.queue: list = []            # (due [ns], sequence, robot index, message)
         self.seq = 0
         self.received = 0                # ground-truth messages taken
+        self.rejected = [0] * len(self.names)    # malformed ground-truth messages, per robot
         self.dt_checked = False
         self.first_gt_ns: int | None = None
         for i, r in enumerate(self.names):
@@ -59,6 +60,13 @@ class Mocap(Node):
                                f'{self.latency_ns / NS:g} s, dropout {self.dropout:g}')
 
     def _on_ground_truth(self, i: int, msg: Odometry) -> None:
+        problem = conv.pose_problem(msg)
+        if problem is not None:        # never measured: no pose goes out (docs/ROS_STACK.md)
+            self.rejected[i] += 1
+            if self.rejected[i] == 1:
+                self.get_logger().warning(f'/{self.names[i]}/ground_truth rejected: {problem} '
+                                          f'(logged once per robot)')
+            return
         ns, x, y, yaw = conv.stamped_xy_yaw(msg)
         self.received += 1
         if not self.dt_checked and i == 0:

@@ -50,6 +50,7 @@ class Sensor(Node):
         self.cache: dict[int, LocalObservationMsg] = {}
         self.frames_published = 0
         self.frames_incomplete = 0
+        self.rejected = [0] * self.n
         self.pubs = [make_publisher(self, LocalObservationMsg, f'/{r}/observation', DATA_QOS)
                      for r in self.names]
         for i, r in enumerate(self.names):
@@ -64,6 +65,12 @@ class Sensor(Node):
                                f' d_l = {self.params.d_l:g} m')
 
     def _on_pose(self, i: int, msg: PoseStamped) -> None:
+        problem = conv.pose_problem(msg)
+        if problem is not None:        # not sensed: robot i's frame stays incomplete
+            self.rejected[i] += 1
+            self.get_logger().warning(f'/mocap/{self.names[i]}/pose rejected: {problem} '
+                                      f'({self.rejected[i]} so far)', throttle_duration_sec=5.0)
+            return
         ns, x, y, yaw = conv.stamped_xy_yaw(msg)
         if ns <= self.published_ns:
             if ns == self.published_ns and i in self.cache:

@@ -72,7 +72,7 @@ class Simulator(Node):
         # after them, so a cmd_vel published before its tick_done is always applied.
         for i, r in enumerate(self.names):
             make_subscription(self, Twist, f'/{r}/cmd_vel',
-                              lambda m, i=i: eng.command(i, *conv.twist_to_command(m)), DATA_QOS)
+                              lambda m, i=i: self._on_cmd_vel(i, m), DATA_QOS)
         if self.lockstep:
             for i, r in enumerate(self.names):
                 make_subscription(self, Header, f'/{r}/tick_done',
@@ -96,6 +96,15 @@ class Simulator(Node):
             + f', T = {params.T:g} s, max {tm.max_ticks * tm.dt_ns / NS:g} s sim')
 
     # ---------------------------------------------------------------- ROS input
+    def _on_cmd_vel(self, i: int, msg: Twist) -> None:
+        """Latch robot i's command; a non-finite one is a zero command, logged once per robot
+        (docs/ROS_STACK.md "Input rules")."""
+        if not self.engine.command(i, *conv.twist_to_command(msg)) and \
+                self.engine.rejected_cmd_vel[i] == 1:
+            self.get_logger().warning(f'/{self.names[i]}/cmd_vel: {conv.twist_problem(msg)}: '
+                                      f'treated as v = w = 0 (logged once per robot; counted '
+                                      f'in /sim/status rejected_cmd_vel)')
+
     def _on_tick_done(self, i: int, msg: Header) -> None:
         if self.engine.tick_done(i, conv.ns_from_time(msg.stamp)):
             if self.advance_guard is not None:
