@@ -18,7 +18,7 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-            'controller = lf_nav.nodes.controller:main',
+            'controller = lf_nav.entry:controller',
         ],
     },
 )

@@ -18,14 +18,14 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-            'simulator = lf_sim.nodes.simulator:main',
-            'mocap = lf_sim.nodes.mocap:main',
-            'sensor = lf_sim.nodes.sensor:main',
-            'recorder = lf_sim.nodes.recorder:main',
-            'replay = lf_sim.nodes.replay:main',
-            'analyze = lf_sim.nodes.analyze:main',
-            'experiment = lf_sim.experiment:main',
-            'composed = lf_sim.nodes.composed:main',
+            'simulator = lf_sim.entry:simulator',
+            'mocap = lf_sim.entry:mocap',
+            'sensor = lf_sim.entry:sensor',
+            'recorder = lf_sim.entry:recorder',
+            'replay = lf_sim.entry:replay',
+            'analyze = lf_sim.entry:analyze',
+            'experiment = lf_sim.entry:experiment',
+            'composed = lf_sim.entry:composed',
         ],
     },
 )

@@ -34,7 +34,7 @@ from lf_nav.param_table import REQUIRED, NodeConfigError, Spec, core_specs
 
 __all__ = ["NodeConfigError", "DATA_QOS", "CLOCK_QOS", "STATUS_QOS", "make_publisher",
            "make_subscription", "descriptor", "declare", "declare_all", "declare_core",
-           "run_node", "spin_nodes", "init_cli"]
+           "run_node", "spin_nodes", "init_cli", "init_ros", "stop_on_signals"]
 
 #: Data topics: reliable, keep last 10 (the architecture's QoS).
 DATA_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
@@ -153,14 +153,48 @@ def _close(nodes: Iterable[Node]) -> None:
     rclpy.try_shutdown()
 
 
-def spin_nodes(nodes: Sequence[Node]) -> None:
-    """Spin ``nodes`` in one executor until Ctrl-C or shutdown; then `on_exit`, destroy, shut
-    down."""
+def stop_on_signals() -> threading.Event:
+    """SIGINT and SIGTERM set the returned event (a second one raises KeyboardInterrupt).
+
+    For processes that initialise rclpy without its signal handlers
+    (``SignalHandlerOptions.NO``): rclpy's own handlers stop a spinning node on SIGINT but not
+    on SIGTERM (a controller ignored SIGTERM for 20 s here), and a signal during construction
+    left a half-built node raising ``RCLError: context is invalid``. With these, a signal at
+    any moment ends the process the same clean way.
+    """
+    stop = threading.Event()
+
+    def handler(_signum: int, _frame: Any) -> None:
+        if stop.is_set():
+            raise KeyboardInterrupt
+        stop.set()
+
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, handler)
+    return stop
+
+
+def init_ros(args: Sequence[str] | None = None) -> threading.Event:
+    """``rclpy.init`` with lf's signal handling (`stop_on_signals`); returns the stop event."""
+    from rclpy.signals import SignalHandlerOptions
+    stop = stop_on_signals()
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    return stop
+
+
+#: How often a spinning process looks at its stop event [s] (it wakes at once for work).
+STOP_POLL = 0.1
+
+
+def spin_nodes(nodes: Sequence[Node], stop: threading.Event | None = None) -> None:
+    """Spin ``nodes`` in one executor until ``stop`` (from `init_ros`), Ctrl-C or shutdown;
+    then `on_exit`, destroy, shut down."""
     executor = SingleThreadedExecutor()
     for node in nodes:
         executor.add_node(node)
     try:
-        executor.spin()
+        while rclpy.ok() and not (stop is not None and stop.is_set()):
+            executor.spin_once(timeout_sec=STOP_POLL)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except RCLError:
@@ -184,12 +218,15 @@ def run_node(factory: Callable[..., Node], args: Sequence[str] | None = None) ->
     A `NodeConfigError` from the constructor is printed and gives exit status 2; otherwise the
     node's ``exit_code`` (0 by default).
     """
-    rclpy.init(args=args)
+    stop = init_ros(args)
     try:
         node = factory()
     except NodeConfigError as e:
         return refuse(getattr(factory, "NODE_NAME", getattr(factory, "__name__", "node")), e)
-    spin_nodes([node])
+    except KeyboardInterrupt:            # a second signal while starting
+        rclpy.try_shutdown()
+        return 0
+    spin_nodes([node], stop)
     return int(getattr(node, "exit_code", 0))
 
 
@@ -200,12 +237,7 @@ def init_cli(parser: Any, argv: Sequence[str] | None = None) -> tuple[Any, threa
     signal handlers, and returns ``(args, stop)``: ``stop`` is a ``threading.Event`` set by
     SIGINT or SIGTERM, so the caller can close its files cleanly instead of being interrupted.
     """
-    from rclpy.signals import SignalHandlerOptions
     from rclpy.utilities import remove_ros_args
     argv = list(sys.argv if argv is None else argv)
     args = parser.parse_args(remove_ros_args(argv)[1:])
-    stop = threading.Event()
-    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda *_: stop.set())
-    return args, stop
+    return args, init_ros(argv)

@@ -20,7 +20,7 @@ import rclpy
 from rclpy.node import Node
 
 from lf_nav.nodes.controller import Controller
-from lf_nav.ros_toolkit import refuse, spin_nodes
+from lf_nav.ros_toolkit import init_ros, refuse, spin_nodes
 from lf_sim.nodes.mocap import Mocap
 from lf_sim.nodes.sensor import Sensor
 from lf_sim.nodes.simulator import Simulator
@@ -47,7 +47,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument('--sim-args', nargs=argparse.REMAINDER, default=[])
     args = ap.parse_args(list(sys.argv[1:] if argv is None else argv))
     files = [a for f in args.params_file for a in ('--params-file', f)]
-    rclpy.init()
+    stop = init_ros()
     nodes: list[Node] = []
     try:
         nodes.append(Mocap(cli_args=['--ros-args', *files]))
@@ -59,7 +59,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         for node in nodes:
             node.destroy_node()
         return refuse('composed', e)
-    spin_nodes(nodes)
+    except KeyboardInterrupt:            # a second signal while starting
+        for node in nodes:
+            node.destroy_node()
+        rclpy.try_shutdown()
+        return 0
+    spin_nodes(nodes, stop)
     return int(getattr(nodes[-1], 'exit_code', 0))
 
 
