@@ -194,8 +194,11 @@ def test_mcap_follows_the_ros2_profile(ros_context, executor, pub_node, tmp_path
         assert "float64[] robot_x" in text and "MSG: std_msgs/Header" in text
         assert "MSG: builtin_interfaces/Time" in text
         records = list(reader.iter_metadata())
-        assert [m.name for m in records] == ["rosbag2"]
-        assert "serialized_metadata" in records[0].metadata
+        # the end of the recording and its losses (lf_sim.bag.loss), then rosbag2's own
+        assert [m.name for m in records] == ["lf_sim.recording", "rosbag2"]
+        assert records[0].metadata["end_reason"] == "stop"
+        assert records[0].metadata["lost_messages"] == "0"
+        assert "serialized_metadata" in records[1].metadata
 
 
 # Every key rosbag2 Jazzy's metadata decoder reads (rosbag2_storage/yaml.hpp, version 9), and
@@ -426,7 +429,10 @@ def test_recorder_without_a_world_stores_none(ros_context, tmp_path):
     rec.close()
     rec.destroy_node()
     assert read_run_record(tmp_path / "bag") == {}
-    assert read_metadata(tmp_path / "bag")["custom_data"] == {"recorded_by": "lf_sim recorder"}
+    custom = read_metadata(tmp_path / "bag")["custom_data"]
+    assert custom["recorded_by"] == "lf_sim recorder"
+    assert not any(k.startswith("lf_sim.") and not k.startswith("lf_sim.recording.")
+                   for k in custom), custom
 
 
 def test_recorder_help_explains_usage():

@@ -32,15 +32,16 @@ import dataclasses
 import json
 import math
 import os
+import shutil
 from pathlib import Path
 from typing import Any, Callable, Iterable, Sequence
 
 import numpy as np
 from numpy.typing import NDArray
 
-from lf_nav.errors import InputError
+from lf_nav.errors import InputError, check_output_dir
 from lf_nav.conversions import seconds_from_time, yaw_from_quaternion
-from lf_sim.bag.reader import BagReader, typestore_from_msgdefs
+from lf_sim.bag.reader import DAMAGED, BagError, BagReader, typestore_from_msgdefs
 
 GROUND_TRUTH_SUFFIX = "/ground_truth"
 ODOMETRY_TYPE = "nav_msgs/msg/Odometry"
@@ -88,6 +89,18 @@ def ground_truth_topics(topics: dict[str, str]) -> dict[str, str]:
     return out
 
 
+def _ground_truth_robots(reader: BagReader, bag: str | os.PathLike) -> dict[str, str]:
+    """Robot -> ground-truth topic of the bag; refused when there is none with messages."""
+    topics = {n: t.type for n, t in reader.topics.items()}
+    robots = ground_truth_topics(topics)
+    if not robots or not any(reader.topics[t].message_count for t in robots.values()):
+        raise AnalysisError(
+            f"{bag}: no ground truth to analyze: the analysis needs /<robot>/ground_truth "
+            f"({ODOMETRY_TYPE}, world frame) from the simulator; the bag has "
+            f"{sorted(topics) or 'no topics'}")
+    return robots
+
+
 def ground_truth_tracks(bag: str | os.PathLike, *,
                         progress: Callable[[Iterable], Iterable] | None = None
                         ) -> dict[str, Track]:
@@ -99,13 +112,8 @@ def ground_truth_tracks(bag: str | os.PathLike, *,
         The bag has no ``/<robot>/ground_truth`` topic of type nav_msgs/msg/Odometry.
     """
     with BagReader(bag) as reader:
-        topics = {n: t.type for n, t in reader.topics.items()}
-        robots = ground_truth_topics(topics)
-        if not robots or not any(reader.topics[t].message_count for t in robots.values()):
-            raise AnalysisError(
-                f"{bag}: no ground truth to analyze: the analysis needs /<robot>/ground_truth "
-                f"({ODOMETRY_TYPE}, world frame) from the simulator; the bag has "
-                f"{sorted(topics) or 'no topics'}")
+        robots = _ground_truth_robots(reader, bag)
+        from rosbags.serde import SerdeError
         store = typestore_from_msgdefs({ODOMETRY_TYPE: reader.msgdefs[ODOMETRY_TYPE]})
         by_topic = {t: r for r, t in robots.items()}
         rows: dict[str, list[tuple[float, float, float, float]]] = {r: [] for r in robots}
@@ -113,7 +121,12 @@ def ground_truth_tracks(bag: str | os.PathLike, *,
         if progress is not None:
             msgs = progress(msgs)
         for m in msgs:
-            odom = store.deserialize_cdr(m.data, ODOMETRY_TYPE)
+            try:
+                odom = store.deserialize_cdr(m.data, ODOMETRY_TYPE)
+            except (*DAMAGED, SerdeError) as e:
+                raise BagError(f"{reader.path}: a {m.topic} message (log time {m.log_time_ns} "
+                               f"ns) is not a valid {ODOMETRY_TYPE} ({type(e).__name__}: "
+                               f"{e})") from e
             p, q = odom.pose.pose.position, odom.pose.pose.orientation
             rows[by_topic[m.topic]].append((seconds_from_time(odom.header.stamp), p.x, p.y,
                                             yaw_from_quaternion(q)))
@@ -332,21 +345,31 @@ def analyze_bag(bag: str | os.PathLike, out_dir: str | os.PathLike, *,
 
         from tqdm import tqdm
         bar = partial(tqdm, unit="msg", dynamic_ncols=True, mininterval=0.5)
+    if snapshots < 1:
+        raise AnalysisError(f"--snapshots must be >= 1, got {snapshots}")
+    out_dir = check_output_dir(out_dir)
+    with BagReader(bag) as reader:                 # refused before the work: no ground truth,
+        _ground_truth_robots(reader, bag)
+    w, world_source = run_world(bag, world)        # then a missing or broken world
     tracks = ground_truth_tracks(bag, progress=(lambda it: bar(it, desc="ground truth"))
                                  if bar else None)
-    w, world_source = run_world(bag, world)
     traj = resample(tracks, w.names, period=w.params.T, grid=grid)
     metrics, sigma, series = analyze_arrays(
         traj, w, progress=(lambda it: bar(it, desc="G_sigma", unit="step")) if bar else None)
-    out_dir = Path(out_dir)
+    created = not out_dir.exists()
     out_dir.mkdir(parents=True, exist_ok=True)
-    (out_dir / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n")
-    dt = float(np.median(np.diff(traj.t))) if len(traj.t) > 1 else None
-    figures = write_figures(traj, sigma, series, w, out_dir, snapshots=snapshots, dt=dt)
-    (out_dir / "analysis.json").write_text(json.dumps({
-        "bag": str(bag), "world": world_source, "grid": grid, "dt": dt,
-        "t_start": float(traj.t[0]), "t_end": float(traj.t[-1]), "robots": traj.names,
-        "ground_truth_samples": {n: int(len(tr.t)) for n, tr in tracks.items()},
-        "straight_steps": int(sum(len(b) + 1 for b in traj.between)),
-        "figures": [p.name for p in figures]}, indent=2) + "\n")
+    try:
+        (out_dir / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n")
+        dt = float(np.median(np.diff(traj.t))) if len(traj.t) > 1 else None
+        figures = write_figures(traj, sigma, series, w, out_dir, snapshots=snapshots, dt=dt)
+        (out_dir / "analysis.json").write_text(json.dumps({
+            "bag": str(bag), "world": world_source, "grid": grid, "dt": dt,
+            "t_start": float(traj.t[0]), "t_end": float(traj.t[-1]), "robots": traj.names,
+            "ground_truth_samples": {n: int(len(tr.t)) for n, tr in tracks.items()},
+            "straight_steps": int(sum(len(b) + 1 for b in traj.between)),
+            "figures": [p.name for p in figures]}, indent=2) + "\n")
+    except BaseException:
+        if created:                                 # a failed run leaves nothing behind
+            shutil.rmtree(out_dir, ignore_errors=True)
+        raise
     return metrics

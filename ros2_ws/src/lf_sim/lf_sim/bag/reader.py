@@ -9,13 +9,16 @@
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import heapq
 import os
+import struct
 from pathlib import Path
 from typing import Any, Iterable, Iterator
 
 import yaml
+from mcap.exceptions import McapError
 from mcap.reader import make_reader
 
 from lf_nav.errors import InputError
@@ -25,6 +28,79 @@ from lf_sim.bag.writer import QosProfileSpec, TopicSpec, qos_from_dict
 
 class BagError(InputError, RuntimeError):
     """A bag that cannot be read (missing, truncated without recovery, ...)."""
+
+
+#: The 8 bytes an MCAP file starts and ends with.
+MCAP_MAGIC = b"\x89MCAP0\r\n"
+
+
+def _damage_types() -> tuple[type[BaseException], ...]:
+    """What the mcap library (and its decompressors) raise on damaged bytes."""
+    types: list[type[BaseException]] = [McapError, struct.error, EOFError, ValueError,
+                                         IndexError, KeyError]
+    try:
+        import zstandard
+        types.append(zstandard.ZstdError)
+    except ImportError:  # pragma: no cover - zstandard comes with mcap's zstd support
+        pass
+    return tuple(types)
+
+
+#: Exceptions that mean "these bytes are not a valid MCAP" (not a bug of lf).
+DAMAGED = _damage_types()
+
+
+def recover_command(bag: str | os.PathLike) -> str:
+    """The command that repairs ``bag`` (a bag directory or its MCAP file)."""
+    bag = Path(bag)
+    return f"python -m lf_sim.bag.recover {bag.parent if bag.is_file() else bag}"
+
+
+def check_mcap(path: str | os.PathLike, *, torn_ok: bool = False) -> bool:
+    """Refuse a file that is not a complete MCAP, with one line: which file, what is wrong.
+
+    Complete: it starts and ends with the MCAP magic. A file that starts like an MCAP but has
+    no end (a recorder killed by SIGKILL, an interrupted copy) is torn: refused with the
+    recovery command when it holds at least one complete chunk, else as having nothing to
+    recover; with ``torn_ok`` it is accepted and False returned (`lf_sim.bag.recover`).
+    The rest (the summary, the chunks) is checked where it is read (`BagReader`).
+
+    Returns
+    -------
+    bool
+        True when the file is complete.
+    """
+    path = Path(path)
+    try:
+        size = path.stat().st_size
+        with open(path, "rb") as f:
+            head = f.read(len(MCAP_MAGIC))
+            f.seek(max(size - len(MCAP_MAGIC), 0))
+            tail = f.read(len(MCAP_MAGIC))
+    except OSError as e:
+        raise BagError(f"{path}: cannot be read ({e.strerror})") from e
+    if size == 0:
+        raise BagError(f"{path}: empty file (0 bytes), not an MCAP bag")
+    if head != MCAP_MAGIC:
+        raise BagError(f"{path}: not an MCAP file (does not start with the MCAP magic "
+                       f"bytes; {size} bytes)")
+    if size >= 2 * len(MCAP_MAGIC) and tail == MCAP_MAGIC:
+        return True
+    if torn_ok:
+        return False
+    raise BagError(truncated_message(path))
+
+
+def truncated_message(path: Path) -> str:
+    """Why a torn MCAP is refused, and whether (and how) it can be recovered."""
+    from lf_sim.bag.recover import scan
+    found = scan(path)
+    what = (f"{path}: truncated MCAP (no footer: its recorder was killed, or the copy is "
+            f"incomplete)")
+    if not found.channels or not found.messages:
+        return f"{what}; no complete chunk with messages, nothing to recover"
+    return (f"{what}; {len(found.messages)} messages in complete chunks can be recovered "
+            f"with: {recover_command(path)}")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -43,30 +119,47 @@ def mcap_path(bag: str | os.PathLike) -> Path:
     bag = Path(bag)
     if bag.is_file():
         return bag
-    if not bag.is_dir():
+    if not bag.exists():
         raise BagError(f"{bag}: no such bag directory or file")
-    meta = bag / "metadata.yaml"
-    if meta.is_file():
+    if not bag.is_dir():
+        raise BagError(f"{bag}: not a bag directory or an MCAP file")
+    if (bag / "metadata.yaml").exists():
         info = read_metadata(bag)
         for rel in info.get("relative_file_paths") or []:
             if (bag / rel).is_file():
                 return bag / rel
-    files = sorted(bag.glob("*.mcap"))
+    files = sorted(f for f in bag.glob("*.mcap") if f.is_file())
     if not files:
-        raise BagError(f"{bag}: no .mcap file in the bag directory")
+        raise BagError(f"{bag}: not a bag: no .mcap file in the directory"
+                       + ("" if (bag / "metadata.yaml").exists() else " (and no metadata.yaml)"))
     return files[0]
 
 
 def read_metadata(bag_dir: str | os.PathLike) -> dict[str, Any]:
     """``rosbag2_bagfile_information`` of ``<bag_dir>/metadata.yaml``."""
     path = Path(bag_dir) / "metadata.yaml"
+    rebuild = f"(rebuild it from the MCAP with: {recover_command(bag_dir)})"
     try:
         data = yaml.safe_load(path.read_text(encoding="utf-8"))
     except OSError as e:
-        raise BagError(f"{path}: {e.strerror}") from e
-    if not isinstance(data, dict) or "rosbag2_bagfile_information" not in data:
-        raise BagError(f"{path}: no rosbag2_bagfile_information")
-    return data["rosbag2_bagfile_information"]
+        raise BagError(f"{path}: cannot be read ({e.strerror})") from e
+    except UnicodeDecodeError as e:
+        raise BagError(f"{path}: not a text file ({e.reason}) {rebuild}") from e
+    except yaml.YAMLError as e:
+        mark = getattr(e, "problem_mark", None)
+        where = f" at line {mark.line + 1}" if mark is not None else ""
+        raise BagError(f"{path}: not valid YAML{where} "
+                       f"({getattr(e, 'problem', None) or e}) {rebuild}") from e
+    info = data.get("rosbag2_bagfile_information") if isinstance(data, dict) else None
+    if not isinstance(info, dict):
+        raise BagError(f"{path}: not a rosbag2 metadata file (no rosbag2_bagfile_information "
+                       f"mapping) {rebuild}")
+    paths = info.get("relative_file_paths")
+    if paths is not None and not (isinstance(paths, list)
+                                  and all(isinstance(p, str) for p in paths)):
+        raise BagError(f"{path}: relative_file_paths must be a list of file names, got "
+                       f"{paths!r} {rebuild}")
+    return info
 
 
 def qos_list_from_yaml(text: str) -> list[QosProfileSpec]:
@@ -119,23 +212,36 @@ class BagReader:
 
     def __init__(self, bag: str | os.PathLike) -> None:
         self.path = mcap_path(bag)
+        check_mcap(self.path)
         self._file = open(self.path, "rb")
         self._reader = make_reader(self._file)
         try:
             self._summary = self._reader.get_summary()
-        except Exception as e:  # noqa: BLE001 - mcap raises several types on a torn file
+        except DAMAGED as e:
             self._file.close()
-            raise BagError(f"{self.path}: unreadable summary ({e}); a recorder killed by "
-                           f"SIGKILL leaves no summary: python -m lf_sim.bag.recover "
-                           f"{self.path.parent}") from e
+            raise BagError(f"{self.path}: damaged MCAP summary ({type(e).__name__}: {e}); "
+                           f"the complete chunks can be recovered with: "
+                           f"{recover_command(self.path)}") from e
         if self._summary is None:
             self._file.close()
-            raise BagError(f"{self.path}: no MCAP summary (recording cut short?): run "
-                           f"python -m lf_sim.bag.recover {self.path.parent}")
+            raise BagError(f"{self.path}: no MCAP summary (recording cut short?); recover "
+                           f"it with: {recover_command(self.path)}")
         counts = (self._summary.statistics.channel_message_counts
                   if self._summary.statistics else {})
         self.topics: dict[str, TopicSpec] = {}
         self.msgdefs: dict[str, str] = {}
+        try:
+            self._read_channels(counts)
+        except (*DAMAGED, yaml.YAMLError, TypeError, AttributeError, UnicodeDecodeError) as e:
+            self._file.close()
+            raise BagError(f"{self.path}: damaged channel or schema records "
+                           f"({type(e).__name__}: {e})") from e
+        stats = self._summary.statistics
+        self.start_ns = int(stats.message_start_time) if stats else 0
+        self.end_ns = int(stats.message_end_time) if stats else 0
+
+    def _read_channels(self, counts: dict[int, int]) -> None:
+        assert self._summary is not None
         for cid, ch in sorted(self._summary.channels.items()):
             schema = self._summary.schemas.get(ch.schema_id)
             msgtype = schema.name if schema else ""
@@ -148,14 +254,12 @@ class BagReader:
                     ch.metadata.get("offered_qos_profiles", "")),
                 serialization_format=ch.message_encoding,
                 message_count=int(counts.get(cid, 0)))
-        stats = self._summary.statistics
-        self.start_ns = int(stats.message_start_time) if stats else 0
-        self.end_ns = int(stats.message_end_time) if stats else 0
 
     def metadata_records(self) -> dict[str, dict[str, str]]:
         """The MCAP metadata records by name (``rosbag2``, ``lf_sim``, ...); the last of a
         name wins."""
-        return {m.name: dict(m.metadata) for m in self._reader.iter_metadata()}
+        with self._damage_is_bag_error():
+            return {m.name: dict(m.metadata) for m in self._reader.iter_metadata()}
 
     @property
     def message_count(self) -> int:
@@ -166,10 +270,19 @@ class BagReader:
                  start_ns: int | None = None) -> Iterator[RawMessage]:
         """Raw messages in log-time order, optionally only ``topics`` and from ``start_ns``."""
         wanted = list(topics) if topics is not None else None
-        for schema, channel, msg in self._reader.iter_messages(
-                topics=wanted, starting_at=start_ns, log_time_order=True):
-            yield RawMessage(int(msg.log_time), int(msg.publish_time), channel.topic,
-                             schema.name if schema else "", bytes(msg.data))
+        with self._damage_is_bag_error():
+            for schema, channel, msg in self._reader.iter_messages(
+                    topics=wanted, starting_at=start_ns, log_time_order=True):
+                yield RawMessage(int(msg.log_time), int(msg.publish_time), channel.topic,
+                                 schema.name if schema else "", bytes(msg.data))
+
+    @contextlib.contextmanager
+    def _damage_is_bag_error(self) -> Iterator[None]:
+        """Damaged chunks found while reading: one `BagError` naming the file."""
+        try:
+            yield
+        except DAMAGED as e:
+            raise BagError(f"{self.path}: damaged MCAP data ({type(e).__name__}: {e})") from e
 
     def decoded(self, topics: Iterable[str] | None = None) -> Iterator[tuple[RawMessage, Any]]:
         """(raw message, mcap_ros2-decoded message) pairs in log-time order."""
@@ -177,15 +290,16 @@ class BagReader:
         factory = DecoderFactory()
         decoders: dict[int, Any] = {}
         wanted = list(topics) if topics is not None else None
-        for schema, channel, msg in self._reader.iter_messages(topics=wanted,
-                                                               log_time_order=True):
-            dec = decoders.get(channel.id)
-            if dec is None:
-                dec = decoders[channel.id] = factory.decoder_for(channel.message_encoding,
-                                                                 schema)
-            raw = RawMessage(int(msg.log_time), int(msg.publish_time), channel.topic,
-                             schema.name, bytes(msg.data))
-            yield raw, dec(msg.data)
+        with self._damage_is_bag_error():
+            for schema, channel, msg in self._reader.iter_messages(topics=wanted,
+                                                                   log_time_order=True):
+                dec = decoders.get(channel.id)
+                if dec is None:
+                    dec = decoders[channel.id] = factory.decoder_for(
+                        channel.message_encoding, schema)
+                raw = RawMessage(int(msg.log_time), int(msg.publish_time), channel.topic,
+                                 schema.name, bytes(msg.data))
+                yield raw, dec(msg.data)
 
     def close(self) -> None:
         """Close the file."""

@@ -21,6 +21,7 @@ import itertools
 import struct
 from typing import Callable, Iterable, Iterator, Sequence
 
+from lf_sim.bag.checks import number_errors, refuse
 from lf_sim.bag.reader import BagReader, RawMessage, in_publish_order
 
 CLOCK_TOPIC = "/clock"
@@ -81,13 +82,15 @@ def clock_schedule(t0_ns: int, t1_ns: int, *, rate: float = 1.0, start_s: float 
         t += step_ns
 
 
-def validate_options(rate: float, start_s: float, timing: str = "publish") -> list[str]:
+#: The rules of the replay's numbers (`lf_sim.bag.checks`); every value must be finite too.
+RULES = {"--rate": "> 0", "--start": ">= 0", "--clock-hz": ">= 0", "--delay": ">= 0"}
+
+
+def validate_options(rate: float, start_s: float, timing: str = "publish", *,
+                     clock_hz: float = 100.0, delay_s: float = 0.0) -> list[str]:
     """Every broken rule of the replay options (empty when fine)."""
-    errors = []
-    if not rate > 0:
-        errors.append(f"--rate must be > 0, got {rate}")
-    if start_s < 0:
-        errors.append(f"--start must be >= 0 s, got {start_s}")
+    errors = number_errors({"--rate": rate, "--start": start_s, "--clock-hz": clock_hz,
+                            "--delay": delay_s}, RULES)
     if timing not in TIMINGS:
         errors.append(f"--timing must be one of {TIMINGS}, got {timing!r}")
     return errors
@@ -111,9 +114,7 @@ def plan(reader: BagReader, *, topics: Sequence[str] | None = None, rate: float 
     timing : {"publish", "log"}
         Replay by the messages' publish (source) times, or by their receive (log) times.
     """
-    errors = validate_options(rate, start_s, timing)
-    if errors:
-        raise ValueError("; ".join(errors))
+    refuse(validate_options(rate, start_s, timing, clock_hz=clock_hz))
     wanted = None
     if topics:
         wanted = list(dict.fromkeys(list(topics) + ([CLOCK_TOPIC] if CLOCK_TOPIC in

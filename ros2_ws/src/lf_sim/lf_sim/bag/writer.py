@@ -333,6 +333,11 @@ class BagWriter:
             self._end_ns = int(log_time_ns)
 
     @property
+    def closed(self) -> bool:
+        """Whether `close` was called."""
+        return self._closed
+
+    @property
     def message_count(self) -> int:
         """Messages written so far."""
         return sum(t.message_count for t in self.topics.values())

@@ -10,8 +10,13 @@ import json
 import sys
 from typing import Sequence
 
-from lf_sim.bag.analysis import GRIDS, AnalysisError
-from lf_sim.bag.reader import BagError
+from lf_nav.errors import check_input_file, check_output_dir, cli_main
+from lf_sim.bag import checks
+from lf_sim.bag.analysis import GRIDS
+from lf_sim.bag.reader import BagReader
+
+#: The rules of the numeric flags (`lf_sim.bag.checks`).
+RULES = {"--snapshots": ">= 1"}
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -22,9 +27,15 @@ def build_parser() -> argparse.ArgumentParser:
                     "resamples it to the control period, and writes DIR/metrics.json (the "
                     "batch simulator's keys, same functions), DIR/analysis.json and the "
                     "figures trajectories.png, time_series.png (Figs. 12-14) and "
-                    "snapshots.png (Fig. 15 style). Refuses bags without ground truth.")
+                    "snapshots.png (Fig. 15 style). Refuses bags without ground truth.",
+        epilog="Refused before any work (exit status 2, one line, nothing written): an --out "
+               "that is a file, lies below a file or in a folder that cannot be written; a BAG "
+               "that does not exist or is not a readable, complete rosbag2 MCAP bag (a "
+               "truncated one names the recover command); a --world that does not exist, is "
+               "a folder or is not a valid world file; --snapshots below 1.")
     p.add_argument("bag", help="bag directory (metadata.yaml + .mcap)")
-    p.add_argument("--out", required=True, help="output directory (created)")
+    p.add_argument("--out", required=True,
+                   help="output directory (created; may exist; must not be a file)")
     p.add_argument("--world", default=None, metavar="FILE",
                    help="world file of the run, overriding the world stored in the bag; bags "
                         "without one (recorded before, or without a world): default "
@@ -33,22 +44,35 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--grid", choices=GRIDS, default="period",
                    help="time grid: multiples of the control period T (default) or the first "
                         "robot's ground-truth stamps")
-    p.add_argument("--snapshots", type=int, default=6, help="panels of snapshots.png")
+    p.add_argument("--snapshots", type=int, default=6,
+                   help=checks.with_rule("panels of snapshots.png", RULES, "--snapshots", 6))
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
     return p
+
+
+def check_args(args: argparse.Namespace) -> None:
+    """Refuse a command line the analysis cannot run with: the output folder, then the files,
+    then the numbers (the world itself is read and checked first thing by `analyze_bag`)."""
+    check_output_dir(args.out)
+    with BagReader(args.bag):
+        pass
+    if args.world is not None:
+        check_input_file(args.world, "--world")
+    checks.refuse(checks.number_errors(args, RULES))
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``ros2 run lf_sim analyze``."""
     args = build_parser().parse_args(sys.argv[1:] if argv is None else list(argv))
+    return cli_main("analyze", lambda: analyze(args))
+
+
+def analyze(args: argparse.Namespace) -> int:
+    """Check the command line, analyze, print the metrics."""
     from lf_sim.bag.analysis import analyze_bag
-    from lf_sim.model.world import WorldError
-    try:
-        metrics = analyze_bag(args.bag, args.out, world=args.world, grid=args.grid,
-                              snapshots=args.snapshots, progress=not args.no_progress)
-    except (AnalysisError, BagError, WorldError) as e:
-        print(f"analyze: {e}", file=sys.stderr)
-        return 2
+    check_args(args)
+    metrics = analyze_bag(args.bag, args.out, world=args.world, grid=args.grid,
+                          snapshots=args.snapshots, progress=not args.no_progress)
     print(json.dumps(metrics, indent=2))
     return 0
 

@@ -8,15 +8,23 @@ Thin node: discovery and QoS matching here, serialized bytes straight to
 (`lf_sim.bag.run_record`). Topics that appear later are picked
 up by a discovery timer. SIGINT and SIGTERM stop spinning, drain the queues and close the bag
 (MCAP summary + ``metadata.yaml``); after SIGKILL run ``python -m lf_sim.bag.recover DIR``.
+
+Loss is never silent: every message's publication sequence number goes to
+`lf_sim.bag.loss.LossCounter`; gaps are warned about while recording (at most every
+`LOSS_WARN_PERIOD_S`), printed at the end per topic, and stored with the end of the recording
+(when, why) in the bag (`lf_sim.bag.loss.RECORD`, mirrored in ``metadata.yaml``).
+The command line is checked before anything is written (`check_args`).
 """
 
 from __future__ import annotations
 
 import argparse
 import importlib
+import signal
 import sys
 import threading
 import time
+from pathlib import Path
 from typing import Any, Sequence
 
 import rclpy
@@ -26,8 +34,9 @@ from rclpy.node import Node
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProfile,
                        ReliabilityPolicy)
 
-from lf_nav.param_table import NodeConfigError
-from lf_nav.ros_toolkit import declare_core, init_cli, refuse
+from lf_nav.errors import InputError, check_output_dir, cli_main
+from lf_nav.ros_toolkit import declare_core, init_cli
+from lf_sim.bag import checks, loss
 from lf_sim.bag.msgdefs import MessageDefinitions, UnknownTypeError
 from lf_sim.bag.run_record import RECORD, custom_data, run_record
 from lf_sim.bag.writer import (DEFAULT_CHUNK_SIZE, QosProfileSpec, TopicSpec, BagWriter,
@@ -35,6 +44,11 @@ from lf_sim.bag.writer import (DEFAULT_CHUNK_SIZE, QosProfileSpec, TopicSpec, Ba
 from lf_sim.nodes.world_param import declare_world
 
 DEFAULT_DEPTH = 1000
+#: Losses are warned about at most this often while recording [s; wall time].
+LOSS_WARN_PERIOD_S = 5.0
+#: The rules of the numeric flags (`lf_sim.bag.checks`), checked before the bag is created.
+RULES = {"--discovery-period": "> 0", "--flush-period": "> 0", "--depth": ">= 1",
+         "--chunk-size": ">= 1"}
 
 _RELIABILITY = {ReliabilityPolicy.RELIABLE: "reliable",
                 ReliabilityPolicy.BEST_EFFORT: "best_effort",
@@ -126,6 +140,9 @@ class Recorder(Node):
                          **node_kwargs)
         self.only = set(topics)
         self.depth = depth
+        self.loss = loss.LossCounter()
+        self.ended: dict[str, str] = {}
+        self._last_loss_warning = float("-inf")
         world = declare_world(self, required=False)
         self.run_record = {} if world is None else run_record(world,
                                                               declare_core(self, world.params))
@@ -208,20 +225,45 @@ class Recorder(Node):
                 self._write(name, taken[0], taken[1])
 
     def _write(self, name: str, data: bytes, info: Any) -> None:
-        source = info.get("source_timestamp") if isinstance(info, dict) else None
+        source = seq = None
+        if isinstance(info, dict):
+            source, seq = info.get("source_timestamp"), info.get("publication_sequence_number")
         with self._lock:
             self.writer.write(name, data, now_ns(), source)
             self.received[name] += 1
+            self.loss.add(name, seq, lambda: self._publisher_count(name))
+
+    def _publisher_count(self, name: str) -> int:
+        sub = self._recording.get(name)
+        return int(sub.get_publisher_count()) if sub is not None else 1
 
     def flush(self) -> None:
-        """Flush the MCAP and rewrite ``metadata.yaml`` (counts so far)."""
+        """Flush the MCAP and rewrite ``metadata.yaml`` (counts and losses so far); warn about
+        losses (at most every `LOSS_WARN_PERIOD_S`)."""
         with self._lock:
             self.writer.flush()
+            self.writer.custom_data.update(loss.custom_data(loss.end_record(self.loss)))
             self.writer.write_metadata()
+        if time.monotonic() - self._last_loss_warning >= LOSS_WARN_PERIOD_S:
+            new = self.loss.new_losses()
+            if new:
+                self._last_loss_warning = time.monotonic()
+                self.get_logger().warning(
+                    f"lost {sum(new.values())} messages since the last warning (gaps in the "
+                    f"publishers' sequence numbers): "
+                    + ", ".join(f"{t} {n}" for t, n in new.items())
+                    + f"; {self.loss.lost} in all")
 
-    def close(self) -> None:
-        """Close the bag (summary, footer, final ``metadata.yaml``)."""
+    def close(self, reason: str = "stop", detail: str = "") -> None:
+        """Close the bag: the end record (when, ``reason``: `lf_sim.bag.loss.END_REASONS`;
+        the losses), summary, footer, final ``metadata.yaml``. Idempotent."""
         with self._lock:
+            if self.writer.closed:
+                return
+            record = loss.end_record(self.loss, now_ns(), reason, detail)
+            self.ended = record
+            self.writer.add_metadata(loss.RECORD, record)
+            self.writer.custom_data.update(loss.custom_data(record))
             self.writer.close()
 
 
@@ -232,44 +274,88 @@ def build_parser() -> argparse.ArgumentParser:
         description="Record every topic (or --topics) to a rosbag2 directory: metadata.yaml "
                     "(version 9) + an MCAP file with the message definitions embedded. Topics "
                     "that appear later are picked up every --discovery-period seconds. "
-                    "Stop with Ctrl-C or SIGTERM: the bag is closed cleanly. After SIGKILL, "
-                    "run: python -m lf_sim.bag.recover DIR",
-        epilog="ROS arguments (--ros-args ...) are passed to rclpy.")
-    p.add_argument("--out", required=True, help="bag directory to create (must not exist)")
+                    "Messages missed (gaps in the publishers' sequence numbers) are warned "
+                    "about while recording, printed per topic at the end and stored in the bag "
+                    "with when and why the recording ended. Stop with Ctrl-C or SIGTERM: the "
+                    "bag is closed cleanly. After SIGKILL, run: python -m lf_sim.bag.recover DIR",
+        epilog="Refused before anything is written (exit status 2, one line): an --out that "
+               "exists, is a file, lies below a file or in a folder that cannot be written; a "
+               "--topics name that is not an absolute topic name; a number flag outside its "
+               "rule (shown with each flag) or not finite. ROS arguments (--ros-args ...) are "
+               "passed to rclpy.")
+    p.add_argument("--out", required=True,
+                   help="bag directory to create (must not exist; created with its parents)")
     p.add_argument("--topics", nargs="+", default=[], metavar="T",
                    help="record only these topics (absolute names); default: all")
     p.add_argument("--discovery-period", type=float, default=0.5, metavar="S",
-                   help="seconds between graph polls for new topics (default 0.5)")
+                   help=checks.with_rule("seconds between graph polls for new topics", RULES,
+                                         "--discovery-period", 0.5))
     p.add_argument("--flush-period", type=float, default=1.0, metavar="S",
-                   help="seconds between MCAP flushes / metadata.yaml rewrites: the most a "
-                        "SIGKILL can lose (default 1.0)")
+                   help=checks.with_rule("seconds between MCAP flushes / metadata.yaml "
+                                         "rewrites: the most a SIGKILL can lose", RULES,
+                                         "--flush-period", 1.0))
     p.add_argument("--depth", type=int, default=DEFAULT_DEPTH,
-                   help=f"subscription queue depth (default {DEFAULT_DEPTH})")
+                   help=checks.with_rule("subscription queue depth [messages]", RULES,
+                                         "--depth", DEFAULT_DEPTH))
     p.add_argument("--chunk-size", type=int, default=DEFAULT_CHUNK_SIZE, metavar="BYTES",
-                   help=f"MCAP chunk size (default {DEFAULT_CHUNK_SIZE})")
+                   help=checks.with_rule("MCAP chunk size [bytes]", RULES, "--chunk-size",
+                                         DEFAULT_CHUNK_SIZE))
     p.add_argument("--compression", choices=("zstd", "lz4", "none"), default="zstd",
                    help="MCAP chunk compression (default zstd)")
     return p
 
 
+def check_args(args: argparse.Namespace) -> None:
+    """Refuse a command line the recorder cannot run with, before the bag is created.
+
+    Raises
+    ------
+    InputError
+        Naming the flag and the rule (every broken number rule at once).
+    """
+    out = check_output_dir(args.out)
+    if out.exists():
+        raise InputError(f"--out {str(out)!r} exists already: the recorder creates a new bag "
+                         f"directory and never writes into an existing one")
+    checks.refuse(checks.number_errors(args, RULES)
+                  + checks.topic_name_errors("--topics", args.topics))
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``ros2 run lf_sim recorder``."""
+    return cli_main("recorder", lambda: record(argv))
+
+
+def record(argv: Sequence[str] | None = None) -> int:
+    """Check the command line, record until SIGINT/SIGTERM, close the bag with its end."""
     args, stop = init_cli(build_parser(), argv)
+    ended = {"reason": "stop", "detail": ""}
+
+    def on_signal(sig: int, _frame: Any) -> None:
+        ended["reason"] = signal.Signals(sig).name
+        stop.set()
+
+    for sig in (signal.SIGINT, signal.SIGTERM):    # init_cli's handlers, also naming the signal
+        signal.signal(sig, on_signal)
     node = None
     try:
+        check_args(args)
         node = Recorder(args.out, args.topics, discovery_period=args.discovery_period,
                         flush_period=args.flush_period, depth=args.depth,
                         chunk_size=args.chunk_size, compression=args.compression)
         spin_until_stopped(node, stop)
-    except NodeConfigError as e:
-        return refuse("recorder", e)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
+    except ExternalShutdownException:
+        ended["reason"] = "shutdown"
+    except Exception as e:
+        ended.update(reason="error", detail=f"{type(e).__name__}: {e}")
+        raise
     finally:
         if node is not None:
-            node.close()
+            node.close(ended["reason"], ended["detail"])
             print(f"recorder: wrote {node.writer.message_count} messages on "
-                  f"{len(node.recorded_topics)} topics to {args.out}", flush=True)
+                  f"{len(node.recorded_topics)} topics to {args.out}; ended by "
+                  f"{ended['reason']}", flush=True)
+            print(f"recorder: {node.loss.summary()}", flush=True)
             node.destroy_node()
         rclpy.try_shutdown()
     return 0

@@ -4,6 +4,9 @@
 
 The schedule is :func:`lf_sim.bag.replay.plan`; this node only creates one publisher per topic
 (with the recorded offered reliability/durability) and publishes the serialized bytes when due.
+A message published more than `LATE_S` after its due time is late: the replay warns (at most
+every `LATE_WARN_PERIOD_S`) and its final line says how many were late and by how much. The
+command line and the bag are checked before anything is published (`check_args`).
 """
 
 from __future__ import annotations
@@ -21,7 +24,8 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from lf_sim.bag import replay as schedule
+from lf_nav.errors import cli_main
+from lf_sim.bag import checks, replay as schedule
 from lf_sim.bag.reader import BagError, BagReader
 from lf_sim.bag.writer import QosProfileSpec
 from lf_sim.nodes.recorder import message_class
@@ -29,6 +33,10 @@ from lf_sim.nodes.recorder import message_class
 REPLAY_DEPTH = 1000
 # Bags up to this MCAP size are read into memory before the replay clock starts.
 PRELOAD_BYTES = 512 * 2**20
+#: A message published more than this after its due time is late [s; wall time].
+LATE_S = 0.25
+#: Late messages are warned about at most this often [s; wall time].
+LATE_WARN_PERIOD_S = 2.0
 
 
 def publisher_qos(offered: Sequence[QosProfileSpec]) -> QoSProfile:
@@ -49,6 +57,19 @@ class PlayStats:
     published: int = 0
     loops: int = 0
     errors_s: list[float] = dataclasses.field(default_factory=list)
+    late: int = 0
+    max_lag_s: float = 0.0
+
+    def summary(self, rate: float) -> str:
+        """The replay's final line: counts, timing error, and whether it kept its rate."""
+        errs = sorted(abs(e) for e in self.errors_s) or [0.0]
+        line = (f"published {self.published} messages, timing error median "
+                f"{errs[len(errs) // 2] * 1e3:.2f} ms, max {errs[-1] * 1e3:.2f} ms")
+        if not self.late:
+            return line + f"; none more than {LATE_S * 1e3:.0f} ms late"
+        return (line + f"; {self.late} messages ({100 * self.late / self.published:.1f} %) more "
+                f"than {LATE_S * 1e3:.0f} ms late, up to {self.max_lag_s:.3f} s: could not "
+                f"keep --rate {rate:g}")
 
 
 class Replay(Node):
@@ -79,9 +100,7 @@ class Replay(Node):
                  timing: str = "publish", preload_bytes: int = PRELOAD_BYTES,
                  context: Any = None) -> None:
         super().__init__("replay", context=context, start_parameter_services=False)
-        errors = schedule.validate_options(rate, start_s, timing)
-        if errors:
-            raise ValueError("; ".join(errors))
+        checks.refuse(schedule.validate_options(rate, start_s, timing, clock_hz=clock_hz))
         self.bag, self.topics, self.rate = bag, list(topics), rate
         self.start_s, self.loop, self.clock_hz = start_s, loop, clock_hz
         self.preload_bytes = preload_bytes
@@ -90,6 +109,10 @@ class Replay(Node):
             missing = [t for t in self.topics if t not in reader.topics]
             if missing:
                 raise BagError(f"{bag}: no topic {missing} (has {sorted(reader.topics)})")
+            length_s = (reader.end_ns - reader.start_ns) / 1e9
+            if start_s > length_s:
+                raise BagError(f"--start {start_s:g} s is past the end of {bag} "
+                               f"({length_s:.3f} s long)")
             offered = {n: t.offered_qos_profiles for n, t in reader.topics.items()}
             types = schedule.replay_topics(reader, self.topics)
             if schedule.CLOCK_TOPIC not in reader.topics and clock_hz <= 0:
@@ -130,13 +153,25 @@ class Replay(Node):
         """Publish each item at its due time; False when stopped."""
         t0 = time.monotonic()
         pubs = self.publishers_by_topic
+        warned_at, late_at_warning = float("-inf"), stats.late
         for item in items:
             delay = t0 + item.offset_s - time.monotonic()
             if delay > 0 and stop.wait(delay):
                 return False
             pubs[item.topic].publish(item.data)
-            stats.errors_s.append(time.monotonic() - t0 - item.offset_s)
+            now = time.monotonic()
+            lag = now - t0 - item.offset_s
+            stats.errors_s.append(lag)
             stats.published += 1
+            if lag > LATE_S:
+                stats.late += 1
+                stats.max_lag_s = max(stats.max_lag_s, lag)
+                if now - warned_at >= LATE_WARN_PERIOD_S:
+                    self.get_logger().warning(
+                        f"behind schedule: {stats.late - late_at_warning} more messages over "
+                        f"{LATE_S * 1e3:.0f} ms late (now {lag:.3f} s): cannot keep --rate "
+                        f"{self.rate:g}")
+                    warned_at, late_at_warning = now, stats.late
         return True
 
     def wait_for_delivery(self, timeout_s: float = 2.0) -> bool:
@@ -151,48 +186,69 @@ class Replay(Node):
 
 def build_parser() -> argparse.ArgumentParser:
     """The replay command line."""
+    rules = schedule.RULES
     p = argparse.ArgumentParser(
         prog="ros2 run lf_sim replay",
         description="Publish a bag's messages with their recorded timing (divided by --rate). "
                     "/clock: replayed from the bag when it holds one (bags of the stack do), "
-                    "else synthesized from the bag time at --clock-hz; never both.")
+                    "else synthesized from the bag time at --clock-hz; never both. Messages "
+                    f"published more than {LATE_S * 1e3:.0f} ms after their due time are "
+                    "warned about and counted in the final line.",
+        epilog="Refused before anything is published (exit status 2, one line): a BAG that "
+               "does not exist or is not a readable, complete rosbag2 MCAP bag (a truncated "
+               "one names the recover command); a --topics name that is not absolute or not "
+               "in the bag; a --start past the bag's end; a number flag outside its rule "
+               "(shown with each flag) or not finite.")
     p.add_argument("bag", help="bag directory (metadata.yaml + .mcap)")
-    p.add_argument("--rate", type=float, default=1.0, help="speed factor (default 1)")
+    p.add_argument("--rate", type=float, default=1.0,
+                   help=checks.with_rule("speed factor", rules, "--rate", 1))
     p.add_argument("--topics", nargs="+", default=[], metavar="T",
                    help="replay only these topics (and /clock)")
     p.add_argument("--loop", action="store_true", help="start over at the end until stopped")
     p.add_argument("--start", type=float, default=0.0, metavar="S",
-                   help="skip the first S seconds of the bag")
+                   help=checks.with_rule("skip the first S seconds of the bag, at most its "
+                                         "length", rules, "--start", 0))
     p.add_argument("--clock-hz", type=float, default=100.0, metavar="HZ",
-                   help="rate of the synthesized /clock for bags without one (0 = none)")
+                   help=checks.with_rule("rate of the synthesized /clock for bags without one, "
+                                         "0 = none", rules, "--clock-hz", 100))
     p.add_argument("--timing", choices=schedule.TIMINGS, default="publish",
                    help="replay by the messages' recorded publish (source) times: the original "
                         "timing and order (default); or by their receive (log) times, like "
                         "ros2 bag play")
     p.add_argument("--delay", type=float, default=1.0, metavar="S",
-                   help="wall seconds to wait before publishing, for discovery (default 1)")
+                   help=checks.with_rule("wall seconds to wait before publishing, for "
+                                         "discovery", rules, "--delay", 1))
     return p
+
+
+def check_args(args: argparse.Namespace) -> None:
+    """Refuse a command line the replay cannot run with (the bag is checked by `Replay`)."""
+    checks.refuse(schedule.validate_options(args.rate, args.start, args.timing,
+                                            clock_hz=args.clock_hz, delay_s=args.delay)
+                  + checks.topic_name_errors("--topics", args.topics))
+    with BagReader(args.bag):
+        pass
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``ros2 run lf_sim replay``."""
+    return cli_main("replay", lambda: replay(argv))
+
+
+def replay(argv: Sequence[str] | None = None) -> int:
+    """Check the command line and the bag, then publish it (until done or SIGINT/SIGTERM)."""
     from lf_nav.ros_toolkit import init_cli
     args, stop = init_cli(build_parser(), argv)
     node = None
     try:
+        check_args(args)
         node = Replay(args.bag, topics=args.topics, rate=args.rate, start_s=args.start,
                       loop=args.loop, clock_hz=args.clock_hz, timing=args.timing)
-        if not stop.wait(max(args.delay, 0.0)):
+        if not stop.wait(args.delay):
             stats = node.play(stop)
             node.wait_for_delivery()
-            errs = sorted(abs(e) for e in stats.errors_s) or [0.0]
-            print(f"replay: published {stats.published} messages, timing error median "
-                  f"{errs[len(errs) // 2] * 1e3:.2f} ms, max {errs[-1] * 1e3:.2f} ms",
-                  flush=True)
-    except (BagError, ValueError) as e:
-        print(f"replay: {e}", file=sys.stderr)
-        return 2
-    except (KeyboardInterrupt, ExternalShutdownException):
+            print(f"replay: {stats.summary(args.rate)}", flush=True)
+    except ExternalShutdownException:
         pass
     finally:
         if node is not None:
