@@ -22,7 +22,7 @@ import struct
 from typing import Callable, Iterable, Iterator, Sequence
 
 from lf_sim.bag.checks import number_errors, refuse
-from lf_sim.bag.reader import BagReader, RawMessage, in_publish_order
+from lf_sim.bag.reader import BagError, BagReader, RawMessage, in_publish_order
 
 CLOCK_TOPIC = "/clock"
 CLOCK_TYPE = "rosgraph_msgs/msg/Clock"
@@ -94,6 +94,18 @@ def validate_options(rate: float, start_s: float, timing: str = "publish", *,
     if timing not in TIMINGS:
         errors.append(f"--timing must be one of {TIMINGS}, got {timing!r}")
     return errors
+
+
+def check_bag_options(reader: BagReader, topics: Sequence[str], start_s: float) -> None:
+    """Refuse options the bag cannot serve: ``topics`` it does not hold, a ``start_s`` past
+    its end."""
+    missing = [t for t in topics if t not in reader.topics]
+    if missing:
+        raise BagError(f"{reader.path}: no topic {missing} (has {sorted(reader.topics)})")
+    length_s = (reader.end_ns - reader.start_ns) / 1e9
+    if start_s > length_s:
+        raise BagError(f"--start {start_s:g} s is past the end of {reader.path} "
+                       f"({length_s:.3f} s long)")
 
 
 def plan(reader: BagReader, *, topics: Sequence[str] | None = None, rate: float = 1.0,

@@ -26,7 +26,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 
 from lf_nav.errors import cli_main
 from lf_sim.bag import checks, replay as schedule
-from lf_sim.bag.reader import BagError, BagReader
+from lf_sim.bag.reader import BagReader
 from lf_sim.bag.writer import QosProfileSpec
 from lf_sim.nodes.recorder import message_class
 
@@ -106,13 +106,7 @@ class Replay(Node):
         self.preload_bytes = preload_bytes
         self.timing = timing
         with BagReader(bag) as reader:
-            missing = [t for t in self.topics if t not in reader.topics]
-            if missing:
-                raise BagError(f"{bag}: no topic {missing} (has {sorted(reader.topics)})")
-            length_s = (reader.end_ns - reader.start_ns) / 1e9
-            if start_s > length_s:
-                raise BagError(f"--start {start_s:g} s is past the end of {bag} "
-                               f"({length_s:.3f} s long)")
+            schedule.check_bag_options(reader, self.topics, start_s)
             offered = {n: t.offered_qos_profiles for n, t in reader.topics.items()}
             types = schedule.replay_topics(reader, self.topics)
             if schedule.CLOCK_TOPIC not in reader.topics and clock_hz <= 0:
@@ -222,12 +216,13 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def check_args(args: argparse.Namespace) -> None:
-    """Refuse a command line the replay cannot run with (the bag is checked by `Replay`)."""
+    """Refuse a command line the replay cannot run with: the numbers and names, then the bag
+    (readable, complete, holding ``--topics``, longer than ``--start``)."""
     checks.refuse(schedule.validate_options(args.rate, args.start, args.timing,
                                             clock_hz=args.clock_hz, delay_s=args.delay)
                   + checks.topic_name_errors("--topics", args.topics))
-    with BagReader(args.bag):
-        pass
+    with BagReader(args.bag) as reader:
+        schedule.check_bag_options(reader, args.topics, args.start)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
