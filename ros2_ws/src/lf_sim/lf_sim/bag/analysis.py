@@ -41,11 +41,14 @@ from numpy.typing import NDArray
 
 from lf_nav.errors import InputError, check_output_dir
 from lf_nav.conversions import seconds_from_time, yaw_from_quaternion
+from lf_sim.bag.checks import number_errors, refuse
 from lf_sim.bag.reader import DAMAGED, BagError, BagReader, typestore_from_msgdefs
 
 GROUND_TRUTH_SUFFIX = "/ground_truth"
 ODOMETRY_TYPE = "nav_msgs/msg/Odometry"
 GRIDS = ("period", "stamps")
+#: The rules of the analysis' numbers (`lf_sim.bag.checks`).
+RULES = {"--snapshots": ">= 1"}
 
 
 class AnalysisError(InputError, RuntimeError):
@@ -332,6 +335,24 @@ def write_figures(traj: Trajectory, sigma: NDArray[np.bool_], series: dict[str, 
     return written
 
 
+def check_inputs(bag: str | os.PathLike, out_dir: str | os.PathLike, *,
+                 world: str | os.PathLike | None = None, snapshots: int = 6) -> Path:
+    """Refuse what `analyze_bag` cannot work with, before any work, in this order: the output
+    folder (a file, below a file, not writable), the bag (not a readable, complete bag; no
+    ground truth), the ``world`` file (missing, a folder), ``snapshots`` < 1.
+
+    Returns the output folder; raises `InputError` (`AnalysisError`, `BagError`).
+    """
+    from lf_nav.errors import check_input_file
+    out = check_output_dir(out_dir)
+    with BagReader(bag) as reader:
+        _ground_truth_robots(reader, bag)
+    if world is not None:
+        check_input_file(world, "--world")
+    refuse(number_errors({"--snapshots": snapshots}, RULES))
+    return out
+
+
 def analyze_bag(bag: str | os.PathLike, out_dir: str | os.PathLike, *,
                 world: str | os.PathLike | None = None, grid: str = "period",
                 snapshots: int = 6, progress: bool = False) -> dict[str, Any]:
@@ -345,12 +366,8 @@ def analyze_bag(bag: str | os.PathLike, out_dir: str | os.PathLike, *,
 
         from tqdm import tqdm
         bar = partial(tqdm, unit="msg", dynamic_ncols=True, mininterval=0.5)
-    if snapshots < 1:
-        raise AnalysisError(f"--snapshots must be >= 1, got {snapshots}")
-    out_dir = check_output_dir(out_dir)
-    with BagReader(bag) as reader:                 # refused before the work: no ground truth,
-        _ground_truth_robots(reader, bag)
-    w, world_source = run_world(bag, world)        # then a missing or broken world
+    out_dir = check_inputs(bag, out_dir, world=world, snapshots=snapshots)
+    w, world_source = run_world(bag, world)        # a broken world is refused before the work
     tracks = ground_truth_tracks(bag, progress=(lambda it: bar(it, desc="ground truth"))
                                  if bar else None)
     traj = resample(tracks, w.names, period=w.params.T, grid=grid)

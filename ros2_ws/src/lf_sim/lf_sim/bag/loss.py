@@ -5,17 +5,21 @@ and rmw reports the number with each message (``MessageInfo`` ``publication_sequ
 A gap in one publisher's numbers is a message the recorder did not get: dropped from a full
 subscription queue, replaced in a reliable writer's full history, or lost by a best-effort link.
 
-rclpy of ROS 2 Jazzy reports the sequence number but not the publisher's GID, so the samples
-of several publishers on one topic are told apart by their numbers (`SequenceGaps`): each
-publisher's numbers increase by one, so a sample continues the stream whose last number is one
-below it; a sample that fills a counted gap (a late, reordered one) is taken back; a number at
-or below every stream's last is a new (or restarted) publisher; a number above is a gap in the
-stream closest below it, unless fewer streams are known than the topic has publishers, when it
-is a publisher that joined late (its earlier samples were sent before the recorder matched it,
-which is no loss). With one publisher per topic (every topic of the stack but ``/rosout`` and
-``/parameter_events``) this is exact; with several, a gap taken before every publisher was
-heard from can be missed. Messages after the last one received are never seen, so a loss at
-the very end of a recording cannot be counted.
+rclpy of ROS 2 Jazzy reports the sequence number but not the publisher's GID (rmw has it;
+rclpy's message info dict leaves it out), so the samples of several publishers on one topic are
+told apart by their numbers (`SequenceGaps`): each publisher's numbers increase by one, so a
+sample continues the stream whose last number is one below it; a sample that fills a counted
+gap (a late, reordered one) is taken back; a number at or below every stream's last is a new
+(or restarted) publisher; a number above is a gap in the stream closest below it, unless fewer
+streams are known than the topic has publishers, when it is a publisher that joined late (its
+earlier samples were sent before the recorder matched it, which is no loss).
+
+With one publisher on a topic (every topic of the stack but ``/rosout`` and
+``/parameter_events``) the count is exact. With several it is an estimate, and flagged as one
+(`SequenceGaps.estimated`, ``loss_estimated_topics``): without the GID, "publisher A stopped
+after 3 and B lost its 3" and "A went on with 4, B stopped after 2" are the same numbers.
+Messages after the last one received are never seen, so a loss at the very end of a recording
+cannot be counted.
 
 The end record (`end_record`): when and why the recording ended, the counts, stored as the MCAP
 metadata record `RECORD` and in ``metadata.yaml`` ``custom_data`` under ``lf_sim.recording.``.
@@ -37,7 +41,7 @@ _PREFIX = RECORD + "."
 #: was shut down from outside (``shutdown``), or an error stopped the recorder (``error``).
 END_REASONS = ("SIGINT", "SIGTERM", "stop", "shutdown", "error")
 #: The record's keys: totals and per-topic counts (JSON objects topic -> count) and the end.
-LOSS_KEYS = ("lost_messages", "lost_by_topic", "unnumbered_messages")
+LOSS_KEYS = ("lost_messages", "lost_by_topic", "loss_estimated_topics", "unnumbered_messages")
 END_KEYS = ("end_time_ns", "end_reason", "end_detail")
 
 _MAX_OPEN_GAPS = 256
@@ -83,6 +87,7 @@ class SequenceGaps:
         self._streams: list[_Stream] = []
         self._hot: _Stream | None = None
         self._tick = 0
+        self.estimated = False
 
     @property
     def streams(self) -> int:
@@ -131,6 +136,7 @@ class SequenceGaps:
             self._streams.remove(min(self._streams, key=lambda b: b.used))
         self._hot = _Stream(seq, self._tick)
         self._streams.append(self._hot)
+        self.estimated = self.estimated or len(self._streams) > 1
         return 0
 
 
@@ -168,6 +174,10 @@ class LossCounter:
                 self._warned[topic] = gaps.lost
         return out
 
+    def estimated_topics(self) -> list[str]:
+        """Topics heard from several publishers: their counts are estimates."""
+        return sorted(t for t, g in self.topics.items() if g.estimated)
+
     def summary(self) -> str:
         """One line for the end of a recording."""
         by_topic = self.lost_by_topic()
@@ -176,14 +186,18 @@ class LossCounter:
                 if unnumbered else "")
         if not by_topic:
             return f"no message lost (no gap in the publishers' sequence numbers){tail}"
+        estimated = set(self.estimated_topics())
         return (f"lost {self.lost} messages (gaps in the publishers' sequence numbers): "
-                + ", ".join(f"{t} {n}" for t, n in by_topic.items()) + tail)
+                + ", ".join(f"{t} {n}" + (" (estimated: several publishers)"
+                                          if t in estimated else "")
+                            for t, n in by_topic.items()) + tail)
 
 
 def loss_custom_data(counter: LossCounter) -> dict[str, str]:
     """The loss keys of the end record (`LOSS_KEYS`), as ``custom_data`` strings."""
     return {"lost_messages": str(counter.lost),
             "lost_by_topic": json.dumps(counter.lost_by_topic(), sort_keys=True),
+            "loss_estimated_topics": json.dumps(counter.estimated_topics()),
             "unnumbered_messages": str(sum(g.unnumbered for g in counter.topics.values()))}
 
 

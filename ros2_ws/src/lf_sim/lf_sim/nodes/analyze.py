@@ -10,13 +10,9 @@ import json
 import sys
 from typing import Sequence
 
-from lf_nav.errors import check_input_file, check_output_dir, cli_main
+from lf_nav.errors import cli_main
 from lf_sim.bag import checks
-from lf_sim.bag.analysis import GRIDS
-from lf_sim.bag.reader import BagReader
-
-#: The rules of the numeric flags (`lf_sim.bag.checks`).
-RULES = {"--snapshots": ">= 1"}
+from lf_sim.bag.analysis import GRIDS, RULES
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -50,17 +46,6 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
-def check_args(args: argparse.Namespace) -> None:
-    """Refuse a command line the analysis cannot run with: the output folder, then the files,
-    then the numbers (the world itself is read and checked first thing by `analyze_bag`)."""
-    check_output_dir(args.out)
-    with BagReader(args.bag):
-        pass
-    if args.world is not None:
-        check_input_file(args.world, "--world")
-    checks.refuse(checks.number_errors(args, RULES))
-
-
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``ros2 run lf_sim analyze``."""
     args = build_parser().parse_args(sys.argv[1:] if argv is None else list(argv))
@@ -68,9 +53,9 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 def analyze(args: argparse.Namespace) -> int:
-    """Check the command line, analyze, print the metrics."""
+    """Analyze (its inputs checked first, `lf_sim.bag.analysis.check_inputs`), print the
+    metrics."""
     from lf_sim.bag.analysis import analyze_bag
-    check_args(args)
     metrics = analyze_bag(args.bag, args.out, world=args.world, grid=args.grid,
                           snapshots=args.snapshots, progress=not args.no_progress)
     print(json.dumps(metrics, indent=2))
