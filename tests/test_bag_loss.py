@@ -242,3 +242,41 @@ def test_recorder_process_prints_warns_and_stores_its_losses(ros_domain, ros_con
     assert f"lost {lost} messages" in out and f"{TOPIC} {lost}" in out, out
     assert "ended by SIGINT" in out and record["end_reason"] == "SIGINT"
     assert "lost" in err and "since the last warning" in err, err
+
+
+# --------------------------------------------------------------------- replay falling behind
+
+
+def test_replay_that_cannot_keep_its_rate_says_so(ros_context, tmp_path, capfd):
+    """Publishing made slow (each publish 0.1 s, messages due 10 ms apart): the messages
+    beyond LATE_S are counted, warned about while playing and named in the final line."""
+    import time
+    from test_bag_replay import T0, write_bag
+    from lf_sim.nodes.replay import LATE_S, Replay
+
+    write_bag(tmp_path / "bag", [("/a", "std_msgs/msg/Header", T0 + k * 10**7, Header())
+                                 for k in range(6)])
+    node = Replay(str(tmp_path / "bag"), context=ros_context, clock_hz=0)
+    published = []
+
+    class SlowPublisher:
+        def publish(self, data):
+            time.sleep(0.1)                    # a busy machine, made reproducible
+            published.append(data)
+
+    node.publishers_by_topic["/a"] = SlowPublisher()
+    stats = node.play()
+    node.destroy_node()
+    lags = sorted(stats.errors_s)
+    assert len(published) == 6
+    assert stats.late == sum(lag > LATE_S for lag in lags) >= 3, lags
+    assert stats.max_lag_s == pytest.approx(lags[-1])
+    line = stats.summary(1.0)
+    assert f"{stats.late} messages" in line and "could not keep --rate 1" in line, line
+    assert "behind schedule" in capfd.readouterr().err
+
+
+def test_replay_that_keeps_its_rate_says_none_was_late():
+    from lf_sim.nodes.replay import PlayStats
+    stats = PlayStats(published=3, errors_s=[0.001, 0.002, 0.0])
+    assert stats.summary(2.0).endswith("none more than 250 ms late")
