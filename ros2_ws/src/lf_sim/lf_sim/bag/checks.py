@@ -1,7 +1,8 @@
 """The bag CLIs' checks of their command line, made before any work (docs/BAGS.md "Refused input").
 
-Pure (no rclpy). A rule is written once, as text (``"> 0"``, ``">= 0"``, ``">= 1"``), and used
-both to check a flag and to say the rule in its ``--help``; every value must also be finite.
+Pure (no rclpy). A rule is written once, as text (``"> 0"``, ``">= 0"``, ``">= 1"``; a tuple of
+them for both bounds: ``(">= 1", "<= 1000000")``), and used both to check a flag and to say the
+rule in its ``--help``; every value must also be finite.
 `refuse` turns the broken rules into one `lf_nav.errors.InputError` (one line, exit status 2
 through `lf_nav.errors.cli_main`).
 """
@@ -12,7 +13,7 @@ import argparse
 import math
 import operator
 import re
-from typing import Any, Mapping, Sequence
+from typing import Any, Mapping, Sequence, Tuple, Union
 
 from lf_nav.errors import InputError
 
@@ -27,8 +28,15 @@ def _holds(value: float, rule: str) -> bool:
     return _OPS[op](value, float(bound))
 
 
+Rule = Union[str, Tuple[str, ...]]
+
+
+def _rule_text(rule: Rule) -> str:
+    return rule if isinstance(rule, str) else " and ".join(rule)
+
+
 def number_errors(values: Mapping[str, Any] | argparse.Namespace,
-                  rules: Mapping[str, str]) -> list[str]:
+                  rules: Mapping[str, Rule]) -> list[str]:
     """Every broken rule: ``values`` flag -> value (or parsed arguments: ``--flush-period`` is
     ``args.flush_period``), ``rules`` flag -> rule (``"> 0"``, ...).
 
@@ -41,14 +49,15 @@ def number_errors(values: Mapping[str, Any] | argparse.Namespace,
         value = values[flag]
         if value is None:
             continue
-        if not math.isfinite(float(value)) or not _holds(float(value), rule):
-            errors.append(f"{flag} must be a finite number {rule}, got {value}")
+        parts = (rule,) if isinstance(rule, str) else rule
+        if not math.isfinite(float(value)) or not all(_holds(float(value), r) for r in parts):
+            errors.append(f"{flag} must be a finite number {_rule_text(rule)}, got {value}")
     return errors
 
 
-def with_rule(text: str, rules: Mapping[str, str], flag: str, default: Any) -> str:
+def with_rule(text: str, rules: Mapping[str, Rule], flag: str, default: Any) -> str:
     """A flag's help text with its rule and default: ``"speed factor (> 0; default 1)"``."""
-    return f"{text} ({rules[flag]}; default {default})"
+    return f"{text} ({_rule_text(rules[flag])}; default {default})"
 
 
 def topic_name_errors(flag: str, names: Sequence[str]) -> list[str]:

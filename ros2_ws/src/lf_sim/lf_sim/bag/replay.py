@@ -83,7 +83,8 @@ def clock_schedule(t0_ns: int, t1_ns: int, *, rate: float = 1.0, start_s: float 
 
 
 #: The rules of the replay's numbers (`lf_sim.bag.checks`); every value must be finite too.
-RULES = {"--rate": "> 0", "--start": ">= 0", "--clock-hz": ">= 0", "--delay": ">= 0"}
+RULES = {"--rate": "> 0", "--start": ">= 0", "--clock-hz": (">= 0", "<= 10000"),
+         "--delay": ">= 0"}
 
 
 def validate_options(rate: float, start_s: float, timing: str = "publish", *,

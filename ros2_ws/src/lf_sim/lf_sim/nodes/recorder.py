@@ -47,8 +47,8 @@ DEFAULT_DEPTH = 1000
 #: Losses are warned about at most this often while recording [s; wall time].
 LOSS_WARN_PERIOD_S = 5.0
 #: The rules of the numeric flags (`lf_sim.bag.checks`), checked before the bag is created.
-RULES = {"--discovery-period": "> 0", "--flush-period": "> 0", "--depth": ">= 1",
-         "--chunk-size": ">= 1"}
+RULES = {"--discovery-period": "> 0", "--flush-period": "> 0",
+         "--depth": (">= 1", "<= 1000000"), "--chunk-size": (">= 1", f"<= {2**30}")}
 
 _RELIABILITY = {ReliabilityPolicy.RELIABLE: "reliable",
                 ReliabilityPolicy.BEST_EFFORT: "best_effort",
