@@ -3,12 +3,13 @@
 Each case makes its input in the test's folder (a copy of one good bag, then damaged: emptied,
 cut, overwritten with garbage, its metadata.yaml broken, ...), runs a CLI and checks with
 `bad_input.assert_refused`: exit status 2, no traceback, the message names the file or flag and
-the rule, and nothing was written. ``analyze`` and ``recover`` (no ROS node) run in process
-through their ``main``; ``replay`` and ``recorder`` (which start rclpy) as subprocesses on the
-test's own ROS domain; as a new process costs about 2 s here, most of their cases run their
-``check_args`` (what ``main`` runs first) in process through `lf_nav.errors.cli_main`, and a
-subset (`SUBPROCESS_IDS`: one of each kind) runs the real command. The good bag is written with the project's `BagWriter` from the ground
-truth of tests/test_bag_analysis.py, with that world stored in it, so ``analyze`` accepts it.
+the rule, one line, and nothing was written or changed. ``analyze`` and ``recover`` (no ROS
+node) run in process through their ``main``. ``replay`` and ``recorder`` start rclpy, and a
+new process costs about 2 s here: their cases run what their ``main`` runs before it makes its
+node (parse, ``check_args``) in process through `lf_nav.errors.cli_main`, and a subset
+(`SUBPROCESS_IDS`, one of each kind) also as the real command on the test's own ROS domain.
+The good bag is written with the project's `BagWriter` from the ground truth of
+tests/test_bag_analysis.py, with that world stored in it, so ``analyze`` accepts it.
 """
 
 from __future__ import annotations
@@ -295,7 +296,7 @@ RECORDER_CASES += [
 
 
 def _checks_of(cli) -> Callable:
-    """What a node CLI's ``main`` does before rclpy starts: parse, then ``check_args``."""
+    """What a node CLI's ``main`` does before it makes its node: parse, ``check_args``."""
     tool = cli.build_parser().prog.split()[-1]
     return lambda argv: cli_main(tool, lambda: cli.check_args(cli.build_parser().parse_args(
         argv)))
