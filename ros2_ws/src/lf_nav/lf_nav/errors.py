@@ -22,7 +22,7 @@ import traceback
 from pathlib import Path
 from typing import Callable
 
-__all__ = ["InputError", "BAD_INPUT", "EXIT_BAD_INPUT", "EXIT_BUG", "EXIT_INTERRUPTED",
+__all__ = ["InputError", "bad_input_types", "EXIT_BAD_INPUT", "EXIT_BUG", "EXIT_INTERRUPTED",
            "cli_main", "check_output_dir", "check_input_file"]
 
 EXIT_BAD_INPUT = 2
@@ -34,13 +34,13 @@ class InputError(ValueError):
     """Input lf refuses (a file, an argument, a parameter); the message names it and the rule."""
 
 
-def _bad_input_types() -> tuple[type[BaseException], ...]:
+def bad_input_types() -> tuple[type[BaseException], ...]:
+    """The exception types `cli_main` reports as bad input (one line, exit 2).
+
+    Looked up when needed: `lf_nav.core.params` loads the compiled core, which a one-line
+    refusal should not wait for."""
     from lf_nav.core.params import ParameterError
     return (InputError, ParameterError)
-
-
-#: The exception types `cli_main` reports as bad input (one line, exit 2).
-BAD_INPUT: tuple[type[BaseException], ...] = _bad_input_types()
 
 
 def cli_main(tool: str, body: Callable[[], int | None]) -> int:
@@ -55,13 +55,13 @@ def cli_main(tool: str, body: Callable[[], int | None]) -> int:
     """
     try:
         code = body()
-    except BAD_INPUT as e:
-        print(f"{tool}: error: {e}", file=sys.stderr, flush=True)
-        return EXIT_BAD_INPUT
     except KeyboardInterrupt:
         print(f"{tool}: interrupted", file=sys.stderr, flush=True)
         return EXIT_INTERRUPTED
-    except Exception:                         # noqa: BLE001 - the one place that catches all
+    except Exception as e:                    # noqa: BLE001 - the one place that catches all
+        if isinstance(e, InputError) or isinstance(e, bad_input_types()):
+            print(f"{tool}: error: {e}", file=sys.stderr, flush=True)
+            return EXIT_BAD_INPUT
         traceback.print_exc()
         print(f"{tool}: internal error: this is a bug in lf, not a problem with your input; "
               f"please report it with the traceback above", file=sys.stderr, flush=True)

@@ -153,7 +153,13 @@ def _close(nodes: Iterable[Node]) -> None:
     rclpy.try_shutdown()
 
 
-def stop_on_signals() -> threading.Event:
+class StopEvent(threading.Event):
+    """A stop request; ``signal_name`` is the signal that made it (``"SIGINT"``, ...), if any."""
+
+    signal_name: str | None = None
+
+
+def stop_on_signals() -> StopEvent:
     """SIGINT and SIGTERM set the returned event (a second one raises KeyboardInterrupt).
 
     For processes that initialise rclpy without its signal handlers
@@ -162,11 +168,12 @@ def stop_on_signals() -> threading.Event:
     left a half-built node raising ``RCLError: context is invalid``. With these, a signal at
     any moment ends the process the same clean way.
     """
-    stop = threading.Event()
+    stop = StopEvent()
 
-    def handler(_signum: int, _frame: Any) -> None:
+    def handler(signum: int, _frame: Any) -> None:
         if stop.is_set():
             raise KeyboardInterrupt
+        stop.signal_name = signal.Signals(signum).name
         stop.set()
 
     for sig in (signal.SIGINT, signal.SIGTERM):
@@ -174,7 +181,7 @@ def stop_on_signals() -> threading.Event:
     return stop
 
 
-def init_ros(args: Sequence[str] | None = None) -> threading.Event:
+def init_ros(args: Sequence[str] | None = None) -> StopEvent:
     """``rclpy.init`` with lf's signal handling (`stop_on_signals`); returns the stop event."""
     from rclpy.signals import SignalHandlerOptions
     stop = stop_on_signals()
@@ -230,7 +237,7 @@ def run_node(factory: Callable[..., Node], args: Sequence[str] | None = None) ->
     return int(getattr(node, "exit_code", 0))
 
 
-def init_cli(parser: Any, argv: Sequence[str] | None = None) -> tuple[Any, threading.Event]:
+def init_cli(parser: Any, argv: Sequence[str] | None = None) -> tuple[Any, StopEvent]:
     """Start a CLI node that finishes its work itself on SIGINT/SIGTERM (recorder, replay).
 
     Parses the node's own arguments (ROS arguments removed), initialises rclpy without its

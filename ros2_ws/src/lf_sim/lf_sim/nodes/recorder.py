@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import argparse
 import importlib
-import signal
 import sys
 import threading
 import time
@@ -329,13 +328,6 @@ def record(argv: Sequence[str] | None = None) -> int:
     """Check the command line, record until SIGINT/SIGTERM, close the bag with its end."""
     args, stop = init_cli(build_parser(), argv)
     ended = {"reason": "stop", "detail": ""}
-
-    def on_signal(sig: int, _frame: Any) -> None:
-        ended["reason"] = signal.Signals(sig).name
-        stop.set()
-
-    for sig in (signal.SIGINT, signal.SIGTERM):    # init_cli's handlers, also naming the signal
-        signal.signal(sig, on_signal)
     node = None
     try:
         check_args(args)
@@ -349,6 +341,8 @@ def record(argv: Sequence[str] | None = None) -> int:
         ended.update(reason="error", detail=f"{type(e).__name__}: {e}")
         raise
     finally:
+        if stop.signal_name and ended["reason"] == "stop":
+            ended["reason"] = stop.signal_name          # "SIGINT", "SIGTERM"
         if node is not None:
             node.close(ended["reason"], ended["detail"])
             print(f"recorder: wrote {node.writer.message_count} messages on "
