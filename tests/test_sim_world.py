@@ -110,8 +110,9 @@ BAD = [
     # semantic checks of the initial state, the paper's assumptions at k = 0
     (("robots", 1, "x"), -0.2, "closer than d_c"),
     (("robots", 2, "x"), -3.0, "initial G_n (11) is not connected"),
-    (("obstacles", "circles", 0), {"x": 0.0, "y": 0.35, "r": 0.3}, "a starts 0.05 m from an "
-                                                                   "obstacle, closer than d_o"),
+    (("obstacles", "circles", 0), {"x": 0.0, "y": 0.35, "r": 0.3}, "a starts 0.05 m from "
+                                                                   "obstacles.circles[0], closer "
+                                                                   "than d_o"),
 ]
 
 

@@ -15,6 +15,7 @@ from lf_nav import drive
 from lf_nav.core.extended import method_flags
 from lf_nav.core.params import PRESETS
 from lf_nav.param_table import KOBUKI_SPECS, LOCKSTEP, Spec, config_class
+from lf_nav.rules import MIN_PATH_POINTS, path_problems
 
 __all__ = ["ROLES", "DEFAULT_DT", "CONTROLLER_PARAMETERS", "ControllerConfig", "validate",
            "leader_path", "drive_limits"]
@@ -34,7 +35,8 @@ CONTROLLER_PARAMETERS = (
     Spec("role", "string", "follower", "'leader' or 'follower'; the leader follows `path`, "
          "followers cannot tell who the leader is"),
     Spec("path", "numbers", None, "leader's target path [x0, y0, x1, y1, ...] (doubles or "
-         "integers), at least one point, finite", "m; world frame"),
+         "integers), at least two points, finite, no point repeating the previous one "
+         "(the world file's rules)", "m; world frame"),
     Spec("deactivation", "bool", True,
          "link deactivation (24); false keeps every E_n link (Fig. 7 comparison)"),
     Spec("use_circles", "bool", False,
@@ -75,17 +77,22 @@ ControllerConfig = config_class("ControllerConfig", CONTROLLER_PARAMETERS,
 
 
 def leader_path(flat: object) -> tuple[NDArray[np.float64] | None, str]:
-    """The leader's path (K, 2) [m; world frame] of a flat array parameter, or a problem."""
+    """The leader's path (K, 2) [m; world frame] of a flat array parameter, or a problem
+    (the world file's rules, `lf_nav.rules.path_problems`)."""
     bad = (None, f"parameter 'path' must be a finite [x0, y0, x1, y1, ...] array with at "
-                 f"least one point for role 'leader', got {flat!r}")
+                 f"least {MIN_PATH_POINTS} points for role 'leader', got {flat!r}")
     if flat is None or isinstance(flat, (str, bytes, bool)) or not hasattr(flat, "__len__"):
         return bad
     try:
         values = np.asarray([float(x) for x in flat], dtype=np.float64)
     except (TypeError, ValueError):
         return bad
-    if len(values) < 2 or len(values) % 2 or not np.isfinite(values).all():
+    if len(values) % 2:
         return bad
+    problems = path_problems(values.reshape(-1, 2))
+    if problems:
+        where, rule = problems[0]
+        return None, f"parameter 'path'{where} {rule} (role 'leader', got {flat!r})"
     return values.reshape(-1, 2), ""
 
 

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 
 from lf_nav.param_table import (KOBUKI_SPECS, LOCKSTEP, WORLD_DESCRIPTION, WORLD_FILE,
                                 NodeConfigError, Spec, config_class)
+from lf_nav.rules import MAX_N_RAYS, MIN_N_RAYS
 from lf_sim.kinematics import KOBUKI_DIAMETER
 
 __all__ = ["NS", "SIMULATOR_PARAMETERS", "SimulatorConfig", "MOCAP_PARAMETERS", "MocapConfig",
@@ -104,8 +105,9 @@ MocapConfig = config_class("MocapConfig", MOCAP_PARAMETERS,
 SENSOR_PARAMETERS = (
     WORLD_DESCRIPTION,
     WORLD_FILE,
-    Spec("n_rays", "integer", 360, "rays of the emulated range sensor over 360 deg, (9)-(10)",
-         "", 1, 1_000_000, doc_default="world `sensing.n_rays`"),
+    Spec("n_rays", "integer", 360, "rays of the emulated range sensor over 360 deg, (9)-(10) "
+         "(the world file's rule for `sensing.n_rays`)", "", MIN_N_RAYS, MAX_N_RAYS,
+         doc_default="world `sensing.n_rays`"),
     Spec("circles", "bool", False, "Appendix D mode: also report the obstacle circles hit",
          doc_default="world `sensing.circles`"),
     LOCKSTEP,

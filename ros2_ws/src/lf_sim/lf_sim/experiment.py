@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import sys
 from pathlib import Path
@@ -26,6 +27,9 @@ from typing import Iterable, Sequence
 for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
+from lf_nav.errors import (InputError, check_input_file, check_output_dir,  # noqa: E402
+                           cli_main)
+from lf_nav.rules import number_problem  # noqa: E402
 from lf_sim.figures import plot_run_dir, plot_sweep_dir  # noqa: E402
 from lf_sim.studies import (FIG_WIDTHS, METHODS, SENSING_MODES, STUDIES,  # noqa: E402
                             case_by_name, case_world)
@@ -40,8 +44,9 @@ def _widths(text: str) -> list[float]:
         vals = [float(v) for v in text.replace(",", " ").split()]
     except ValueError:
         raise argparse.ArgumentTypeError(f"widths must be numbers, got {text!r}") from None
-    if not vals or any(v <= 0 for v in vals):
-        raise argparse.ArgumentTypeError("widths must be positive numbers [m]")
+    if not vals or any(not v > 0 or not math.isfinite(v) for v in vals):
+        raise argparse.ArgumentTypeError(f"widths must be positive finite numbers [m], got "
+                                         f"{text!r}")
     return vals
 
 
@@ -151,64 +156,138 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point; returns the process exit code."""
+    """Entry point; returns the process exit code (`lf_nav.errors.cli_main`: 2 bad input,
+    130 interrupted, 70 a bug)."""
     args = build_parser().parse_args(argv)
-    from lf_sim.model.world import WorldError
-    try:
-        if args.command == "run":
-            m = run(args.world, Path(args.out), seed=args.seed,
-                    deactivation=not args.no_deactivation, max_steps=args.max_steps,
-                    method=args.method, progress=not args.quiet)
-            print(json.dumps(m))
-            print(f"wrote {Path(args.out) / 'trajectory.npz'} and "
-                  f"{Path(args.out) / 'metrics.json'}", file=sys.stderr)
-        elif args.command == "sweep":
-            studies: Iterable[str] = (STUDIES if args.study == "all" else
-                                      () if args.study == "examples" else (args.study,))
-            for st in studies:
-                cases = args.cases
-                if cases:
-                    for c in cases:
-                        if args.study != "all":
-                            case_by_name(st, c)
-                path = sweep(st, Path(args.out), seeds=args.seeds, jobs=args.jobs,
-                             widths=args.widths, cases=cases, max_steps=args.max_steps,
-                             window=args.stuck_window, count=args.count,
-                             sensing=args.sensing, methods=tuple(dict.fromkeys(args.method)),
-                             free_path=args.free_path, progress=not args.quiet)
-                print(f"wrote {path}", file=sys.stderr)
-            if args.study in ("all", "examples"):
-                for d in run_examples(Path(args.out), sec6_world=args.sec6_world,
-                                      progress=not args.quiet):
-                    print(f"wrote {d}", file=sys.stderr)
-        elif args.command == "plot":
-            if args.sweep and (args.steps or args.window):
-                raise ValueError("--steps and --window go with --run, not --sweep")
-            if args.window and not (args.window[0] < args.window[1]
-                                    and args.window[2] < args.window[3]):
-                raise ValueError(f"--window needs XMIN < XMAX and YMIN < YMAX, got "
-                                 f"{args.window}")
-            files = (plot_sweep_dir(Path(args.sweep), Path(args.out)) if args.sweep
-                     else plot_run_dir(Path(args.run), Path(args.out), steps=args.steps,
-                                       window=args.window))
-            for f in files:
-                print(f"wrote {f}", file=sys.stderr)
-        elif args.command == "world":
-            from lf_sim.model.world import dump_world
-            case = case_by_name(args.study, args.case) if args.case else STUDIES[args.study][0]
-            dump_world(case_world(case, args.width, args.seed, count=args.count,
-                                  sensing=args.sensing, method=args.method,
-                                  free_path=args.free_path), Path(args.out))
-            print(f"wrote {args.out}", file=sys.stderr)
-    except WorldError as e:
-        print(f"experiment: {e}", file=sys.stderr)
-        return 2
-    except (ValueError, FileNotFoundError) as e:
-        print(f"experiment: error: {e}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        return 130
+    return cli_main("experiment", lambda: _command(args))
+
+
+def _command(args: argparse.Namespace) -> int:
+    """Check every input (`check_arguments`), then do the work of one sub-command."""
+    check_arguments(args)
+    if args.command == "run":
+        m = run(args.world, Path(args.out), seed=args.seed,
+                deactivation=not args.no_deactivation, max_steps=args.max_steps,
+                method=args.method, progress=not args.quiet)
+        print(json.dumps(m))
+        print(f"wrote {Path(args.out) / 'trajectory.npz'} and "
+              f"{Path(args.out) / 'metrics.json'}", file=sys.stderr)
+    elif args.command == "sweep":
+        for st in _studies(args.study):
+            path = sweep(st, Path(args.out), seeds=args.seeds, jobs=args.jobs,
+                         widths=args.widths, cases=args.cases, max_steps=args.max_steps,
+                         window=args.stuck_window, count=args.count,
+                         sensing=args.sensing, methods=tuple(dict.fromkeys(args.method)),
+                         free_path=args.free_path, progress=not args.quiet)
+            print(f"wrote {path}", file=sys.stderr)
+        if args.study in ("all", "examples"):
+            for d in run_examples(Path(args.out), sec6_world=args.sec6_world,
+                                  progress=not args.quiet):
+                print(f"wrote {d}", file=sys.stderr)
+    elif args.command == "plot":
+        files = (plot_sweep_dir(Path(args.sweep), Path(args.out)) if args.sweep
+                 else plot_run_dir(Path(args.run), Path(args.out), steps=args.steps,
+                                   window=args.window))
+        for f in files:
+            print(f"wrote {f}", file=sys.stderr)
+    elif args.command == "world":
+        from lf_sim.model.world import dump_world
+        case = case_by_name(args.study, args.case) if args.case else STUDIES[args.study][0]
+        mapping = case_world(case, args.width, args.seed, count=args.count,
+                             sensing=args.sensing, method=args.method,
+                             free_path=args.free_path)
+        from lf_sim.model.world import world_from_mapping
+        world_from_mapping(mapping, source=f"{case.study}/{case.name} w={args.width:g}")
+        dump_world(mapping, Path(args.out))
+        print(f"wrote {args.out}", file=sys.stderr)
     return 0
+
+
+def _studies(study: str) -> Iterable[str]:
+    return STUDIES if study == "all" else () if study == "examples" else (study,)
+
+
+#: The numeric flags of each sub-command: (attribute, flag, rule arguments of
+#: `lf_nav.rules.number_problem`).
+NUMERIC_FLAGS: dict[str, tuple[tuple[str, str, dict], ...]] = {
+    "run": (("seed", "--seed", {"lo": 0, "integer": True}),
+            ("max_steps", "--max-steps", {"lo": 1, "integer": True})),
+    "sweep": (("seeds", "--seeds", {"lo": 1, "integer": True}),
+              ("jobs", "--jobs", {"lo": 1, "hi": 256, "integer": True}),
+              ("max_steps", "--max-steps", {"lo": 1, "integer": True}),
+              ("stuck_window", "--stuck-window", {"lo": 1, "integer": True}),
+              ("count", "--count", {"lo": 1, "hi": 1000, "integer": True}),
+              ("free_path", "--free-path", {"lo": 0})),
+    "plot": (),
+    "world": (("width", "--width", {"lo": 0, "lo_open": True}),
+              ("seed", "--seed", {"lo": 0, "integer": True}),
+              ("count", "--count", {"lo": 1, "hi": 1000, "integer": True}),
+              ("free_path", "--free-path", {"lo": 0})),
+}
+
+
+def check_arguments(args: argparse.Namespace) -> None:
+    """Refuse bad input before any work and before anything is written: the output path
+    first, then the input files, then the values (each numeric flag's range).
+
+    Raises
+    ------
+    lf_nav.errors.InputError
+        Naming the flag, the rule and the value.
+    """
+    if args.command == "world":
+        out = Path(args.out)
+        if out.is_dir():
+            raise InputError(f"--out {args.out!r} is a folder; 'world' writes a file")
+        check_output_dir(out.parent if str(out.parent) else Path("."), f"--out {args.out!r}: "
+                         "its folder")
+    else:
+        check_output_dir(args.out)
+    _check_files(args)
+    for attr, flag, rule in NUMERIC_FLAGS[args.command]:
+        value = getattr(args, attr)
+        problem = None if value is None else number_problem(value, **rule)
+        if problem:
+            raise InputError(f"{flag} {problem} (got {value!r})")
+    _check_choices(args)
+
+
+def _check_files(args: argparse.Namespace) -> None:
+    if args.command == "run":
+        check_input_file(args.world, "--world")
+    elif args.command == "sweep" and args.sec6_world is not None:
+        check_input_file(args.sec6_world, "--sec6-world")
+    elif args.command == "plot":
+        flag, folder = ("--sweep", args.sweep) if args.sweep else ("--run", args.run)
+        d = Path(folder)
+        if not d.is_dir():
+            raise InputError(f"{flag} {folder!r} " + ("is a file, not a folder" if d.exists()
+                                                      else "does not exist"))
+        if args.run:
+            for name in ("trajectory.npz", "metrics.json"):
+                check_input_file(d / name, f"--run {folder!r}: its")
+
+
+def _check_choices(args: argparse.Namespace) -> None:
+    if args.command == "sweep":
+        for label in args.method:
+            check_method(label)
+        for c in args.cases or ():
+            studies = [st for st in _studies(args.study) if any(k.name == c for k in STUDIES[st])]
+            if not studies:
+                choices = sorted({k.name for st in _studies(args.study) for k in STUDIES[st]})
+                raise InputError(f"--cases: unknown case {c!r} of --study {args.study} "
+                                 f"(choices: {', '.join(choices) or 'none'})")
+    elif args.command == "world" and args.case:
+        case_by_name(args.study, args.case)
+    elif args.command == "plot":
+        if args.sweep and (args.steps or args.window):
+            raise InputError("--steps and --window go with --run, not --sweep")
+        if args.window and not (all(math.isfinite(v) for v in args.window)
+                                and args.window[0] < args.window[1]
+                                and args.window[2] < args.window[3]):
+            raise InputError(f"--window needs finite XMIN < XMAX and YMIN < YMAX (got "
+                             f"{args.window})")
 
 
 if __name__ == "__main__":

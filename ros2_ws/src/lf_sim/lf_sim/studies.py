@@ -12,6 +12,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from lf_nav.errors import InputError
 from lf_nav.core.extended import METHODS  # the control laws of a run: paper | extended
 
 FIG_WIDTHS = (0.21, 0.23, 0.25, 0.30, 0.35, 0.40, 0.45, 0.50, 0.55, 0.60)
@@ -71,27 +72,30 @@ STUDIES: dict[str, tuple[Case, ...]] = {
 
 
 def check_sensing(sensing: str) -> None:
-    """ValueError naming the choices unless ``sensing`` is one of ``SENSING_MODES``."""
+    """InputError naming the choices unless ``sensing`` is one of ``SENSING_MODES``."""
     if sensing not in SENSING_MODES:
-        raise ValueError(f"sensing must be one of {', '.join(SENSING_MODES)}, got {sensing!r}")
+        raise InputError(f"sensing must be one of {', '.join(SENSING_MODES)}, got {sensing!r}")
 
 
 def parse_method(label: str) -> tuple[str, list[str] | None]:
     """(method, terms) of a method label: ``paper``, ``extended`` (its default terms) or
     ``extended:TERM+TERM...`` (an ablation, terms of `lf_nav.core.extended.TERMS`).
-    ValueError naming the choices."""
+    InputError (a ValueError) naming the choices."""
     from lf_nav.core.extended import TERMS, method_flags
     method, _, rest = label.partition(":")
     terms = rest.split("+") if rest else None
     if method not in METHODS or (rest and method != "extended"):
-        raise ValueError(f"method must be one of {', '.join(METHODS)} or "
+        raise InputError(f"method must be one of {', '.join(METHODS)} or "
                          f"extended:TERM+... (terms: {', '.join(TERMS)}), got {label!r}")
-    method_flags(method, terms)                      # ValueError on an unknown term
+    try:
+        method_flags(method, terms)
+    except ValueError as e:
+        raise InputError(f"method {label!r}: {e}") from None
     return method, terms
 
 
 def check_method(label: str) -> None:
-    """ValueError naming the choices unless ``label`` is a method label (`parse_method`)."""
+    """InputError naming the choices unless ``label`` is a method label (`parse_method`)."""
     parse_method(label)
 
 
@@ -112,11 +116,11 @@ def run_id(case: Case, width: float, seed: int, sensing: str = "points",
 
 
 def case_by_name(study: str, name: str) -> Case:
-    """Look a case up; ValueError naming the choices."""
+    """Look a case up; InputError (a ValueError) naming the choices."""
     for c in STUDIES[study]:
         if c.name == name:
             return c
-    raise ValueError(f"unknown case {name!r} of {study} (choices: "
+    raise InputError(f"unknown case {name!r} of {study} (choices: "
                      f"{', '.join(c.name for c in STUDIES[study])})")
 
 
@@ -156,9 +160,9 @@ def example_world(name: str, sec6_world: Path | None) -> Any:
     if name == "sec6":
         path = sec6_world or default_sec6_world()
         if not path.exists():
-            raise FileNotFoundError(f"Sec. VI world {path} not found (pass --sec6-world)")
+            raise InputError(f"Sec. VI world {path} not found (pass --sec6-world)")
         return load_world(str(path))
-    raise ValueError(f"unknown example {name!r} (choices: {', '.join(EXAMPLES)})")
+    raise InputError(f"unknown example {name!r} (choices: {', '.join(EXAMPLES)})")
 
 
 def default_sec6_world() -> Path:

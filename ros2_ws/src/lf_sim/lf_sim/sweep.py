@@ -17,6 +17,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from lf_nav.errors import InputError
 from lf_sim.studies import (CSV_FIELDS, EXAMPLES, FIG_WIDTHS, STUDIES, Case, case_world,
                             check_method, check_sensing, example_world, run_id)
 
@@ -87,7 +88,7 @@ def _upgrade_header(csv_path: Path) -> None:
         return
     unknown = set(header) - set(CSV_FIELDS)
     if unknown:
-        raise ValueError(f"{csv_path}: unknown columns {sorted(unknown)}; not a sweep CSV of "
+        raise InputError(f"{csv_path}: unknown columns {sorted(unknown)}; not a sweep CSV of "
                          "this version, use another --out")
     rows = read_rows(csv_path)
     tmp = csv_path.with_suffix(".csv.tmp")
@@ -116,13 +117,13 @@ def sweep(study: str, out: Path, *, seeds: int = 30, jobs: int = 2,
     check_sensing(sensing)
     for method in methods:
         check_method(method)
+    if not free_path >= 0:
+        raise InputError(f"free path must be >= 0 m, got {free_path}")
     out.mkdir(parents=True, exist_ok=True)
     csv_path = out / f"{study}.csv"
     _upgrade_header(csv_path)
     done = {r["run_id"] for r in read_rows(csv_path)}
     selected = [c for c in STUDIES[study] if cases is None or c.name in cases]
-    if not free_path >= 0:
-        raise ValueError(f"free path must be >= 0 m, got {free_path}")
     tasks = [(c, float(w), s, max_steps, window, count, sensing, m, float(free_path))
              for m in methods for c in selected for w in widths for s in range(seeds)
              if run_id(c, float(w), s, sensing, m, free_path) not in done]

@@ -6,7 +6,7 @@ with the core's distances and graphs (`lf_nav.core.sensing`, `lf_nav.core.graph`
 
 from __future__ import annotations
 
-from typing import Any, Sequence
+from typing import Any, Iterator, Sequence
 
 import numpy as np
 from numpy.typing import NDArray
@@ -14,12 +14,14 @@ from numpy.typing import NDArray
 from lf_nav.core.graph import is_connected
 from lf_nav.core.sensing import (Obstacles, neighbor_graph, point_obstacle_distance,
                                  sensing_graph)
+from lf_sim.model.obstacles import inside_polygon, polygon_segments
 
 __all__ = ["initial_state_problems"]
 
 
 def initial_state_problems(names: Sequence[str], x: NDArray[np.float64], obstacles: Obstacles,
-                           params: Any) -> list[str]:
+                           params: Any, *,
+                           polygons: Sequence[NDArray[np.float64]] | None = None) -> list[str]:
     """Every broken assumption at k = 0: (2), (3), and G_n connected; empty when none.
 
     Parameters
@@ -28,6 +30,12 @@ def initial_state_problems(names: Sequence[str], x: NDArray[np.float64], obstacl
         Robot names, index order.
     x : (N, 2) float64
         Initial positions [m; world frame].
+    obstacles : Obstacles
+        The core's obstacles (circles, and the polygons' edges as segments).
+    polygons : sequence of (V, 2) float64, optional
+        The polygons behind ``obstacles.segments``: then each problem of (3) names the robot
+        and the obstacle (``obstacles.circles[i]``, ``obstacles.polygons[j]``), and a robot
+        inside a polygon, however far from its edges, is refused too.
     """
     problems = []
     n = len(x)
@@ -37,7 +45,9 @@ def initial_state_problems(names: Sequence[str], x: NDArray[np.float64], obstacl
             if d < params.d_c:
                 problems.append(f"{names[i]} and {names[j]} start {d:.4g} m apart, closer "
                                 f"than d_c = {params.d_c} m (2)")
-    if len(obstacles.circles) or len(obstacles.segments):
+    if polygons is not None:
+        problems.extend(_obstacle_problems(names, x, obstacles.circles, polygons, params))
+    elif len(obstacles.circles) or len(obstacles.segments):
         dist = point_obstacle_distance(x, obstacles)
         for i in np.flatnonzero(dist < params.d_o):
             problems.append(f"{names[i]} starts {dist[i]:.4g} m from an obstacle, closer than "
@@ -49,3 +59,30 @@ def initial_state_problems(names: Sequence[str], x: NDArray[np.float64], obstacl
                             f"of neighbours within d_n = {params.d_n} m with line-of-sight "
                             f"clearance d_l = {params.d_l} m")
     return problems
+
+
+def _obstacle_problems(names: Sequence[str], x: NDArray[np.float64],
+                       circles: NDArray[np.float64], polygons: Sequence[NDArray[np.float64]],
+                       params: Any) -> Iterator[str]:
+    """(3) per robot and obstacle: inside it, or closer than d_o to its boundary."""
+    for key, inside, dist in _each_obstacle(x, circles, polygons):
+        for i in range(len(x)):
+            if inside[i]:
+                yield (f"{names[i]} starts inside {key} (3: every robot at least "
+                       f"d_o = {params.d_o} m from every obstacle)")
+            elif dist[i] < params.d_o:
+                yield (f"{names[i]} starts {dist[i]:.4g} m from {key}, closer than "
+                       f"d_o = {params.d_o} m (3)")
+
+
+def _each_obstacle(x: NDArray[np.float64], circles: NDArray[np.float64],
+                   polygons: Sequence[NDArray[np.float64]]
+                   ) -> Iterator[tuple[str, NDArray[np.bool_], NDArray[np.float64]]]:
+    """(key, inside (N,), distance to the boundary (N,) [m]) of every obstacle."""
+    for c, (cx, cy, r) in enumerate(np.asarray(circles, dtype=np.float64).reshape(-1, 3)):
+        centre = np.linalg.norm(x - np.array([cx, cy]), axis=1)
+        yield f"obstacles.circles[{c}]", centre < r, np.abs(centre - r)
+    for p, poly in enumerate(polygons):
+        edges = Obstacles(segments=polygon_segments(poly))
+        yield (f"obstacles.polygons[{p}]", inside_polygon(x, poly),
+               point_obstacle_distance(x, edges))

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 import os
+import re
 from functools import cached_property
 from dataclasses import dataclass, field, fields
 from pathlib import Path
@@ -25,9 +26,11 @@ from lf_nav.errors import InputError
 from lf_nav.core import params as core_params
 from lf_nav.params_file import ParamsFileError, core_params_of, read_params_file
 from lf_nav.core.sensing import Obstacles
+from lf_nav.rules import MAX_N_RAYS, MIN_N_RAYS, MIN_PATH_POINTS, ZERO_LENGTH, path_problems
 from lf_sim.model.envgen import generate_group
 from lf_sim.model.initial_state import initial_state_problems
-from lf_sim.model.obstacles import make_obstacles, path_length, sample_polygon_boundary
+from lf_sim.model.obstacles import (make_obstacles, path_length, sample_polygon_boundary,
+                                    self_intersection)
 
 TOP_LEVEL_KEYS = (
     "name", "params", "param_overrides", "robots", "leader", "path", "obstacles", "finish",
@@ -179,18 +182,74 @@ def load_world(path: str | os.PathLike) -> World:
     Raises
     ------
     WorldError
-        Listing every problem found (file unreadable, YAML syntax, each bad field).
+        Listing every problem found (file unreadable or not text, YAML syntax, a key given
+        twice, each bad field).
     """
     p = Path(path)
     try:
-        text = p.read_text()
+        data = p.read_bytes()
     except OSError as e:
         raise WorldError(str(p), [f"cannot read the file: {e.strerror}"]) from None
     try:
-        mapping = yaml.safe_load(text)
-    except yaml.YAMLError as e:
-        raise WorldError(str(p), [f"not valid YAML: {e}"]) from None
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as e:
+        raise WorldError(str(p), [f"not a text file: byte 0x{data[e.start]:02x} at offset "
+                                  f"{e.start} is not UTF-8 (a world file is YAML text)"]) from None
+    mapping = parse_world_yaml(text, str(p))
     return world_from_mapping(mapping, base_dir=str(p.resolve().parent), source=str(p))
+
+
+class _DuplicateKey(yaml.YAMLError):
+    def __init__(self, key: Any, first: int, again: int) -> None:
+        super().__init__(f"key {key!r} is given twice (line {first} and line {again}); "
+                         "give each key once")
+
+
+class WorldLoader(yaml.SafeLoader):
+    """PyYAML's safe loader with two rules of world files (and of world descriptions).
+
+    A key given twice in one mapping, at any level, is an error naming it and both lines
+    (PyYAML keeps the last one silently), and numbers in any YAML 1.2 float notation are numbers
+    (``5e-1``, ``1e3``, ``.5``, ``+1.0E-2``; PyYAML's YAML 1.1 resolver reads ``5e-1`` as a
+    string).
+    """
+
+    def construct_mapping(self, node: yaml.MappingNode, deep: bool = False) -> dict:
+        seen: dict[Any, int] = {}
+        for key_node, _ in node.value:
+            if key_node.tag == "tag:yaml.org,2002:merge":
+                continue
+            key = self.construct_object(key_node, deep=True)
+            line = key_node.start_mark.line + 1
+            try:
+                if key in seen:
+                    raise _DuplicateKey(key, seen[key], line)
+                seen[key] = line
+            except TypeError:                 # an unhashable key: the constructor says so
+                continue
+        return super().construct_mapping(node, deep=deep)
+
+
+WorldLoader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"^[-+]?(?:\.[0-9]+|[0-9]+(?:\.[0-9]*)?)(?:[eE][-+]?[0-9]+)?$"),
+    list("-+0123456789."))
+
+
+def parse_world_yaml(text: str, source: str) -> Any:
+    """The mapping of a world file's (or description's) YAML text, by `WorldLoader`.
+
+    Raises
+    ------
+    WorldError
+        Not valid YAML, or a key given twice.
+    """
+    try:
+        return yaml.load(text, Loader=WorldLoader)  # noqa: S506 - a SafeLoader subclass
+    except _DuplicateKey as e:
+        raise WorldError(source, [str(e)]) from None
+    except yaml.YAMLError as e:
+        raise WorldError(source, [f"not valid YAML: {e}"]) from None
 
 
 def world_text(mapping: Mapping[str, Any]) -> str:
@@ -243,12 +302,16 @@ def _number(v: Any, key: str, probs: _Problems, *, positive: bool = False,
     return f
 
 
-def _integer(v: Any, key: str, probs: _Problems, *, minimum: int) -> int | None:
+def _integer(v: Any, key: str, probs: _Problems, *, minimum: int,
+             maximum: int | None = None) -> int | None:
     if isinstance(v, bool) or not isinstance(v, int):
         probs.add(key, "must be an integer", v)
         return None
     if v < minimum:
         probs.add(key, f"must be >= {minimum}", v)
+        return None
+    if maximum is not None and v > maximum:
+        probs.add(key, f"must be <= {maximum}", v)
         return None
     return int(v)
 
@@ -378,6 +441,10 @@ def world_from_mapping(mapping: Any, *, base_dir: str | None = None,
                        source: str = "<mapping>") -> World:
     """Validate a parsed world mapping and build the :class:`World`. See :func:`load_world`."""
     probs = _Problems()
+    if not isinstance(mapping, Mapping):
+        got = "it is empty" if mapping is None else f"got a {type(mapping).__name__}"
+        raise WorldError(source, [f"a world must be a mapping of the keys "
+                                  f"{', '.join(TOP_LEVEL_KEYS)} ({got}; docs/WORLD_FILE.md)"])
     top = _mapping(mapping, "", probs, TOP_LEVEL_KEYS, REQUIRED_KEYS)
     if top is None:
         raise WorldError(source, probs)
@@ -396,14 +463,11 @@ def world_from_mapping(mapping: Any, *, base_dir: str | None = None,
 
     path = None
     if "path" in top:
-        path = _points(top["path"], "path", probs, 2, "the leader's polyline")
+        path = _points(top["path"], "path", probs, MIN_PATH_POINTS, "the leader's polyline")
         if path is not None:
-            seg = np.linalg.norm(np.diff(path, axis=0), axis=1)
-            for i in np.flatnonzero(seg <= 1e-9):
-                probs.add(f"path[{i + 1}]", "repeats the previous point (zero-length segment)",
-                          path[i + 1].tolist())
+            for where, rule in path_problems(path):
+                probs.add(f"path{where}", rule)
                 path = None
-                break
 
     circles = np.zeros((0, 3))
     polygons: list[NDArray[np.float64]] = []
@@ -438,7 +502,8 @@ def world_from_mapping(mapping: Any, *, base_dir: str | None = None,
         sen = _mapping(top["sensing"], "sensing", probs, ("n_rays", "circles"))
         if sen is not None:
             if "n_rays" in sen:
-                n_rays = _integer(sen["n_rays"], "sensing.n_rays", probs, minimum=4) or n_rays
+                n_rays = _integer(sen["n_rays"], "sensing.n_rays", probs, minimum=MIN_N_RAYS,
+                                  maximum=MAX_N_RAYS) or n_rays
             if "circles" in sen:
                 if not isinstance(sen["circles"], bool):
                     probs.add("sensing.circles", "must be true or false", sen["circles"])
@@ -494,7 +559,7 @@ def world_from_mapping(mapping: Any, *, base_dir: str | None = None,
     assert robots is not None and leader is not None and path is not None
     for problem in initial_state_problems([r.name for r in robots],
                                           np.array([[r.x, r.y] for r in robots], dtype=np.float64),
-                                          obstacles, params):
+                                          obstacles, params, polygons=polygons):
         probs.add("robots", problem)
     if probs:
         raise WorldError(source, probs)
@@ -569,10 +634,18 @@ def _obstacles(obs: dict, probs: _Problems):
             area = 0.5 * abs(np.sum(arr[:, 0] * np.roll(arr[:, 1], -1)
                                     - np.roll(arr[:, 0], -1) * arr[:, 1]))
             edges = np.linalg.norm(arr - np.roll(arr, -1, axis=0), axis=1)
-            if np.any(edges <= 1e-9):
+            crossing = self_intersection(arr)
+            on_one_line = np.linalg.matrix_rank(arr - arr[0], tol=1e-9) < 2
+            if np.any(edges <= ZERO_LENGTH):
                 probs.add(key, "has a repeated vertex (zero-length edge)")
-            elif area <= 1e-12:
+            elif on_one_line or (area <= 1e-12 and crossing is None):
                 probs.add(key, "has zero area (all vertices on one line)")
+            elif crossing is not None:
+                i, j = crossing
+                probs.add(key, f"is self-intersecting: edge {i} (vertex {i} to "
+                          f"{(i + 1) % len(arr)}) meets edge {j} (vertex {j} to "
+                          f"{(j + 1) % len(arr)});"
+                          " a polygon's edges may meet only at shared vertices")
             else:
                 polygons.append(arr)
     if "spacing" in obs:

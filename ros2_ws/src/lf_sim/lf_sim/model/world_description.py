@@ -13,10 +13,9 @@ import os
 from dataclasses import fields
 from typing import Any, Mapping
 
-import yaml
-
 from lf_nav.core.params import PRESETS, Params
-from lf_sim.model.world import TOP_LEVEL_KEYS, World, WorldError, world_from_mapping, world_text
+from lf_sim.model.world import (TOP_LEVEL_KEYS, World, WorldError, parse_world_yaml,
+                                world_from_mapping, world_text)
 
 __all__ = ["DESCRIPTION_SOURCE", "resolved_mapping", "describe_world", "world_from_description"]
 
@@ -55,13 +54,10 @@ def world_from_description(text: str, source: str = DESCRIPTION_SOURCE) -> World
     Raises
     ------
     WorldError
-        Not YAML, a ``params`` file given by a relative path (a text has no folder to resolve it
-        against), or any rule of the world file broken.
+        Not YAML (or a key given twice), a ``params`` file given by a relative path (a text
+        has no folder to resolve it against), or any rule of the world file broken.
     """
-    try:
-        mapping = yaml.safe_load(text)
-    except yaml.YAMLError as e:
-        raise WorldError(source, [f"not valid YAML: {e}"]) from None
+    mapping = parse_world_yaml(text, source)
     if isinstance(mapping, Mapping):
         src = mapping.get("params")
         if isinstance(src, str) and src not in PRESETS and not os.path.isabs(src):

@@ -1,0 +1,67 @@
+"""The rules a run's inputs obey wherever they are given: world file, node parameter or flag.
+
+Pure (numpy only). One place for each rule that two readers share, so that a world file and a
+node's ROS parameters refuse the same values with the same words: the world loader
+(`lf_sim.model.world`) prefixes a problem with its key (``path[2]: ...``), the nodes with
+``parameter 'path' ...`` (`lf_nav.config`, the sensor's `Spec` range in `lf_sim.config`).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+__all__ = ["MIN_N_RAYS", "MAX_N_RAYS", "MIN_PATH_POINTS", "ZERO_LENGTH", "path_problems",
+           "is_number", "number_problem"]
+
+#: Fewest rays of the emulated range sensor (9)-(10): four rays, 90 deg apart, is the coarsest
+#: ring that sees an obstacle on every side.
+MIN_N_RAYS = 4
+#: Most rays (a bound on the sensor's work per robot and frame).
+MAX_N_RAYS = 1_000_000
+#: Fewest points of the leader's path: one segment.
+MIN_PATH_POINTS = 2
+#: A path segment or polygon edge this short [m] repeats its first point.
+ZERO_LENGTH = 1e-9
+
+
+def path_problems(points: NDArray[np.float64]) -> list[tuple[str, str]]:
+    """Every broken rule of a leader path (K, 2) [m; world frame], as (where, rule) pairs.
+
+    ``where`` is ``""`` for the whole path or ``"[i]"`` for point i; empty when the path is
+    good: at least `MIN_PATH_POINTS` points, all finite, no point repeating the previous one.
+    """
+    p = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+    if len(p) < MIN_PATH_POINTS:
+        return [("", f"must have at least {MIN_PATH_POINTS} points [x, y] (one segment), "
+                     f"got {len(p)}")]
+    bad = np.flatnonzero(~np.isfinite(p).all(axis=1))
+    if len(bad):
+        return [(f"[{int(bad[0])}]", "must be finite")]
+    seg = np.linalg.norm(np.diff(p, axis=0), axis=1)
+    return [(f"[{int(i) + 1}]", "repeats the previous point (zero-length segment)")
+            for i in np.flatnonzero(seg <= ZERO_LENGTH)[:1]]
+
+
+def is_number(v: Any) -> bool:
+    """True for an int or float that is not a bool."""
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+
+def number_problem(v: Any, *, lo: float | None = None, hi: float | None = None,
+                   lo_open: bool = False, integer: bool = False) -> str | None:
+    """The rule ``v`` breaks as a number in [lo, hi] (``(lo, hi]`` when ``lo_open``), or None."""
+    if integer and (isinstance(v, bool) or not isinstance(v, int)):
+        return "must be an integer"
+    if not is_number(v):
+        return "must be a number"
+    if not math.isfinite(float(v)):
+        return "must be finite"
+    if lo is not None and (v <= lo if lo_open else v < lo):
+        return f"must be {'>' if lo_open else '>='} {lo:g}"
+    if hi is not None and v > hi:
+        return f"must be <= {hi:g}"
+    return None
