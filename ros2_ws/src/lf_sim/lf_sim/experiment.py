@@ -20,7 +20,7 @@ import math
 import os
 import sys
 from pathlib import Path
-from typing import Iterable, Sequence
+from typing import Callable, Iterable, Sequence
 
 # Small matrices only: BLAS threads would just fight the process pool for the cores. Takes
 # effect when this module is the first to import numpy (the CLI).
@@ -32,7 +32,7 @@ from lf_nav.errors import (InputError, check_input_file, check_output_dir,  # no
 from lf_nav.rules import number_problem  # noqa: E402
 from lf_sim.figures import plot_run_dir, plot_sweep_dir  # noqa: E402
 from lf_sim.studies import (FIG_WIDTHS, METHODS, SENSING_MODES, STUDIES,  # noqa: E402
-                            case_by_name, case_world)
+                            case_by_name, case_world, check_method)
 from lf_sim.sweep import run, run_examples, sweep  # noqa: E402
 
 
@@ -268,10 +268,18 @@ def _check_files(args: argparse.Namespace) -> None:
                 check_input_file(d / name, f"--run {folder!r}: its")
 
 
+def _flag(flag: str, check: Callable[..., object], *values: object) -> None:
+    """Run ``check(*values)``; its InputError is re-raised naming ``flag``."""
+    try:
+        check(*values)
+    except InputError as e:
+        raise InputError(f"{flag}: {e}") from None
+
+
 def _check_choices(args: argparse.Namespace) -> None:
     if args.command == "sweep":
         for label in args.method:
-            check_method(label)
+            _flag("--method", check_method, label)
         for c in args.cases or ():
             studies = [st for st in _studies(args.study) if any(k.name == c for k in STUDIES[st])]
             if not studies:
@@ -279,7 +287,7 @@ def _check_choices(args: argparse.Namespace) -> None:
                 raise InputError(f"--cases: unknown case {c!r} of --study {args.study} "
                                  f"(choices: {', '.join(choices) or 'none'})")
     elif args.command == "world" and args.case:
-        case_by_name(args.study, args.case)
+        _flag("--case", case_by_name, args.study, args.case)
     elif args.command == "plot":
         if args.sweep and (args.steps or args.window):
             raise InputError("--steps and --window go with --run, not --sweep")

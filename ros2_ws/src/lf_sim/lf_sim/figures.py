@@ -13,6 +13,7 @@ from typing import Sequence
 
 import numpy as np
 
+from lf_nav.errors import InputError
 from lf_sim.studies import EXAMPLES, SENSING_MODES, STUDIES, TITLES
 from lf_sim.sweep import read_rows
 
@@ -22,6 +23,11 @@ def plot_sweep_dir(sweep_dir: Path, out: Path) -> list[Path]:
     from lf_sim import plots
     from lf_sim.report import sweep_report
 
+    _no_sweep = InputError(f"no sweep CSV (fig7.csv, fig8.csv, fig9.csv) and no example runs "
+                           f"(runs/{{{','.join(EXAMPLES)}}}) in {sweep_dir}")
+    if not any((sweep_dir / f"{st}.csv").is_file() for st in STUDIES) and \
+            not any((sweep_dir / "runs" / n / "trajectory.npz").is_file() for n in EXAMPLES):
+        raise _no_sweep
     out.mkdir(parents=True, exist_ok=True)
     written = []
     summary = []
@@ -50,8 +56,7 @@ def plot_sweep_dir(sweep_dir: Path, out: Path) -> list[Path]:
                               {st: {c.name: c.label for c in STUDIES[st]} for st in every},
                               TITLES, out)
     if not written and not others:
-        raise FileNotFoundError(f"no sweep CSV (fig7.csv, fig8.csv, fig9.csv) and no example "
-                                f"runs (runs/{{{','.join(EXAMPLES)}}}) in {sweep_dir}")
+        raise _no_sweep
     if written:                 # the paper's reproduction (rows of the paper's method)
         md = out / "summary.md"
         md.write_text("\n\n".join(summary) + "\n" if summary else "no sweep CSV\n")
@@ -130,7 +135,7 @@ def plot_run_dir(run_dir: Path, out: Path, *, snapshots: int = 6,
     if steps:
         bad = [k for k in steps if not -len(x) <= k < len(x)]
         if bad:
-            raise ValueError(f"--steps: {bad} outside the run's steps 0..{len(x) - 1}")
+            raise InputError(f"--steps: {bad} outside the run's steps 0..{len(x) - 1}")
         steps = np.unique([k % len(x) for k in steps])
     else:
         steps = np.unique(np.linspace(0, len(x) - 1, snapshots).round().astype(int))

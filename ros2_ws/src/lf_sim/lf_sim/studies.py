@@ -152,6 +152,11 @@ its width; at 0.5 m seeds 0-2 got stuck at the first corner, at 0.6 m seed 0 pas
 the Sec. VI world ``worlds/sec6_l_corridor.yaml`` (Figs. 11-14)."""
 
 
+class MissingInputFile(InputError, FileNotFoundError):
+    """An input file that is not there: bad input (`InputError`), and a FileNotFoundError as
+    callers of `example_world` have always caught."""
+
+
 def example_world(name: str, sec6_world: Path | None) -> Any:
     from lf_sim.model.world import load_world, world_from_mapping
     if name == "fig10":
@@ -160,7 +165,7 @@ def example_world(name: str, sec6_world: Path | None) -> Any:
     if name == "sec6":
         path = sec6_world or default_sec6_world()
         if not path.exists():
-            raise InputError(f"Sec. VI world {path} not found (pass --sec6-world)")
+            raise MissingInputFile(f"Sec. VI world {path} not found (pass --sec6-world)")
         return load_world(str(path))
     raise InputError(f"unknown example {name!r} (choices: {', '.join(EXAMPLES)})")
 
