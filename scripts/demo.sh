@@ -7,22 +7,31 @@
 #
 #   scripts/demo.sh [OUT [--separate] [SPAWN_ARGS ...]]   (default OUT = out/demo; it is replaced)
 #
-# SPAWN_ARGS go to spawn_robots.sh, e.g. --duration 30 for a short smoke run.
-# Prints the run's one-line outcome and the paths of the figures.
+# SPAWN_ARGS go to spawn_robots.sh, e.g. --duration 30 for a short smoke run. They are checked
+# (spawn_robots.sh --check) before OUT is replaced: a refused argument leaves OUT as it was.
+# Prints the run's one-line outcome and the paths of the figures. Exit status: spawn_robots.sh's
+# (0 success, 1 stuck, 2 bad input or a node that exited early, 130 / 143 interrupted).
 set -euo pipefail
 ROOT=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 OUT=${1:-"$ROOT/out/demo"}
 [ $# -gt 0 ] && shift
 MODE=(--composed)
 if [ "${1:-}" = --separate ]; then MODE=(); shift; fi
+SPAWN=("$ROOT/scripts/spawn_robots.sh" 7 --world "$ROOT/worlds/sec6_l_corridor.yaml" --lockstep
+       "${MODE[@]}" --out "$OUT" "$@")
+# The old OUT (with its bag) goes only after the arguments are accepted; checked with --no-bag,
+# since OUT/bag of the previous demo is still there.
+"${SPAWN[@]}" --no-bag --check >/dev/null || exit 2
 rm -rf "$OUT"
-mkdir -p "$OUT"
 set +e
-"$ROOT/scripts/spawn_robots.sh" 7 --world "$ROOT/worlds/sec6_l_corridor.yaml" --lockstep "${MODE[@]}" \
-  --out "$OUT" --bag "$OUT/bag" "$@"
+"${SPAWN[@]}" --bag "$OUT/bag"
 rc=$?
 set -e
-[ -f "$OUT/outcome.txt" ] || { echo "demo: the run produced no outcome (exit $rc)" >&2; exit 1; }
+if [ ! -f "$OUT/outcome.txt" ]; then
+  echo "demo: the run produced no outcome (exit $rc)" >&2
+  [ "$rc" = 0 ] && exit 1
+  exit "$rc"
+fi
 # shellcheck disable=SC1091
 source "$ROOT/scripts/env.sh"
 EXES=$(ros2 pkg executables lf_sim 2>/dev/null || true)

@@ -5,69 +5,111 @@
 #                             [--duration S] [--rtf X | --lockstep] [--out DIR]
 #                             [--physics-rate HZ] [--mocap-rate HZ] [--timeout S]
 #                             [--composed] [--exchange-rate HZ] [--method paper|extended]
+#                             [--check]
 #
-#   N             number of robots; must match the world, or the world uses robots: {generate}
-#   --world       world file (default worlds/sec6_l_corridor.yaml)
-#   --params      extra ROS params file given to every node after the generated one
-#   --bag DIR     record a bag there (default RUN/bag); --no-bag records nothing
-#   --duration S  end after S seconds of sim time (default: the world's max_steps * T)
-#   --rtf X       free-running at X times real time (default 1); --lockstep: as fast as the
-#                 controllers allow, deterministic
-#   --out DIR     run folder: params.yaml, status.json, ground_truth.csv, one log per process
-#                 (default out/runs/<date>-<pid>)
-#   --timeout S   wall-clock limit of the whole run (default none)
+#   N             number of robots, an integer >= 1; must match the world's robots, or the world
+#                 uses robots: {generate} (then N replaces its count)
+#   --world FILE  world file, must exist and be valid (docs/WORLD_FILE.md; default
+#                 worlds/sec6_l_corridor.yaml)
+#   --params FILE extra ROS params file given to every node after the generated one; must exist
+#                 and be a ROS 2 params file
+#   --bag DIR     record a bag there (default RUN/bag); DIR must not exist; --no-bag: no bag
+#   --duration S  end after S seconds of sim time, a number in [0, 1e9] (default 0: the world's
+#                 max_steps * T)
+#   --rtf X       free-running at X times real time, a number in [0.001, 10000] (default 1)
+#   --lockstep    as fast as the controllers allow, deterministic
+#   --out DIR     run folder: params.yaml, status.json, outcome.txt, ground_truth.csv, one log
+#                 per process (default out/runs/<date>-<pid>); must not be a file or lie below
+#                 one; created only once every input is accepted
+#   --physics-rate HZ  physics tick rate, in [1, 10000] (default 50); T must be a whole number
+#                 of ticks
+#   --mocap-rate HZ    mocap rate, in [0.001, 10000] (default: the fastest <= 20 Hz that fits T)
+#   --exchange-rate HZ rate of /clock, odom, tick_done and cmd_vel latching, in [0, 10000]
+#                 (0 or default: lockstep 10 Hz at 50 Hz physics and T = 0.5 s, see
+#                 docs/ROS_STACK.md; free-running the physics rate); its period must be a whole
+#                 number of physics ticks and divide T
+#   --timeout S   wall-clock limit of the whole run, a number in [0, 1e9] (default 0: none)
 #   --composed    simulator, mocap, sensor and the N controllers in one process and one
 #                 executor (the same nodes; the recorder stays apart)
-#   --exchange-rate HZ  rate of /clock, odom, tick_done and cmd_vel latching (default: lockstep
-#                 10 Hz at 50 Hz physics and T = 0.5 s, see docs/ROS_STACK.md; free-running
-#                 the physics rate); physics integrates in between with the held commands
 #   --method M    the controllers' control law: paper or extended (default: the world's
 #                 method key, else paper; docs/BEYOND.md)
+#   --check       check every input as a run would, start nothing, write nothing
 #
-# Runs until the simulator reports finish, stuck or duration, then stops every process (SIGINT,
-# then SIGTERM, then SIGKILL to each process group) and prints one line:
-#   outcome=success steps=... min_distance=... bag=DIR
-# Ctrl-C / SIGTERM stop the run the same way. Exit status: 0 success or --duration reached,
-# 1 stuck (or no outcome), 2 bad arguments or a node that refused to start, 130 interrupted.
+# Every input is checked (the numbers against the rules of the node parameters they become,
+# the world as the nodes read it) before anything is written or started. Runs until the
+# simulator reports finish, stuck or duration, then stops every process (SIGINT, then SIGTERM,
+# then SIGKILL to each process group; the recorder last, so the bag is complete) and prints
+#   spawn_robots: logs in RUN / spawn_robots: bag in DIR / outcome=success steps=... bag=DIR
+# (the outcome line also in RUN/outcome.txt). Ctrl-C (SIGINT) and SIGTERM stop the run the same
+# way and print the same lines with outcome=interrupted signal=SIGINT|SIGTERM.
+# Exit status: 0 success or --duration reached; 1 stuck (or no outcome); 2 bad input (nothing
+# written) or a node that exited early (named; the rest stopped, the bag finalized);
+# 130 SIGINT; 143 SIGTERM.
 set -euo pipefail
 ROOT=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 
-usage() { sed -n '2,28p' "${BASH_SOURCE[0]}" | sed 's/^# \{0,1\}//'; }
-die() { echo "spawn_robots: $*" >&2; exit 2; }
+usage() { sed -n '2,/^set -euo/p' "${BASH_SOURCE[0]}" | sed '$d' | sed 's/^# \{0,1\}//'; }
+die() { echo "spawn_robots: error: $*" >&2; exit 2; }
+value() {  # value FLAG "$@": the flag's value, refused when missing or another option
+  [ $# -ge 2 ] && [[ "$2" != --* ]] || die "$1 needs a value (see --help)"
+  printf '%s' "$2"
+}
 
 [ $# -ge 1 ] || { usage >&2; exit 2; }
 case "$1" in -h|--help) usage; exit 0 ;; esac
 N=$1; shift
-[[ "$N" =~ ^[1-9][0-9]*$ ]] || die "N must be a positive integer, got '$N'"
+[[ "$N" =~ ^[1-9][0-9]*$ ]] || die "N must be an integer >= 1, got '$N'"
 WORLD="$ROOT/worlds/sec6_l_corridor.yaml"; USER_PARAMS=""; BAG=""; NO_BAG=""; DURATION=0
 RTF=1.0; LOCKSTEP=""; OUT=""; PHYSICS=50.0; MOCAP_RATE=""; TIMEOUT=0; COMPOSED=""
 EXCHANGE_RATE=""
-METHOD=""
+METHOD=""; CHECK_ONLY=""
 while [ $# -gt 0 ]; do
   case "$1" in
-    --world) WORLD=$2; shift 2 ;;
-    --params) USER_PARAMS=$(realpath "$2"); shift 2 ;;
-    --bag) BAG=$2; shift 2 ;;
+    --world) WORLD=$(value "$@"); shift 2 ;;
+    --params) USER_PARAMS=$(value "$@"); shift 2 ;;
+    --bag) BAG=$(value "$@"); shift 2 ;;
     --no-bag) NO_BAG=1; shift ;;
-    --duration) DURATION=$2; shift 2 ;;
-    --rtf) RTF=$2; shift 2 ;;
+    --duration) DURATION=$(value "$@"); shift 2 ;;
+    --rtf) RTF=$(value "$@"); shift 2 ;;
     --lockstep) LOCKSTEP=1; shift ;;
-    --out) OUT=$2; shift 2 ;;
-    --physics-rate) PHYSICS=$2; shift 2 ;;
-    --mocap-rate) MOCAP_RATE=$2; shift 2 ;;
-    --timeout) TIMEOUT=$2; shift 2 ;;
+    --out) OUT=$(value "$@"); shift 2 ;;
+    --physics-rate) PHYSICS=$(value "$@"); shift 2 ;;
+    --mocap-rate) MOCAP_RATE=$(value "$@"); shift 2 ;;
+    --timeout) TIMEOUT=$(value "$@"); shift 2 ;;
     --composed) COMPOSED=1; shift ;;
-    --exchange-rate) EXCHANGE_RATE=$2; shift 2 ;;
-    --method) METHOD=$2; shift 2 ;;
+    --exchange-rate) EXCHANGE_RATE=$(value "$@"); shift 2 ;;
+    --method) METHOD=$(value "$@"); shift 2 ;;
+    --check) CHECK_ONLY=1; shift ;;
     -h|--help) usage; exit 0 ;;
     *) die "unknown option '$1' (see --help)" ;;
   esac
 done
-[ -f "$WORLD" ] || die "no world file '$WORLD'"
-[ -z "$USER_PARAMS" ] || [ -f "$USER_PARAMS" ] || die "no params file '$USER_PARAMS'"
+case "$METHOD" in ""|paper|extended) ;; *) die "--method must be paper or extended, got '$METHOD'" ;; esac
+
+# Interrupted before the nodes start: remove what this run created, then exit 130 / 143.
+INTERRUPTED=""
+trap 'INTERRUPTED=SIGINT' INT
+trap 'INTERRUPTED=SIGTERM' TERM
+interrupted_exit() { [ "$INTERRUPTED" = SIGTERM ] && exit 143; exit 130; }
 
 # shellcheck disable=SC1091
 source "$ROOT/scripts/env.sh"
+
+RUN=${OUT:-"$ROOT/out/runs/$(date +%Y%m%d-%H%M%S)-$$"}
+if [ -n "$NO_BAG" ]; then BAG=""; else BAG=${BAG:-"$RUN/bag"}; fi   # --no-bag wins
+CHECK=(--world "$WORLD" --n "$N" --out "$RUN" --rtf "$RTF" --physics-rate "$PHYSICS"
+       --duration "$DURATION" --timeout "$TIMEOUT")
+[ -n "$LOCKSTEP" ] && CHECK+=(--lockstep)
+[ -n "$MOCAP_RATE" ] && CHECK+=(--mocap-rate "$MOCAP_RATE")
+[ -n "$EXCHANGE_RATE" ] && CHECK+=(--exchange-rate "$EXCHANGE_RATE")
+[ -n "$METHOD" ] && CHECK+=(--method "$METHOD")
+[ -n "$USER_PARAMS" ] && CHECK+=(--params "$USER_PARAMS")
+[ -n "$BAG" ] && CHECK+=(--bag "$BAG")
+python -m lf_sim.launch_tools prepare --check "${CHECK[@]}" \
+  || { [ -z "$INTERRUPTED" ] || interrupted_exit; exit 2; }
+[ -z "$INTERRUPTED" ] || interrupted_exit
+[ -z "$CHECK_ONLY" ] || { echo "spawn_robots: every input accepted (--check: nothing started)"; exit 0; }
+[ -z "$USER_PARAMS" ] || USER_PARAMS=$(realpath "$USER_PARAMS")
 
 # A ROS domain: the caller's, or one no other lf run or test holds (same leases as the tests).
 if [ -z "${ROS_DOMAIN_ID:-}" ]; then
@@ -80,23 +122,24 @@ if [ -z "${ROS_DOMAIN_ID:-}" ]; then
   [ -n "${ROS_DOMAIN_ID:-}" ] || die "no free ROS domain in 100..232"
 fi
 
-RUN=${OUT:-"$ROOT/out/runs/$(date +%Y%m%d-%H%M%S)-$$"}
+# Only now is anything written. A run refused from here on removes what it created: the run
+# folder when it made it, else only its own files (never a user's other files).
+CREATED_RUN=""; [ -e "$RUN" ] || CREATED_RUN=1
 mkdir -p "$RUN"
 RUN=$(realpath "$RUN")
+undo() {
+  if [ -n "$CREATED_RUN" ]; then rm -rf -- "$RUN"
+  else rm -f -- "$RUN/robots.txt" "$RUN/params.yaml" "$RUN/world.yaml"; fi
+}
 if [ -z "$NO_BAG" ]; then
-  BAG=${BAG:-"$RUN/bag"}
   mkdir -p "$(dirname "$BAG")"
   BAG=$(realpath -m "$BAG")
-  [ ! -e "$BAG" ] || die "bag directory $BAG exists already"
+  [ ! -e "$BAG" ] || { undo; die "--bag $BAG exists already (a bag is never overwritten)"; }
 fi
 
-PREP=(--world "$WORLD" --n "$N" --out "$RUN" --rtf "$RTF" --physics-rate "$PHYSICS"
-      --duration "$DURATION")
-[ -n "$LOCKSTEP" ] && PREP+=(--lockstep)
-[ -n "$MOCAP_RATE" ] && PREP+=(--mocap-rate "$MOCAP_RATE")
-[ -n "$EXCHANGE_RATE" ] && PREP+=(--exchange-rate "$EXCHANGE_RATE")
-[ -n "$METHOD" ] && PREP+=(--method "$METHOD")
-python -m lf_sim.launch_tools prepare "${PREP[@]}" >"$RUN/robots.txt" || exit 2
+python -m lf_sim.launch_tools prepare "${CHECK[@]}" --out "$RUN" >"$RUN/robots.txt" \
+  || { undo; [ -z "$INTERRUPTED" ] || interrupted_exit; exit 2; }
+[ -z "$INTERRUPTED" ] || { undo; interrupted_exit; }
 
 PARAMS=(--params-file "$RUN/params.yaml")
 [ -n "$USER_PARAMS" ] && PARAMS+=(--params-file "$USER_PARAMS")
@@ -128,7 +171,7 @@ wait_gone() {  # wait_gone SECONDS NAME...: true when every group has exited in 
       if kill -0 -- "-${PIDS[$name]}" 2>/dev/null; then any=1; fi
     done
     [ -z "$any" ] && return 0
-    sleep 0.1
+    sleep 0.1 || true       # a Ctrl-C from the terminal also ends the sleep: go on stopping
   done
   return 1
 }
@@ -151,8 +194,6 @@ cleanup() {
   fi
   wait 2>/dev/null || true
 }
-INTERRUPTED=""
-trap 'INTERRUPTED=1' INT TERM
 trap cleanup EXIT
 
 echo "spawn_robots: $N robots, world $WORLD, $([ -n "$LOCKSTEP" ] && echo lockstep \
@@ -189,6 +230,8 @@ fi
 
 SIM=${PIDS[simulator]}
 START=$SECONDS
+# Whole seconds, rounded up (0: no limit); the value was checked by launch_tools prepare.
+TIMEOUT_S=$(awk -v t="$TIMEOUT" 'BEGIN { s = int(t); if (s < t) s++; print s }')
 FAILED=""
 while alive "$SIM" && [ -z "$INTERRUPTED" ]; do
   for name in "${ORDER[@]}"; do
@@ -196,22 +239,25 @@ while alive "$SIM" && [ -z "$INTERRUPTED" ]; do
       FAILED=$name; break 2
     fi
   done
-  if [ "$TIMEOUT" != 0 ] && [ $((SECONDS - START)) -ge "${TIMEOUT%.*}" ]; then
+  if [ "$TIMEOUT_S" != 0 ] && [ $((SECONDS - START)) -ge "$TIMEOUT_S" ]; then
     echo "spawn_robots: wall-clock timeout of $TIMEOUT s" >&2; break
   fi
-  sleep 0.2
+  sleep 0.2 || true         # a Ctrl-C from the terminal ends the sleep too; the trap has run
 done
 if [ -n "$FAILED" ]; then
-  echo "spawn_robots: $FAILED exited early; its log ($RUN/$FAILED.log) ends with:" >&2
+  echo "spawn_robots: $FAILED exited early, stopping the others; its log ($RUN/$FAILED.log)" \
+    "ends with:" >&2
   tail -n 5 "$RUN/$FAILED.log" >&2
 fi
+[ -z "$INTERRUPTED" ] || echo "spawn_robots: $INTERRUPTED received, stopping the run" >&2
 cleanup
 trap - EXIT
+set +e
 echo "spawn_robots: logs in $RUN"
 [ -n "$BAG" ] && echo "spawn_robots: bag in $BAG"
-set +e
-python -m lf_sim.launch_tools summary "$RUN/status.json" --bag "${BAG:-}" | tee "$RUN/outcome.txt"
+python -m lf_sim.launch_tools summary "$RUN/status.json" --bag "${BAG:-}" \
+  --signal "$INTERRUPTED" | tee "$RUN/outcome.txt"
 rc=${PIPESTATUS[0]}
-[ -n "$INTERRUPTED" ] && exit 130
+[ -n "$INTERRUPTED" ] && interrupted_exit
 [ -n "$FAILED" ] && exit 2
 exit "$rc"

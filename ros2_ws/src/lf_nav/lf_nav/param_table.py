@@ -16,10 +16,11 @@ from typing import Any, Iterable, Mapping, Sequence
 
 from lf_nav.core.params import PARAMETER_TABLE, PRESETS, ParameterError, Params
 from lf_nav.drive import KOBUKI
+from lf_nav.rules import number_problem
 
 __all__ = ["NodeConfigError", "Spec", "REQUIRED", "config_class", "config_defaults", "core_specs",
-           "require", "markdown_table", "core_markdown_table", "LOCKSTEP", "WORLD_DESCRIPTION",
-           "WORLD_FILE", "KOBUKI_SPECS", "update_docs", "doc_blocks"]
+           "require", "spec_problem", "markdown_table", "core_markdown_table", "LOCKSTEP",
+           "WORLD_DESCRIPTION", "WORLD_FILE", "KOBUKI_SPECS", "update_docs", "doc_blocks"]
 
 
 class NodeConfigError(ParameterError):
@@ -112,6 +113,17 @@ def core_specs(base: Params) -> tuple[Spec, ...]:
     ``base``."""
     return tuple(Spec(p.name, "double", float(getattr(base, p.name)), p.description, p.unit,
                       p.min, p.max) for p in PARAMETER_TABLE)
+
+
+def spec_problem(spec: Spec, value: Any) -> str | None:
+    """The rule of ``spec`` that ``value`` breaks, or None: an integer for ``integer``, a
+    finite number for ``double``, within the range the node's descriptor enforces (for callers
+    that check a value before a node is started, `lf_nav.rules.number_problem`)."""
+    if spec.type not in ("double", "integer"):
+        return None
+    lo = None if spec.min is None or math.isinf(spec.min) else spec.min
+    hi = None if spec.max is None or math.isinf(spec.max) else spec.max
+    return number_problem(value, lo=lo, hi=hi, integer=spec.type == "integer")
 
 
 def require(problems: Iterable[str]) -> None:

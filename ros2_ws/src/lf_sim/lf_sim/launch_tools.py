@@ -18,18 +18,17 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import math
-import os
-import sys
 from fractions import Fraction
 from pathlib import Path
 from typing import Any, Sequence
 
 __all__ = ["resolve_world", "mocap_rate_for", "exchange_rate_for", "ground_truth_rate_for",
-           "node_parameters", "leader_arguments",
-           "write_params", "main"]
+           "node_parameters", "leader_arguments", "write_params", "flag_specs", "flag_value",
+           "prepare", "main"]
 
 
-def resolve_world(world_file: str, count: int | None, run_dir: str) -> tuple[str, Any]:
+def resolve_world(world_file: str, count: int | None, run_dir: str,
+                  write: bool = True) -> tuple[str, Any]:
     """Load the world; for ``robots: {generate: ...}`` write the drawn group to ``run_dir``.
 
     Parameters
@@ -40,6 +39,8 @@ def resolve_world(world_file: str, count: int | None, run_dir: str) -> tuple[str
         Number of robots requested; must equal the world's (or replaces ``generate.count``).
     run_dir : str
         The run folder (gets ``world.yaml``, the resolved world, when the group is generated).
+    write : bool
+        False: check only, write no ``world.yaml``.
 
     Returns
     -------
@@ -48,20 +49,23 @@ def resolve_world(world_file: str, count: int | None, run_dir: str) -> tuple[str
 
     Raises
     ------
-    ValueError
-        When ``count`` does not match a world with listed robots.
+    WorldError
+        A bad world file, or ``count`` does not match a world with listed robots.
     """
-    from lf_sim.model.world import load_world, world_from_mapping
+    from lf_sim.model.world import WorldError, load_world, world_from_mapping
     from lf_sim.model.world_description import describe_world
     world = load_world(world_file)
     if world.generate is None:
         if count is not None and count != len(world.robots):
-            raise ValueError(f"{world_file} lists {len(world.robots)} robots, {count} requested "
-                             "(use a world with robots: {generate: {count, seed}} for any N)")
+            raise WorldError(world_file, [
+                f"robots: the world lists {len(world.robots)} robots, {count} requested (N must "
+                "match the world; a world with robots: {generate: {count, seed}} takes any N)"])
         return str(Path(world_file).resolve()), world
     if count is not None and count != world.generate["count"]:
         raw = {**world.raw, "robots": {"generate": {**world.generate, "count": int(count)}}}
         world = world_from_mapping(raw, base_dir=world.base_dir, source=world.source)
+    if not write:
+        return str(Path(run_dir) / "world.yaml"), world
     out = Path(run_dir) / "world.yaml"
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(describe_world(world))
@@ -180,9 +184,105 @@ def write_params(mapping: dict, path: str) -> None:
                       path)
 
 
+def flag_specs() -> dict[str, Any]:
+    """The numeric flags of spawn_robots.sh, each with the node parameter (`Spec`) whose rule
+    it follows: the script refuses what the node would refuse, with the same numbers."""
+    from lf_nav.param_table import Spec
+    from lf_sim.config import MOCAP_PARAMETERS, SIMULATOR_PARAMETERS
+    sim = {s.name: s for s in SIMULATOR_PARAMETERS}
+    return {"--duration": sim["max_duration"], "--rtf": sim["real_time_factor"],
+            "--physics-rate": sim["physics_rate"], "--exchange-rate": sim["exchange_rate"],
+            "--mocap-rate": next(s for s in MOCAP_PARAMETERS if s.name == "rate"),
+            "--timeout": Spec("timeout", "double", 0.0, "wall-clock limit of a run; 0 = none",
+                              "s; wall time", 0.0, 1e9)}
+
+
+def flag_value(flag: str, text: str | None) -> float | None:
+    """The number of a spawn_robots.sh flag (None when not given), checked by `flag_specs`.
+
+    Raises
+    ------
+    lf_nav.errors.InputError
+        Naming the flag, the rule, the value and the node parameter it becomes.
+    """
+    from lf_nav.errors import InputError
+    from lf_nav.param_table import spec_problem
+    if text is None:
+        return None
+    spec = flag_specs()[flag]
+    try:
+        value = float(text)
+    except ValueError:
+        value = None
+    problem = "must be a number" if value is None else spec_problem(spec, value)
+    if problem:
+        unit = f" [{spec.unit}]" if spec.unit else ""
+        node = "" if flag == "--timeout" else f"; the nodes' parameter {spec.name!r}"
+        raise InputError(f"{flag} {problem}{unit} (got {text!r}{node})")
+    return value
+
+
+def prepare(args: argparse.Namespace, *, write: bool) -> list[str]:
+    """Check every input of a run, then (``write``) write its files; the ``name role`` lines.
+
+    In order: the output folders (``--out``, ``--bag``), the numbers of the flags (`flag_value`), the user's params file, the world file
+    and the robot count, the method, then the simulator's own timing rules
+    (`lf_sim.config.timing`) on the parameters it will get. Nothing is written before every
+    check passed; with ``write`` False nothing is written at all (``prepare --check``).
+    """
+    from lf_nav.errors import InputError, check_input_file, check_output_dir
+    from lf_nav.param_table import config_defaults
+    from lf_sim.config import SimulatorConfig, timing
+    check_output_dir(args.out, "--out")
+    if args.bag:
+        if Path(args.bag).exists():
+            raise InputError(f"--bag {args.bag!r} exists already (a bag is never overwritten)")
+        check_output_dir(args.bag, "--bag")
+    numbers = {flag: flag_value(flag, getattr(args, flag[2:].replace("-", "_")))
+               for flag in flag_specs()}
+    T_override = None
+    if args.params:
+        from lf_nav.params_file import read_params_file
+        sections = read_params_file(check_input_file(args.params, "--params"))
+        for name in ("/**", "simulator"):
+            T_override = sections.get(name, {}).get("T", T_override)
+    check_input_file(args.world, "--world")
+    _, world = resolve_world(args.world, args.n, args.out, write=False)
+    if args.method:
+        world = world.with_method(args.method)
+    physics = numbers["--physics-rate"] or 50.0
+    try:
+        mapping = node_parameters(world, lockstep=args.lockstep, physics_rate=physics,
+                                  real_time_factor=numbers["--rtf"] or 1.0,
+                                  mocap_rate=numbers["--mocap-rate"], run_dir=args.out,
+                                  max_duration=numbers["--duration"] or 0.0,
+                                  exchange_rate=numbers["--exchange-rate"])
+        sim = mapping["simulator"]["ros__parameters"]
+        fields = {s.name for s in SimulatorConfig.TABLE}
+        cfg = config_defaults(SimulatorConfig, **{k: v for k, v in sim.items() if k in fields})
+        timing(cfg, float(T_override or world.params.T), world.max_steps)
+    except InputError:
+        raise
+    except ValueError as e:                 # NodeConfigError, or a rate that does not fit T
+        raise InputError(f"--physics-rate {physics:g} / --exchange-rate / --mocap-rate: "
+                         f"{e}") from None
+    if write:
+        from lf_sim.model.world_description import describe_world
+        Path(args.out).mkdir(parents=True, exist_ok=True)
+        if world.generate is not None:      # the drawn group, as an explicit world
+            (Path(args.out) / "world.yaml").write_text(describe_world(world))
+        write_params(mapping, str(Path(args.out) / "params.yaml"))
+    return [" ".join([name, "leader" if i == world.leader else "follower",
+                      " ".join(leader_arguments(world)) if i == world.leader else ""]).rstrip()
+            for i, name in enumerate(world.names)]
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    """CLI: ``prepare --world F --out DIR [--n N] ...`` (prints ``name role`` per robot)."""
+    """CLI: ``prepare --world F --out DIR [--n N] [--check] ...`` (prints ``name role`` per
+    robot; ``--check``: only check, write nothing) and ``summary STATUS [--bag B]
+    [--signal NAME]``."""
     from lf_nav.core.extended import METHODS
+    from lf_nav.errors import cli_main
     ap = argparse.ArgumentParser(prog="python -m lf_sim.launch_tools")
     sub = ap.add_subparsers(dest="cmd", required=True)
     p = sub.add_parser("prepare", help="resolve the world and write DIR/params.yaml")
@@ -190,53 +290,49 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--out", required=True, help="run folder")
     p.add_argument("--n", type=int)
     p.add_argument("--lockstep", action="store_true")
-    p.add_argument("--rtf", type=float, default=1.0)
-    p.add_argument("--physics-rate", type=float, default=50.0)
-    p.add_argument("--mocap-rate", type=float)
-    p.add_argument("--exchange-rate", type=float)
-    p.add_argument("--duration", type=float, default=0.0)
+    for flag in flag_specs():
+        p.add_argument(flag, metavar="X", help="checked as the node parameter it becomes")
+    p.add_argument("--params", help="the user's params file (checked, and its T used)")
+    p.add_argument("--bag", help="the bag folder (checked: must not exist)")
     p.add_argument("--method", choices=METHODS,
                    help="override the world's method (docs/BEYOND.md)")
+    p.add_argument("--check", action="store_true", help="check every input, write nothing")
     s = sub.add_parser("summary", help="one-line outcome from DIR/status.json")
     s.add_argument("status")
     s.add_argument("--bag", default="")
+    s.add_argument("--signal", default="", help="the run was interrupted by this signal")
     args = ap.parse_args(argv)
     if args.cmd == "summary":
-        return _summary(args.status, args.bag)
-    from lf_sim.model.world import WorldError
-    os.makedirs(args.out, exist_ok=True)
-    try:
-        _, world = resolve_world(args.world, args.n, args.out)
-        if args.method:
-            world = world.with_method(args.method)
-        mapping = node_parameters(world, lockstep=args.lockstep,
-                                  physics_rate=args.physics_rate, real_time_factor=args.rtf,
-                                  mocap_rate=args.mocap_rate, run_dir=args.out,
-                                  max_duration=args.duration,
-                                  exchange_rate=args.exchange_rate)
-    except (ValueError, WorldError) as e:
-        print(f"spawn_robots: {e}", file=sys.stderr)
-        return 2
-    write_params(mapping, str(Path(args.out) / "params.yaml"))
-    for i, name in enumerate(world.names):
-        extra = " ".join(leader_arguments(world)) if i == world.leader else ""
-        print(name, "leader" if i == world.leader else "follower", extra)
-    return 0
+        return _summary(args.status, args.bag, args.signal)
+
+    def body() -> int:
+        lines = prepare(args, write=not args.check)
+        if not args.check:
+            print("\n".join(lines))
+        return 0
+    return cli_main("spawn_robots", body)
 
 
-def _summary(status_path: str, bag: str) -> int:
+def _summary(status_path: str, bag: str, signal: str = "") -> int:
+    """Print the run's one outcome line; ``signal``: the run was interrupted by it (the line
+    says so even when the simulator wrote no status)."""
     import json
+    sig = f" signal={signal}" if signal else ""
     try:
         with open(status_path) as f:
             st = json.load(f)
     except (OSError, ValueError) as e:
-        print(f"outcome=unknown (no status: {e}) bag={bag or '-'}")
+        if signal:
+            print(f"outcome=interrupted{sig} (before the simulator reported a status) "
+                  f"bag={bag or '-'}")
+        else:
+            print(f"outcome=unknown (no status: {e}) bag={bag or '-'}")
         return 1
 
     def fmt(v: Any) -> str:
         return "-" if v is None else (f"{v:.3f}" if isinstance(v, float) and math.isfinite(v)
                                       else str(v))
-    print(f"outcome={st['outcome']} steps={st['steps']} sim_time={fmt(st['sim_time'])}s "
+    print(f"outcome={st['outcome']}{sig} steps={st['steps']} sim_time={fmt(st['sim_time'])}s "
           f"rtf={fmt(st.get('rtf'))} contacts={st['contacts']} violations={st['violations']} "
           f"gn_disconnected_steps={st['gn_disconnected_steps']} "
           f"min_distance={fmt(st['min_robot_distance'])} "
