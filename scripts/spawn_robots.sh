@@ -84,7 +84,6 @@ while [ $# -gt 0 ]; do
     *) die "unknown option '$1' (see --help)" ;;
   esac
 done
-case "$METHOD" in ""|paper|extended) ;; *) die "--method must be paper or extended, got '$METHOD'" ;; esac
 
 # Interrupted before the nodes start: remove what this run created, then exit 130 / 143.
 INTERRUPTED=""

@@ -225,11 +225,13 @@ def flag_value(flag: str, text: str | None) -> float | None:
 def prepare(args: argparse.Namespace, *, write: bool) -> list[str]:
     """Check every input of a run, then (``write``) write its files; the ``name role`` lines.
 
-    In order: the output folders (``--out``, ``--bag``), the numbers of the flags (`flag_value`), the user's params file, the world file
-    and the robot count, the method, then the simulator's own timing rules
+    In order: the output folders (``--out``, ``--bag``), the numbers of the flags
+    (`flag_value`), the user's params file, the method, the world file and the robot count,
+    then the simulator's own timing rules
     (`lf_sim.config.timing`) on the parameters it will get. Nothing is written before every
     check passed; with ``write`` False nothing is written at all (``prepare --check``).
     """
+    from lf_nav.core.extended import METHODS
     from lf_nav.errors import InputError, check_input_file, check_output_dir
     from lf_nav.param_table import config_defaults
     from lf_sim.config import SimulatorConfig, timing
@@ -246,6 +248,8 @@ def prepare(args: argparse.Namespace, *, write: bool) -> list[str]:
         sections = read_params_file(check_input_file(args.params, "--params"))
         for name in ("/**", "simulator"):
             T_override = sections.get(name, {}).get("T", T_override)
+    if args.method is not None and args.method not in METHODS:
+        raise InputError(f"--method must be one of {', '.join(METHODS)} (got {args.method!r})")
     check_input_file(args.world, "--world")
     _, world = resolve_world(args.world, args.n, args.out, write=False)
     if args.method:
@@ -294,8 +298,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         p.add_argument(flag, metavar="X", help="checked as the node parameter it becomes")
     p.add_argument("--params", help="the user's params file (checked, and its T used)")
     p.add_argument("--bag", help="the bag folder (checked: must not exist)")
-    p.add_argument("--method", choices=METHODS,
-                   help="override the world's method (docs/BEYOND.md)")
+    p.add_argument("--method", help=f"override the world's method: one of "
+                   f"{', '.join(METHODS)} (docs/BEYOND.md)")
     p.add_argument("--check", action="store_true", help="check every input, write nothing")
     s = sub.add_parser("summary", help="one-line outcome from DIR/status.json")
     s.add_argument("status")
