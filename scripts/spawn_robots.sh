@@ -5,6 +5,7 @@
 #                             [--duration S] [--rtf X | --lockstep] [--out DIR]
 #                             [--physics-rate HZ] [--mocap-rate HZ] [--timeout S]
 #                             [--composed] [--exchange-rate HZ] [--method paper|extended]
+#                             [--cmd-vel-timeout S]
 #                             [--check]
 #
 #   N             number of robots, an integer >= 1; must match the world's robots, or the world
@@ -33,6 +34,10 @@
 #                 executor (the same nodes; the recorder stays apart)
 #   --method M    the controllers' control law: paper or extended (default: the world's
 #                 method key, else paper; docs/BEYOND.md)
+#   --cmd-vel-timeout S  the base's cmd_vel watchdog t_w, in [0, 1e6] (default 0.6, Kobuki),
+#                 given to the simulator and every controller: the simulator stops a robot
+#                 without a cmd_vel for S; the controllers plan so that a robot whose
+#                 controller dies stops within its step (docs/CONTROLLER.md)
 #   --check       check every input as a run would, start nothing, write nothing
 #
 # Every input is checked (the numbers against the rules of the node parameters they become,
@@ -61,7 +66,7 @@ N=$1; shift
 [[ "$N" =~ ^[1-9][0-9]*$ ]] || die "N must be an integer >= 1, got '$N'"
 WORLD="$ROOT/worlds/sec6_l_corridor.yaml"; USER_PARAMS=""; BAG=""; NO_BAG=""; DURATION=0
 RTF=1.0; LOCKSTEP=""; OUT=""; PHYSICS=50.0; MOCAP_RATE=""; TIMEOUT=0; COMPOSED=""
-EXCHANGE_RATE=""
+EXCHANGE_RATE=""; CMD_VEL_TIMEOUT=""
 METHOD=""; CHECK_ONLY=""
 while [ $# -gt 0 ]; do
   case "$1" in
@@ -79,6 +84,7 @@ while [ $# -gt 0 ]; do
     --composed) COMPOSED=1; shift ;;
     --exchange-rate) EXCHANGE_RATE=$(value "$@"); shift 2 ;;
     --method) METHOD=$(value "$@"); shift 2 ;;
+    --cmd-vel-timeout) CMD_VEL_TIMEOUT=$(value "$@"); shift 2 ;;
     --check) CHECK_ONLY=1; shift ;;
     -h|--help) usage; exit 0 ;;
     *) die "unknown option '$1' (see --help)" ;;
@@ -102,6 +108,7 @@ CHECK=(--world "$WORLD" --n "$N" --out "$RUN" --rtf "$RTF" --physics-rate "$PHYS
 [ -n "$MOCAP_RATE" ] && CHECK+=(--mocap-rate "$MOCAP_RATE")
 [ -n "$EXCHANGE_RATE" ] && CHECK+=(--exchange-rate "$EXCHANGE_RATE")
 [ -n "$METHOD" ] && CHECK+=(--method "$METHOD")
+[ -n "$CMD_VEL_TIMEOUT" ] && CHECK+=(--cmd-vel-timeout "$CMD_VEL_TIMEOUT")
 [ -n "$USER_PARAMS" ] && CHECK+=(--params "$USER_PARAMS")
 [ -n "$BAG" ] && CHECK+=(--bag "$BAG")
 python -m lf_sim.launch_tools prepare --check "${CHECK[@]}" \

@@ -149,6 +149,12 @@ def test_launch_tools_mocap_rate_and_params(repo_root, tmp_path):
     assert 'method: extended' in describe_world(ext)      # the method travels with the bag
     flat = ','.join(repr(float(v)) for v in world.path.reshape(-1))
     assert leader_arguments(world) == ['-p', 'role:=leader', '-p', f'path:=[{flat}]']
+    # The watchdog t_w: one value for the simulator and every controller, or both default.
+    assert 'cmd_vel_timeout' not in mapping['simulator']['ros__parameters']
+    tw = node_parameters(world, lockstep=True, physics_rate=50.0, real_time_factor=1.0,
+                         mocap_rate=None, run_dir=str(tmp_path), cmd_vel_timeout=0.2)
+    assert tw['simulator']['ros__parameters']['cmd_vel_timeout'] == 0.2
+    assert tw['/**/controller']['ros__parameters']['cmd_vel_timeout'] == 0.2
 
 
 def test_launch_tools_generated_world(tmp_path):

@@ -127,8 +127,8 @@ def _core_values(params: Any) -> dict[str, float]:
 
 def node_parameters(world: Any, *, lockstep: bool, physics_rate: float,
                     real_time_factor: float, mocap_rate: float | None, run_dir: str,
-                    max_duration: float = 0.0, exchange_rate: float | None = None
-                    ) -> dict[str, dict]:
+                    max_duration: float = 0.0, exchange_rate: float | None = None,
+                    cmd_vel_timeout: float | None = None) -> dict[str, dict]:
     """Return the params-file mapping {node: {"ros__parameters": {...}}} for one run.
 
     The simulator, mocap, sensor and recorder get the world as ``world_description``
@@ -136,7 +136,9 @@ def node_parameters(world: Any, *, lockstep: bool, physics_rate: float,
     get every parameter of the control law as a number. ``exchange_rate`` None picks
     `exchange_rate_for`; the simulator's ground truth and /clock go out at the mocap rate
     (`ground_truth_rate_for`), and each controller is told the exchange period and the physics
-    tick (its lockstep braking plan, ``lf_nav.drive.lockstep_lag``).
+    tick (its lockstep braking plan, ``lf_nav.drive.lockstep_lag``). ``cmd_vel_timeout``
+    (the base's watchdog t_w) goes to the simulator and every controller alike; None leaves
+    both at their common default (`lf_nav.drive.KOBUKI`).
     """
     from lf_nav.core.params import PRESETS
     from lf_sim.model.world_description import describe_world
@@ -164,6 +166,8 @@ def node_parameters(world: Any, *, lockstep: bool, physics_rate: float,
                   "extended_terms": ",".join(world.raw.get("extended_terms") or []), **core}
     if world.params_source in PRESETS:
         controller["preset"] = world.params_source
+    if cmd_vel_timeout is not None:
+        sim["cmd_vel_timeout"] = controller["cmd_vel_timeout"] = float(cmd_vel_timeout)
     recorder = {"use_sim_time": True, **described, **core}
     return {"simulator": {"ros__parameters": sim}, "mocap": {"ros__parameters": mocap},
             "sensor": {"ros__parameters": sensor},
@@ -189,10 +193,11 @@ def flag_specs() -> dict[str, Any]:
     it follows: the script refuses what the node would refuse, with the same numbers."""
     from lf_nav.param_table import Spec
     from lf_sim.config import MOCAP_PARAMETERS, SIMULATOR_PARAMETERS
-    sim = {s.name: s for s in SIMULATOR_PARAMETERS}
+    sim = {s.name: s for s in SIMULATOR_PARAMETERS}     # cmd_vel_timeout: the controllers' too
     return {"--duration": sim["max_duration"], "--rtf": sim["real_time_factor"],
             "--physics-rate": sim["physics_rate"], "--exchange-rate": sim["exchange_rate"],
             "--mocap-rate": next(s for s in MOCAP_PARAMETERS if s.name == "rate"),
+            "--cmd-vel-timeout": sim["cmd_vel_timeout"],
             "--timeout": Spec("timeout", "double", 0.0, "wall-clock limit of a run; 0 = none",
                               "s; wall time", 0.0, 1e9)}
 
@@ -260,7 +265,8 @@ def prepare(args: argparse.Namespace, *, write: bool) -> list[str]:
                                   real_time_factor=numbers["--rtf"] or 1.0,
                                   mocap_rate=numbers["--mocap-rate"], run_dir=args.out,
                                   max_duration=numbers["--duration"] or 0.0,
-                                  exchange_rate=numbers["--exchange-rate"])
+                                  exchange_rate=numbers["--exchange-rate"],
+                                  cmd_vel_timeout=numbers["--cmd-vel-timeout"])
         sim = mapping["simulator"]["ros__parameters"]
         fields = {s.name for s in SimulatorConfig.TABLE}
         cfg = config_defaults(SimulatorConfig, **{k: v for k, v in sim.items() if k in fields})
