@@ -104,6 +104,20 @@ def test_lockstep_gate():
     assert not gate.open()
 
 
+def test_lockstep_gate_stops_waiting_for_a_controller_that_left():
+    gate = LockstepGate(3)
+    assert not gate.mark(0, 6, 6)
+    assert not gate.drop(2) and gate.missing(['a', 'b', 'c']) == ['b']
+    assert gate.mark(1, 6, 6) and gate.open()
+    gate.reset()                      # the next exchange: still not waited for
+    assert gate.missing(['a', 'b', 'c']) == ['a', 'b']
+    gate.mark(0, 7, 7)
+    assert gate.mark(1, 7, 7)
+    gate.reset()
+    gate.mark(2, 8, 8)                # it came back: waited for again
+    assert gate.missing(['a', 'b', 'c']) == ['a', 'b'] and not gate.gone[2]
+
+
 def test_engine_ignores_tick_done_before_start():
     eng = engine(make_world([('robot_1', 0.0, 0.0, 0.0)]), lockstep=True)
     assert not eng.tick_done(0, 0)

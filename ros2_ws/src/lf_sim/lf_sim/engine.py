@@ -198,21 +198,30 @@ class LockstepGate:
 
     n: int
     done: NDArray[np.bool_] = field(init=False)
+    gone: NDArray[np.bool_] = field(init=False)     # controllers that left: not waited for
 
     def __post_init__(self) -> None:
         self.done = np.zeros(self.n, dtype=bool)
+        self.gone = np.zeros(self.n, dtype=bool)
 
     def mark(self, i: int, stamp_ns: int, t_ns: int) -> bool:
         """Robot i's tick_done; True when it completes the gate (a stale stamp or a repeat is
         ignored)."""
         if stamp_ns != t_ns or self.done[i]:
             return False
-        self.done[i] = True
-        return bool(self.done.all())
+        self.done[i], self.gone[i] = True, False       # a controller that came back is waited for
+        return self.open()
+
+    def drop(self, i: int) -> bool:
+        """Robot i's controller is gone (its tick_done publisher left the graph): the gate no
+        longer waits for it (its commands time out after ``cmd_vel_timeout``); True when the
+        gate is now complete."""
+        self.gone[i] = True
+        return self.open()
 
     def open(self) -> bool:
-        """Every robot has reported the current tick."""
-        return bool(self.done.all())
+        """Every robot still there has reported the current tick."""
+        return bool((self.done | self.gone).all())
 
     def reset(self) -> None:
         """A new exchange: nobody has reported it."""
@@ -220,7 +229,7 @@ class LockstepGate:
 
     def missing(self, names: list[str]) -> list[str]:
         """The robots the gate waits for."""
-        return [r for r, ok in zip(names, self.done) if not ok]
+        return [r for r, ok, g in zip(names, self.done, self.gone) if not (ok or g)]
 
 
 @dataclass

@@ -16,15 +16,51 @@ a flat ``[x0, y0, x1, y1, ...]`` array on its command line.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import dataclasses
+import fcntl
 import math
+import os
+import random
 from fractions import Fraction
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any, Iterator, Sequence
 
 __all__ = ["resolve_world", "mocap_rate_for", "exchange_rate_for", "ground_truth_rate_for",
            "node_parameters", "leader_arguments", "write_params", "flag_specs", "flag_value",
-           "prepare", "main"]
+           "prepare", "main", "leased_domain", "LOCK_DIR", "DOMAIN_RANGE"]
+
+
+#: The lock files of ROS domain leases (`leased_domain`; spawn_robots.sh takes the same ones).
+LOCK_DIR = os.path.join('/tmp', 'lf-ros-domain-locks')
+# Fast DDS accepts domain ids 0..232; keep clear of 0 (the default every shell uses).
+DOMAIN_RANGE = range(100, 233)
+
+
+@contextlib.contextmanager
+def leased_domain() -> Iterator[int]:
+    """Lease a ROS domain id no other lf run or test on this machine holds (an flock per id).
+
+    The lock is held until the context exits, so concurrent test runs (this one, CI, another
+    developer's) never share a domain and never see each other's topics.
+    """
+    os.makedirs(LOCK_DIR, exist_ok=True)
+    candidates = list(DOMAIN_RANGE)
+    random.shuffle(candidates)
+    for domain in candidates:
+        fd = os.open(os.path.join(LOCK_DIR, f'{domain}.lock'), os.O_CREAT | os.O_RDWR, 0o666)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            os.close(fd)
+            continue
+        try:
+            yield domain
+        finally:
+            fcntl.flock(fd, fcntl.LOCK_UN)
+            os.close(fd)
+        return
+    raise RuntimeError(f'no free ROS domain in {DOMAIN_RANGE}')
 
 
 def resolve_world(world_file: str, count: int | None, run_dir: str,

@@ -170,6 +170,10 @@ class Controller(Node):
 
     def _on_odom(self, msg: Odometry) -> None:
         pose = conv.pose_from_odometry(msg)
+        if not pose.is_finite():          # before it touches any state (dt, rest, pending)
+            self._stop("odom contains NaN/inf")
+            self._act(pose)
+            return self._tick_done(pose.stamp_ns)
         if self._last_odom_ns is not None and pose.stamp_ns > self._last_odom_ns:
             self._dt = min(max((pose.stamp_ns - self._last_odom_ns) * 1e-9, 1e-3),
                            self._params.T)
@@ -183,10 +187,6 @@ class Controller(Node):
                 return self._try_pending()
             self._release(self._pending, "lockstep: a newer odom arrived while waiting for "
                                          "the boundary observation")
-        if not pose.is_finite():
-            self._stop("odom contains NaN/inf")
-            self._act(pose)
-            return self._tick_done(pose.stamp_ns)
         index = self._period_index(pose.stamp_ns)
         if self._lockstep and self._on_boundary(pose.stamp_ns) and index != self._last_index:
             self._pending, self._pending_since = pose, time.monotonic()

@@ -87,6 +87,7 @@ class Simulator(Node):
         self.watch = LockstepWatch(cfg.tick_done_warn, cfg.republish_period)
         self.watch.published(now)
         self.tick_timer = None
+        self.last_gone_check = 0.0
         self.watch_timer = self.create_timer(0.05, self._watch)
         tm = eng.timing
         self.get_logger().info(
@@ -153,12 +154,28 @@ class Simulator(Node):
         if not self.lockstep:
             return
         waited, resend = self.watch.check(now)
+        if now - self.last_gone_check >= 0.5:
+            self.last_gone_check = now
+            self._drop_gone_controllers()
         if waited is not None:
             self.get_logger().warning(
                 f'lockstep: waiting {waited:.1f} s (wall) for tick_done stamped '
                 f'{eng.t_ns / NS:.3f} s from {", ".join(eng.gate.missing(self.names))}')
         if resend:
             self._handle([eng.republish()])
+
+    def _drop_gone_controllers(self) -> None:
+        """Lockstep: a robot whose controller left the graph (no tick_done publisher) is no
+        longer waited for, so the others keep running; its last cmd_vel times out after
+        ``cmd_vel_timeout`` (the controller planned for it) and it stands still."""
+        eng = self.engine
+        for r in eng.gate.missing(self.names):
+            if self.count_publishers(f'/{r}/tick_done') == 0:
+                self.get_logger().warning(
+                    f'lockstep: the controller of {r} left (no /{r}/tick_done publisher): no '
+                    f'longer waited for; its last cmd_vel times out after cmd_vel_timeout')
+                if eng.gate.drop(self.names.index(r)):
+                    self._lockstep_advance()
 
     def _graph_missing(self) -> list[str]:
         """The endpoints and nodes the start waits for (graph queries)."""
