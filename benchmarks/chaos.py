@@ -87,6 +87,16 @@ def _groups_left(run: Path) -> int:
     return left
 
 
+def _kill_groups(run: Path) -> None:
+    """SIGKILL whatever of the run's process groups is still there (after counting them)."""
+    pids = run / "pids.txt"
+    for line in (pids.read_text().splitlines() if pids.exists() else []):
+        try:
+            os.killpg(int(line.split()[1]), signal.SIGKILL)
+        except (ProcessLookupError, PermissionError, ValueError, IndexError):
+            pass
+
+
 def _bag_reads(bag: Path) -> tuple[bool, str]:
     from lf_sim.bag.reader import BagReader
     try:
@@ -103,7 +113,10 @@ def scripted(kind: str, run_dir: Path, rng: np.random.Generator) -> str:
     proc = subprocess.Popen([str(REPO / "scripts" / "spawn_robots.sh"), "3", "--world",
                              str(WORLD), "--rtf", "1", "--duration", "120", "--out", str(run)],
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                            start_new_session=True, env=dict(os.environ, ROS_DOMAIN_ID=""))
+                            start_new_session=True, env=dict(os.environ, ROS_DOMAIN_ID=""),
+                            # a shell cannot trap a signal ignored on entry (this benchmark
+                            # may run in the background): restore SIGINT's default first
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     log = run / "simulator.log"
     deadline = time.monotonic() + 120.0
     while time.monotonic() < deadline and proc.poll() is None:
@@ -122,6 +135,8 @@ def scripted(kind: str, run_dir: Path, rng: np.random.Generator) -> str:
     except subprocess.TimeoutExpired:
         os.killpg(proc.pid, signal.SIGKILL)
         text, _ = proc.communicate()
+    left = _groups_left(run)              # counted before anything of ours cleans up
+    _kill_groups(run)
     rc = proc.returncode
     expected = {"SIGINT": 130, "SIGTERM": 143}.get(kind, 2)
     said = all(re.search(p, text) for p in (r"outcome=", r"logs in", r"bag in"))
@@ -143,7 +158,7 @@ def scripted(kind: str, run_dir: Path, rng: np.random.Generator) -> str:
     label = {"SIGINT": "SIGINT to spawn_robots.sh", "SIGTERM": "SIGTERM to spawn_robots.sh",
              "recorder": "kill -9 recorder (spawn_robots.sh), then recover"}[kind]
     out = faults.Outcome(label, "n/a", "n/a", "n/a", "; ".join(notes), ok)
-    return row(out, f"{'yes' if complete else 'no'} ({what})", _groups_left(run))
+    return row(out, f"{'yes' if complete else 'no'} ({what})", left)
 
 
 def main() -> None:

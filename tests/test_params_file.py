@@ -37,3 +37,15 @@ def test_bad_files_name_the_place(tmp_path, text, key, rule):
 def test_core_params_refuse_a_bad_value(tmp_path):
     with pytest.raises((ValueError, TypeError), match="d_s"):
         core_params_of({"n": {"d_s": "far"}})
+
+
+def test_params_files_follow_the_world_files_yaml_rules(tmp_path):
+    """One YAML reader for every input file (lf_nav.yaml_io): a duplicate key is refused with
+    both lines, and 5e-1 is a number."""
+    from lf_nav.params_file import ParamsFileError, read_params_file
+    p = tmp_path / "p.yaml"
+    p.write_text("/**:\n  ros__parameters:\n    T: 5e-1\n")
+    assert read_params_file(p)["/**"]["T"] == 0.5
+    p.write_text("/**:\n  ros__parameters:\n    T: 0.5\n    T: 1.0\n")
+    with pytest.raises(ParamsFileError, match="given twice"):
+        read_params_file(p)

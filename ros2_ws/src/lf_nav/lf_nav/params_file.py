@@ -16,6 +16,7 @@ from typing import Any, Mapping
 import yaml
 
 from lf_nav.errors import InputError
+from lf_nav.yaml_io import load_yaml
 from lf_nav.core.params import Params, params_from_mapping
 
 __all__ = ["ParamsFileError", "read_params_file", "params_file_text", "write_params_file",
@@ -40,8 +41,8 @@ def read_params_file(path: str | os.PathLike) -> dict[str, dict[str, Any]]:
     """
     p = Path(path)
     try:
-        doc = yaml.safe_load(p.read_text(encoding="utf-8"))
-    except (OSError, yaml.YAMLError) as e:
+        doc = load_yaml(p.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, yaml.YAMLError) as e:
         raise ParamsFileError("", f"cannot read the parameters file {p}: {e}") from None
     if not isinstance(doc, Mapping):
         raise ParamsFileError("", f"{p} must map node names to {{ros__parameters: ...}}")

@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import math
 import os
-import re
 from functools import cached_property
 from dataclasses import dataclass, field, fields
 from pathlib import Path
@@ -23,6 +22,7 @@ import yaml
 from numpy.typing import NDArray
 
 from lf_nav.errors import InputError
+from lf_nav.yaml_io import DuplicateKeyError, load_yaml
 from lf_nav.core import params as core_params
 from lf_nav.params_file import ParamsFileError, core_params_of, read_params_file
 from lf_nav.core.sensing import Obstacles
@@ -199,45 +199,9 @@ def load_world(path: str | os.PathLike) -> World:
     return world_from_mapping(mapping, base_dir=str(p.resolve().parent), source=str(p))
 
 
-class _DuplicateKey(yaml.YAMLError):
-    def __init__(self, key: Any, first: int, again: int) -> None:
-        super().__init__(f"key {key!r} is given twice (line {first} and line {again}); "
-                         "give each key once")
-
-
-class WorldLoader(yaml.SafeLoader):
-    """PyYAML's safe loader with two rules of world files (and of world descriptions).
-
-    A key given twice in one mapping, at any level, is an error naming it and both lines
-    (PyYAML keeps the last one silently), and numbers in any YAML 1.2 float notation are numbers
-    (``5e-1``, ``1e3``, ``.5``, ``+1.0E-2``; PyYAML's YAML 1.1 resolver reads ``5e-1`` as a
-    string).
-    """
-
-    def construct_mapping(self, node: yaml.MappingNode, deep: bool = False) -> dict:
-        seen: dict[Any, int] = {}
-        for key_node, _ in node.value:
-            if key_node.tag == "tag:yaml.org,2002:merge":
-                continue
-            key = self.construct_object(key_node, deep=True)
-            line = key_node.start_mark.line + 1
-            try:
-                if key in seen:
-                    raise _DuplicateKey(key, seen[key], line)
-                seen[key] = line
-            except TypeError:                 # an unhashable key: the constructor says so
-                continue
-        return super().construct_mapping(node, deep=deep)
-
-
-WorldLoader.add_implicit_resolver(
-    "tag:yaml.org,2002:float",
-    re.compile(r"^[-+]?(?:\.[0-9]+|[0-9]+(?:\.[0-9]*)?)(?:[eE][-+]?[0-9]+)?$"),
-    list("-+0123456789."))
-
-
 def parse_world_yaml(text: str, source: str) -> Any:
-    """The mapping of a world file's (or description's) YAML text, by `WorldLoader`.
+    """The mapping of a world file's (or description's) YAML text (`lf_nav.yaml_io`: duplicate
+    keys refused, YAML 1.2 floats).
 
     Raises
     ------
@@ -245,8 +209,8 @@ def parse_world_yaml(text: str, source: str) -> Any:
         Not valid YAML, or a key given twice.
     """
     try:
-        return yaml.load(text, Loader=WorldLoader)  # noqa: S506 - a SafeLoader subclass
-    except _DuplicateKey as e:
+        return load_yaml(text)
+    except DuplicateKeyError as e:
         raise WorldError(source, [str(e)]) from None
     except yaml.YAMLError as e:
         raise WorldError(source, [f"not valid YAML: {e}"]) from None
