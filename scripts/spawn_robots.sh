@@ -48,8 +48,8 @@
 # (the outcome line also in RUN/outcome.txt). Ctrl-C (SIGINT) and SIGTERM stop the run the same
 # way and print the same lines with outcome=interrupted signal=SIGINT|SIGTERM.
 # Exit status: 0 success or --duration reached; 1 stuck (or no outcome); 2 bad input (nothing
-# written) or a node that exited early (named; the rest stopped, the bag finalized);
-# 130 SIGINT; 143 SIGTERM.
+# written) or a node that exited early (named, outcome=node_failed node=NAME; the rest stopped,
+# the bag finalized); 130 SIGINT; 143 SIGTERM.
 set -euo pipefail
 ROOT=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 
@@ -262,7 +262,7 @@ set +e
 echo "spawn_robots: logs in $RUN"
 [ -n "$BAG" ] && echo "spawn_robots: bag in $BAG"
 python -m lf_sim.launch_tools summary "$RUN/status.json" --bag "${BAG:-}" \
-  --signal "$INTERRUPTED" | tee "$RUN/outcome.txt"
+  --signal "$INTERRUPTED" --failed "$FAILED" | tee "$RUN/outcome.txt"
 rc=${PIPESTATUS[0]}
 [ -n "$INTERRUPTED" ] && interrupted_exit
 [ -n "$FAILED" ] && exit 2

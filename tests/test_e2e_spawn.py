@@ -211,3 +211,19 @@ def test_spawn_ctrl_c_stops_everything(repo_root, ros_domain, tmp_path):
     assert 'outcome=interrupted' in out
     assert not [p for p in pids if os.path.exists(f'/proc/{p}')], 'orphans left'
     assert json.loads((run / 'status.json').read_text())['outcome'] == 'interrupted'
+
+
+def test_the_outcome_line_names_a_node_that_failed(tmp_path, capsys):
+    """A node that exited early: the outcome line says so and names it, whatever the simulator
+    recorded when it was stopped."""
+    import json
+    from lf_sim.launch_tools import main
+    status = tmp_path / 'status.json'
+    status.write_text(json.dumps({
+        'outcome': 'interrupted', 'steps': 3, 'sim_time': 1.5, 'rtf': 1.0, 'contacts': 0,
+        'violations': 0, 'gn_disconnected_steps': 0, 'min_robot_distance': 0.5,
+        'min_obstacle_distance': 0.3}))
+    assert main(['summary', str(status), '--failed', 'robot_2']) == 1
+    assert capsys.readouterr().out.startswith('outcome=node_failed node=robot_2 steps=3')
+    assert main(['summary', str(tmp_path / 'none.json'), '--failed', 'sensor']) == 1
+    assert capsys.readouterr().out.startswith('outcome=node_failed node=sensor (before')

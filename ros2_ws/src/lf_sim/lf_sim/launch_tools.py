@@ -347,9 +347,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     s.add_argument("status")
     s.add_argument("--bag", default="")
     s.add_argument("--signal", default="", help="the run was interrupted by this signal")
+    s.add_argument("--failed", default="", help="this node exited early and ended the run")
     args = ap.parse_args(argv)
     if args.cmd == "summary":
-        return _summary(args.status, args.bag, args.signal)
+        return _summary(args.status, args.bag, args.signal, args.failed)
 
     def body() -> int:
         lines = prepare(args, write=not args.check)
@@ -359,17 +360,21 @@ def main(argv: Sequence[str] | None = None) -> int:
     return cli_main("spawn_robots", body)
 
 
-def _summary(status_path: str, bag: str, signal: str = "") -> int:
+def _summary(status_path: str, bag: str, signal: str = "", failed: str = "") -> int:
     """Print the run's one outcome line; ``signal``: the run was interrupted by it (the line
-    says so even when the simulator wrote no status)."""
+    says so even when the simulator wrote no status); ``failed``: the node whose early exit
+    ended the run (``outcome=node_failed node=NAME``, whatever the simulator recorded)."""
     import json
     sig = f" signal={signal}" if signal else ""
+    if failed:
+        sig += f" node={failed}"
     try:
         with open(status_path) as f:
             st = json.load(f)
     except (OSError, ValueError) as e:
-        if signal:
-            print(f"outcome=interrupted{sig} (before the simulator reported a status) "
+        if signal or failed:
+            print(f"outcome={'node_failed' if failed else 'interrupted'}{sig} (before the "
+                  f"simulator reported a status) "
                   f"bag={bag or '-'}")
         else:
             print(f"outcome=unknown (no status: {e}) bag={bag or '-'}")
@@ -378,7 +383,8 @@ def _summary(status_path: str, bag: str, signal: str = "") -> int:
     def fmt(v: Any) -> str:
         return "-" if v is None else (f"{v:.3f}" if isinstance(v, float) and math.isfinite(v)
                                       else str(v))
-    print(f"outcome={st['outcome']}{sig} steps={st['steps']} sim_time={fmt(st['sim_time'])}s "
+    outcome = "node_failed" if failed else st["outcome"]
+    print(f"outcome={outcome}{sig} steps={st['steps']} sim_time={fmt(st['sim_time'])}s "
           f"rtf={fmt(st.get('rtf'))} contacts={st['contacts']} violations={st['violations']} "
           f"gn_disconnected_steps={st['gn_disconnected_steps']} "
           f"min_distance={fmt(st['min_robot_distance'])} "
