@@ -352,6 +352,22 @@ def test_leader_rejects_a_malformed_mocap_pose(make_peer, bad) -> None:
     assert not peer.controller._mocap
 
 
+def test_lockstep_nan_odom_releases_the_waiting_boundary_once(make_peer) -> None:
+    """A NaN odometry while a boundary waits for its observation: the tick is released once
+    (stop + tick_done); the observation that arrives later plans nothing for it."""
+    peer = make_peer(T=1.0, lockstep=True)
+    base = Base()
+    assert peer.odom(0.0, base, wait_for="done", timeout=0.5) is None     # waiting
+    bad = Base()
+    bad.xy = np.array([math.nan, 0.0])
+    assert peer.odom(0.0, bad, wait_for="done", timeout=5.0) is not None
+    assert peer.of("cmd")[-1].linear.x == 0.0 and peer.of("cmd")[-1].angular.z == 0.0
+    peer.publish_obs(0.0)
+    peer.spin_for(0.3)
+    assert len(peer.of("done")) == 1, "the boundary was released twice"
+    assert peer.controller.plans == 0
+
+
 def test_lockstep_tick_done_only_after_the_boundary_observation(make_peer) -> None:
     peer = make_peer(T=1.0, lockstep=True)
     base = Base()

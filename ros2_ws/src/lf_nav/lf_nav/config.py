@@ -105,7 +105,8 @@ def drive_limits(cfg: "ControllerConfig") -> drive.DriveLimits:
     return drive.DriveLimits(v_max=cfg.v_max, w_max=cfg.w_max, a_max=cfg.a_max,
                              alpha_max=cfg.alpha_max, heading_tolerance=cfg.heading_tolerance,
                              kp_heading=cfg.kp_heading, brake_fraction=cfg.brake_fraction,
-                             watchdog=cfg.cmd_vel_timeout)
+                             # the simulator applies a command through the tick at t_w
+                             watchdog=cfg.cmd_vel_timeout + cfg.physics_tick)
 
 
 def validate(cfg: "ControllerConfig") -> list[str]:

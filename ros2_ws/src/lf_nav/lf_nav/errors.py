@@ -39,7 +39,10 @@ def bad_input_types() -> tuple[type[BaseException], ...]:
 
     Looked up when needed: `lf_nav.core.params` loads the compiled core, which a one-line
     refusal should not wait for."""
-    from lf_nav.core.params import ParameterError
+    try:
+        from lf_nav.core.params import ParameterError
+    except ImportError:                       # the core itself is broken: a bug, not input
+        return (InputError,)
     return (InputError, ParameterError)
 
 

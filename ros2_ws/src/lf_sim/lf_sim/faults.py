@@ -39,6 +39,13 @@ __all__ = ["Stack", "Monitor", "Outcome", "stop_budget", "kill_scenario", "injec
 NS = 1_000_000_000
 
 
+def _killpg(pid: int, sig: int) -> None:
+    try:
+        os.killpg(pid, sig)
+    except ProcessLookupError:
+        pass
+
+
 class Stack:
     """The nodes of one free-running run, each in its own process group (see the module doc).
 
@@ -81,12 +88,18 @@ class Stack:
         self.leader = next(r[0] for r in self.robots if r[1] == "leader")
         self.procs: dict[str, subprocess.Popen] = {}
         params = ["--params-file", str(self.run_dir / "params.yaml")]
-        self._start("mocap", ["ros2", "run", "lf_sim", "mocap", "--ros-args", *params])
-        self._start("sensor", ["ros2", "run", "lf_sim", "sensor", "--ros-args", *params])
-        for name, _role, *extra in self.robots:
-            self._start(name, ["ros2", "run", "lf_nav", "controller", "--ros-args", "-r",
-                               f"__ns:=/{name}", *params, *(extra[0].split() if extra else [])])
-        self._start("simulator", ["ros2", "run", "lf_sim", "simulator", "--ros-args", *params])
+        try:
+            self._start("mocap", ["ros2", "run", "lf_sim", "mocap", "--ros-args", *params])
+            self._start("sensor", ["ros2", "run", "lf_sim", "sensor", "--ros-args", *params])
+            for name, _role, *extra in self.robots:
+                self._start(name, ["ros2", "run", "lf_nav", "controller", "--ros-args", "-r",
+                                   f"__ns:=/{name}", *params,
+                                   *(extra[0].split() if extra else [])])
+            self._start("simulator", ["ros2", "run", "lf_sim", "simulator", "--ros-args",
+                                      *params])
+        except BaseException:
+            self.close()
+            raise
 
     def _start(self, name: str, cmd: list[str]) -> None:
         log = open(self.run_dir / f"{name}.log", "w")
@@ -103,17 +116,24 @@ class Stack:
         return self.procs[name].poll() is None
 
     def close(self) -> None:
-        """Stop every process: SIGINT, up to 10 s, then SIGKILL."""
+        """Stop every process group: SIGINT, up to 10 s, then SIGKILL (a group whose first
+        process ended may still hold others)."""
         for p in self.procs.values():
-            if p.poll() is None:
-                os.killpg(p.pid, signal.SIGINT)
+            _killpg(p.pid, signal.SIGINT)
         deadline = time.monotonic() + 10.0
         for p in self.procs.values():
             try:
                 p.wait(timeout=max(0.1, deadline - time.monotonic()))
             except subprocess.TimeoutExpired:
-                os.killpg(p.pid, signal.SIGKILL)
+                pass
+        while self.leftover() and time.monotonic() < deadline:
+            time.sleep(0.1)
+        for p in self.procs.values():
+            _killpg(p.pid, signal.SIGKILL)
+            try:
                 p.wait(timeout=5.0)
+            except subprocess.TimeoutExpired:
+                pass
 
     def leftover(self) -> int:
         """How many of the run's process groups still have a process."""
@@ -122,7 +142,7 @@ class Stack:
             try:
                 os.killpg(p.pid, 0)
                 left += 1
-            except ProcessLookupError:
+            except (ProcessLookupError, PermissionError):
                 pass
         return left
 

@@ -289,6 +289,12 @@ def prepare(args: argparse.Namespace, *, write: bool) -> list[str]:
         sections = read_params_file(check_input_file(args.params, "--params"))
         for name in ("/**", "simulator"):
             T_override = sections.get(name, {}).get("T", T_override)
+        if T_override is not None:
+            from lf_nav.rules import number_problem
+            problem = number_problem(T_override, lo=0.0, lo_open=True)
+            if problem:
+                raise InputError(f"--params {args.params!r}: T {problem} [s] "
+                                 f"(got {T_override!r})")
     if args.method is not None and args.method not in METHODS:
         raise InputError(f"--method must be one of {', '.join(METHODS)} (got {args.method!r})")
     check_input_file(args.world, "--world")
@@ -306,7 +312,8 @@ def prepare(args: argparse.Namespace, *, write: bool) -> list[str]:
         sim = mapping["simulator"]["ros__parameters"]
         fields = {s.name for s in SimulatorConfig.TABLE}
         cfg = config_defaults(SimulatorConfig, **{k: v for k, v in sim.items() if k in fields})
-        timing(cfg, float(T_override or world.params.T), world.max_steps)
+        timing(cfg, float(world.params.T if T_override is None else T_override),
+               world.max_steps)
     except InputError:
         raise
     except ValueError as e:                 # NodeConfigError, or a rate that does not fit T

@@ -166,11 +166,16 @@ class Controller(Node):
         self.rejected[what] = self.rejected.get(what, 0) + 1
         if self._pending is not None:
             return self._release(self._pending, reason)
+        moving = self._tracker is not None and self._tracker.phase != drive.DONE
         self._stop(reason)
+        if moving:                            # zero now, not at the next odometry
+            self._cmd_pub.publish(conv.twist_msg())
 
     def _on_odom(self, msg: Odometry) -> None:
         pose = conv.pose_from_odometry(msg)
-        if not pose.is_finite():          # before it touches any state (dt, rest, pending)
+        if not pose.is_finite():          # before it touches any state (dt, rest)
+            if self._pending is not None:     # lockstep: release the waiting boundary once
+                return self._release(self._pending, "odom contains NaN/inf")
             self._stop("odom contains NaN/inf")
             self._act(pose)
             return self._tick_done(pose.stamp_ns)

@@ -174,8 +174,14 @@ class Simulator(Node):
                 self.get_logger().warning(
                     f'lockstep: the controller of {r} left (no /{r}/tick_done publisher): no '
                     f'longer waited for; its last cmd_vel times out after cmd_vel_timeout')
-                if eng.gate.drop(self.names.index(r)):
-                    self._lockstep_advance()
+                eng.gate.drop(self.names.index(r))
+        if eng.gate.gone.all():               # nobody left to wait for: the run is over
+            self._handle([eng.finish('interrupted', reason='every controller left')])
+        elif eng.gate.open():                 # as a last tick_done does (cmd_vel first)
+            if self.advance_guard is not None:
+                self.advance_guard.trigger()
+            else:
+                self._lockstep_advance()
 
     def _graph_missing(self) -> list[str]:
         """The endpoints and nodes the start waits for (graph queries)."""
