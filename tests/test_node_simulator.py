@@ -521,3 +521,26 @@ def test_free_running_sim_time_keeps_with_a_stalled_wall_clock(ros_context, exec
     # Whatever was dropped, sim time is wall time since t = 0 minus the dropped time.
     wall_sim = (time.monotonic() - sim.engine.pacer.wall0) * sim.config.real_time_factor
     assert wall_sim - sim.engine.t_ns / 1e9 < 0.1 + DT
+
+
+def test_world_markers_are_latched_in_the_world_frame(ros_context, executor, tmp_path):
+    """/world/markers: obstacles, the leader's path and the finish line, once, in frame world,
+    kept for a subscriber that comes later (transient local)."""
+    from visualization_msgs.msg import MarkerArray
+    from lf_nav.ros_toolkit import STATUS_QOS
+    wall = [[0.5, 1.0], [2.0, 1.0], [2.0, 1.5], [0.5, 1.5]]
+    world = make_world(tmp_path, [('robot_1', 0.0, 0.0, 0.0)], path=((0.0, 0.0), (4.0, 0.0)),
+                       finish=3.0,
+                       obstacles={'polygons': [wall], 'circles': [{'x': 2.0, 'y': -1.0, 'r': 0.2}]})
+    sim, fake = start(ros_context, executor, world)
+    got = []
+    fake.create_subscription(MarkerArray, '/world/markers', got.append, STATUS_QOS)
+    assert spin_until(executor, lambda: got, 10.0), 'no latched /world/markers'
+    markers = got[0].markers
+    assert len(markers) == 4 and {m.header.frame_id for m in markers} == {'world'}
+    circle, polygon, path, finish = markers
+    assert max(abs(math.hypot(p.x - 2.0, p.y + 1.0) - 0.2) for p in circle.points) < 1e-9
+    assert (polygon.points[0].x, polygon.points[0].y) == (polygon.points[-1].x,
+                                                          polygon.points[-1].y) == (0.5, 1.0)
+    assert [(p.x, p.y) for p in path.points] == [(0.0, 0.0), (4.0, 0.0)]
+    assert [(round(p.x, 9), round(p.y, 9)) for p in finish.points] == [(3.0, -0.5), (3.0, 0.5)]

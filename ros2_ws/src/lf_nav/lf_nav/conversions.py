@@ -34,7 +34,7 @@ __all__ = [
     "pose_from_odometry", "pose_from_pose_stamped", "odometry_msg", "fill_odometry",
     "pose_stamped_msg", "twist_msg", "twist_to_command", "observation_from_msg",
     "observation_msg", "control_state_msg", "markers_msg", "WORLD_FRAME", "RANGE_TOLERANCE",
-    "stamp_problem", "pose_problem", "twist_problem",
+    "stamp_problem", "pose_problem", "twist_problem", "world_markers_msg",
 ]
 
 _NS = 1_000_000_000
@@ -284,6 +284,50 @@ def markers_msg(result: ControlResult, obs: LocalObservation, d_s: float,
     u = np.asarray(result.u, dtype=np.float64).reshape(2)
     out.markers.append(_marker(header, ns, 3, Marker.ARROW, 0.01, COLOR_INPUT,
                                np.vstack([np.zeros(2), u])))
+    return out
+
+
+#: World marker colours (RGBA): obstacles, the leader's path, the finish line.
+COLOR_OBSTACLE = (0.45, 0.45, 0.5, 1.0)
+COLOR_PATH = (0.2, 0.6, 1.0, 0.8)
+COLOR_FINISH = (1.0, 0.3, 0.8, 1.0)
+
+
+def world_markers_msg(circles: NDArray[np.float64], polygons: Sequence[NDArray[np.float64]],
+                      path: NDArray[np.float64], finish_arc_length: float,
+                      stamp: Time, frame_id: str = WORLD_FRAME,
+                      finish_half_width: float = 0.5) -> MarkerArray:
+    """Return the world's markers in ``frame_id`` (namespace ``world``), for /world/markers.
+
+    Ids: 0 .. C-1 the obstacle circles (C, 3) [x, y, r] as closed outlines; C .. C+P-1 the
+    polygons (V, 2) as closed outlines; then the leader's path (K, 2) as a LINE_STRIP; then the
+    finish line: a segment of 2 ``finish_half_width`` across the path at arc length
+    ``finish_arc_length`` [m; world frame].
+    """
+    from lf_nav.core.leader import point_at_arc_length
+    header = Header(stamp=stamp, frame_id=frame_id)
+    out, k = MarkerArray(), 0
+    angles = np.linspace(0.0, 2.0 * math.pi, _CIRCLE_POINTS + 1)
+    for c in np.asarray(circles, dtype=np.float64).reshape(-1, 3):
+        pts = c[:2] + c[2] * np.column_stack([np.cos(angles), np.sin(angles)])
+        out.markers.append(_marker(header, "world", k, Marker.LINE_STRIP, 0.02,
+                                   COLOR_OBSTACLE, pts))
+        k += 1
+    for poly in polygons:
+        v = np.asarray(poly, dtype=np.float64).reshape(-1, 2)
+        out.markers.append(_marker(header, "world", k, Marker.LINE_STRIP, 0.02,
+                                   COLOR_OBSTACLE, np.vstack([v, v[:1]])))
+        k += 1
+    path = np.asarray(path, dtype=np.float64).reshape(-1, 2)
+    out.markers.append(_marker(header, "world", k, Marker.LINE_STRIP, 0.01, COLOR_PATH, path))
+    p = point_at_arc_length(path, finish_arc_length)
+    ahead = point_at_arc_length(path, finish_arc_length + 1e-3) - p
+    if not np.hypot(*ahead) > 0.0:                       # at the path's end: the last segment
+        ahead = path[-1] - path[-2] if len(path) > 1 else np.array([1.0, 0.0])
+    normal = np.array([-ahead[1], ahead[0]]) / max(float(np.hypot(*ahead)), 1e-12)
+    out.markers.append(_marker(header, "world", k + 1, Marker.LINE_STRIP, 0.03, COLOR_FINISH,
+                               np.vstack([p - finish_half_width * normal,
+                                          p + finish_half_width * normal])))
     return out
 
 

@@ -21,6 +21,7 @@ from nav_msgs.msg import Odometry
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Header, String
+from visualization_msgs.msg import MarkerArray
 
 from lf_nav import conversions as conv
 from lf_nav.ros_toolkit import (CLOCK_QOS, DATA_QOS, STATUS_QOS, NodeConfigError, declare_all,
@@ -57,6 +58,12 @@ class Simulator(Node):
 
         self.clock_pub = make_publisher(self, Clock, '/clock', CLOCK_QOS)
         self.status_pub = make_publisher(self, String, '/sim/status', STATUS_QOS)
+        # The world for RViz/Foxglove, once, kept for late subscribers (transient local).
+        self.world_markers_pub = make_publisher(self, MarkerArray, '/world/markers',
+                                                STATUS_QOS)
+        self.world_markers_pub.publish(conv.world_markers_msg(
+            world.circles, world.polygons, world.path, world.finish_arc_length,
+            conv.time_from_ns(0)))
         self.odom_pubs = [make_publisher(self, Odometry, f'/{r}/odom', DATA_QOS)
                           for r in self.names]
         # One message object per robot and topic, refilled at each exchange (publish()
