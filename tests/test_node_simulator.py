@@ -530,8 +530,8 @@ def test_world_markers_are_latched_in_the_world_frame(ros_context, executor, tmp
     from lf_nav.ros_toolkit import STATUS_QOS
     wall = [[0.5, 1.0], [2.0, 1.0], [2.0, 1.5], [0.5, 1.5]]
     world = make_world(tmp_path, [('robot_1', 0.0, 0.0, 0.0)], path=((0.0, 0.0), (4.0, 0.0)),
-                       finish=3.0,
-                       obstacles={'polygons': [wall], 'circles': [{'x': 2.0, 'y': -1.0, 'r': 0.2}]})
+                       finish=3.0, obstacles={'polygons': [wall],
+                                              'circles': [{'x': 2.0, 'y': -1.0, 'r': 0.2}]})
     sim, fake = start(ros_context, executor, world)
     got = []
     fake.create_subscription(MarkerArray, '/world/markers', got.append, STATUS_QOS)
