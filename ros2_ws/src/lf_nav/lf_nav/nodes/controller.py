@@ -12,9 +12,11 @@ from __future__ import annotations
 import collections
 import math
 import time
+from dataclasses import dataclass
 from typing import Deque
 
 import numpy as np
+from builtin_interfaces.msg import Time
 from geometry_msgs.msg import PoseStamped, Twist
 from lf_msgs.msg import ControlState
 from lf_msgs.msg import LocalObservation as LocalObservationMsg
@@ -44,6 +46,16 @@ STAMP_TOL_NS = 1000
 WARN_PERIOD = 2.0
 
 
+@dataclass(frozen=True)
+class _Observed:
+    """An accepted observation: its stamp [ns; sim time] and as a message Time, and its arrays
+    (`conv.observation_from_msg`, converted once on arrival)."""
+
+    stamp_ns: int
+    stamp: Time
+    obs: LocalObservation
+
+
 class Controller(Node):
     """Decentralized leader/follower controller of one robot (see the module docstring)."""
 
@@ -56,7 +68,7 @@ class Controller(Node):
         self._warned: dict[str, float] = {}
         self._declare_parameters()
         self._T_ns = int(round(self._params.T * 1e9))
-        self._obs: Deque[LocalObservationMsg] = collections.deque(maxlen=50)
+        self._obs: Deque[_Observed] = collections.deque(maxlen=50)
         self._mocap: Deque[conv.Pose2D] = collections.deque(maxlen=50)
         self._tracker: drive.TrackerState | None = None
         self._last_index: int | None = None     # period index of the last plan
@@ -140,15 +152,15 @@ class Controller(Node):
 
     # ---------------------------------------------------------------- callbacks
     def _on_observation(self, msg: LocalObservationMsg) -> None:
-        try:
-            conv.observation_from_msg(msg, self._frame, self._params.d_s)
+        try:       # converted once, on arrival: the plan uses the kept arrays
+            obs = conv.observation_from_msg(msg, self._frame, self._params.d_s)
         except conv.ObservationError as exc:
             return self._reject("observation", exc.reason)
-        problem = conv.stamp_problem(conv.ns_from_time(msg.header.stamp), self._last_odom_ns,
-                                     self._max_skew)
+        seen = _Observed(conv.ns_from_time(msg.header.stamp), msg.header.stamp, obs)
+        problem = conv.stamp_problem(seen.stamp_ns, self._last_odom_ns, self._max_skew)
         if problem is not None:
             return self._reject("observation", problem)
-        self._obs.append(msg)
+        self._obs.append(seen)
         self._try_pending()
 
     def _on_mocap(self, msg: PoseStamped) -> None:
@@ -208,8 +220,7 @@ class Controller(Node):
         if pose is None:
             return
         obs = next((m for m in reversed(self._obs)
-                    if abs(conv.ns_from_time(m.header.stamp) - pose.stamp_ns) <= STAMP_TOL_NS),
-                   None)
+                    if abs(m.stamp_ns - pose.stamp_ns) <= STAMP_TOL_NS), None)
         mocap = next((m for m in reversed(self._mocap)
                       if abs(m.stamp_ns - pose.stamp_ns) <= STAMP_TOL_NS), None)
         if obs is None or (self._leader and mocap is None):
@@ -242,7 +253,7 @@ class Controller(Node):
     def _on_boundary(self, stamp_ns: int) -> bool:
         return (stamp_ns + STAMP_TOL_NS) % self._T_ns <= 2 * STAMP_TOL_NS
 
-    def _newest_observation(self) -> LocalObservationMsg | None:
+    def _newest_observation(self) -> _Observed | None:
         return self._obs[-1] if self._obs else None
 
     def _newest_mocap(self) -> conv.Pose2D | None:
@@ -251,12 +262,12 @@ class Controller(Node):
     def _age(self, now_ns: int, stamp_ns: int) -> float:
         return (now_ns - stamp_ns) * 1e-9
 
-    def _stale_reason(self, now_ns: int, obs: LocalObservationMsg | None,
+    def _stale_reason(self, now_ns: int, obs: _Observed | None,
                       mocap: conv.Pose2D | None) -> str | None:
         timeout = self._observation_timeout
         if obs is None:
             return "no observation received yet"
-        stamp = conv.ns_from_time(obs.header.stamp)
+        stamp = obs.stamp_ns
         age = self._age(now_ns, stamp)
         if age > timeout:
             return f"observation stale: {age:.3f} s old > observation_timeout {timeout:g} s"
@@ -270,13 +281,11 @@ class Controller(Node):
             if age > timeout:
                 return f"mocap pose stale: {age:.3f} s old > observation_timeout {timeout:g} s"
             problem = conv.stamp_problem(mocap.stamp_ns, now_ns, self._max_skew)
-            if problem is not None:
+            if problem is not None:       # (a non-finite pose was rejected on arrival)
                 return f"mocap pose rejected: {problem}"
-            if not mocap.is_finite():
-                return "mocap pose contains NaN/inf"
         return None
 
-    def _predates_period(self, index: int, obs: LocalObservationMsg,
+    def _predates_period(self, index: int, obs: _Observed,
                          mocap: conv.Pose2D | None) -> str | None:
         """The inputs must be taken at or after this period's boundary and while at rest.
 
@@ -285,7 +294,7 @@ class Controller(Node):
         """
         rest_ns = self._rest_since_ns if self._rest_since_ns is not None else 0
         start_ns = max(index * self._T_ns, rest_ns) - STAMP_TOL_NS
-        if conv.ns_from_time(obs.header.stamp) < start_ns:
+        if obs.stamp_ns < start_ns:
             return "waiting: newest observation predates the period boundary"
         if self._leader and mocap is not None and mocap.stamp_ns < start_ns:
             return "waiting: newest mocap pose predates the period boundary"
@@ -298,20 +307,20 @@ class Controller(Node):
             if reason is not None:
                 self._stop(reason)
 
-    def _plan(self, pose: conv.Pose2D, obs_msg: LocalObservationMsg | None,
+    def _plan(self, pose: conv.Pose2D, seen: _Observed | None,
               mocap: conv.Pose2D | None, index: int) -> None:
         """Compute u_i from the observation and start tracking it; stop on any bad input."""
         if not self._at_rest(pose):
             self._stop(f"not at rest at the period boundary (v={pose.v:.3g} m/s, "
                        f"w={pose.w:.3g} rad/s); waiting")
             return
-        reason = self._stale_reason(pose.stamp_ns, obs_msg, mocap)
+        reason = self._stale_reason(pose.stamp_ns, seen, mocap)
         if reason is None:
-            reason = self._predates_period(index, obs_msg, mocap)
+            reason = self._predates_period(index, seen, mocap)
         if reason is not None:
             return self._stop(reason)
+        obs = seen.obs
         try:
-            obs = conv.observation_from_msg(obs_msg, self._frame, self._params.d_s)
             path_body = (path_to_body(self._path, mocap.xy, mocap.yaw)
                          if self._leader else None)
             result = compute_input(obs, self._params, path_body=path_body,
@@ -320,8 +329,6 @@ class Controller(Node):
                                    vertex_tolerance=drive.vertex_tolerance(
                                        self._limits, self._params.u_max_leader),
                                    ext=self._ext)
-        except conv.ObservationError as exc:
-            return self._stop(f"observation rejected: {exc.reason}")
         except (ValueError, FloatingPointError) as exc:
             return self._stop(f"compute_input refused the observation: {exc}")
         self._last_index = index
@@ -329,7 +336,7 @@ class Controller(Node):
         self._tracker = drive.start(drive.plan_segment(pose.xy, pose.yaw, result.u, t_end),
                                     self._limits)
         self.plans += 1
-        header = Header(stamp=obs_msg.header.stamp, frame_id=self._frame)
+        header = Header(stamp=seen.stamp, frame_id=self._frame)
         self._state_pub.publish(conv.control_state_msg(result, obs, header))
         self._marker_pub.publish(conv.markers_msg(result, obs, self._params.d_s, header,
                                                   ns=self._robot or "lf"))
