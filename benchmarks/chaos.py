@@ -75,26 +75,11 @@ def by_hand(kind: str, run_dir: Path, rng: np.random.Generator) -> str:
         return row(out, "n/a (no recorder)", stack.leftover())
 
 
-def _groups_left(run: Path) -> int:
-    left = 0
+def _run_pids(run: Path) -> list[int]:
+    """The process-group leaders spawn_robots.sh listed in RUN/pids.txt."""
     pids = run / "pids.txt"
-    for line in (pids.read_text().splitlines() if pids.exists() else []):
-        try:
-            os.killpg(int(line.split()[1]), 0)
-            left += 1
-        except (ProcessLookupError, PermissionError, ValueError, IndexError):
-            pass
-    return left
-
-
-def _kill_groups(run: Path) -> None:
-    """SIGKILL whatever of the run's process groups is still there (after counting them)."""
-    pids = run / "pids.txt"
-    for line in (pids.read_text().splitlines() if pids.exists() else []):
-        try:
-            os.killpg(int(line.split()[1]), signal.SIGKILL)
-        except (ProcessLookupError, PermissionError, ValueError, IndexError):
-            pass
+    return [int(line.split()[1]) for line in (pids.read_text().splitlines()
+                                               if pids.exists() else []) if line.strip()]
 
 
 def _bag_reads(bag: Path) -> tuple[bool, str]:
@@ -135,8 +120,8 @@ def scripted(kind: str, run_dir: Path, rng: np.random.Generator) -> str:
     except subprocess.TimeoutExpired:
         os.killpg(proc.pid, signal.SIGKILL)
         text, _ = proc.communicate()
-    left = _groups_left(run)              # counted before anything of ours cleans up
-    _kill_groups(run)
+    left = faults.groups_alive(_run_pids(run))   # counted before anything of ours cleans up
+    faults.kill_groups(_run_pids(run), signal.SIGKILL)
     rc = proc.returncode
     expected = {"SIGINT": 130, "SIGTERM": 143}.get(kind, 2)
     said = all(re.search(p, text) for p in (r"outcome=", r"logs in", r"bag in"))

@@ -34,7 +34,7 @@ from typing import Callable
 import numpy as np
 
 __all__ = ["Stack", "Monitor", "Outcome", "stop_budget", "kill_scenario", "inject_scenario",
-           "segment_overrun"]
+           "segment_overrun", "kill_groups", "groups_alive"]
 
 NS = 1_000_000_000
 
@@ -42,8 +42,26 @@ NS = 1_000_000_000
 def _killpg(pid: int, sig: int) -> None:
     try:
         os.killpg(pid, sig)
-    except ProcessLookupError:
+    except (ProcessLookupError, PermissionError):
         pass
+
+
+def kill_groups(pids: list[int], sig: int) -> None:
+    """Send ``sig`` to each process group (led by each pid) that is still there."""
+    for pid in pids:
+        _killpg(pid, sig)
+
+
+def groups_alive(pids: list[int]) -> int:
+    """How many of the process groups (led by each pid) still have a process."""
+    alive = 0
+    for pid in pids:
+        try:
+            os.killpg(pid, 0)
+            alive += 1
+        except (ProcessLookupError, PermissionError):
+            pass
+    return alive
 
 
 class Stack:
@@ -118,8 +136,8 @@ class Stack:
     def close(self) -> None:
         """Stop every process group: SIGINT, up to 10 s, then SIGKILL (a group whose first
         process ended may still hold others)."""
-        for p in self.procs.values():
-            _killpg(p.pid, signal.SIGINT)
+        pids = [p.pid for p in self.procs.values()]
+        kill_groups(pids, signal.SIGINT)
         deadline = time.monotonic() + 10.0
         for p in self.procs.values():
             try:
@@ -128,8 +146,8 @@ class Stack:
                 pass
         while self.leftover() and time.monotonic() < deadline:
             time.sleep(0.1)
+        kill_groups(pids, signal.SIGKILL)
         for p in self.procs.values():
-            _killpg(p.pid, signal.SIGKILL)
             try:
                 p.wait(timeout=5.0)
             except subprocess.TimeoutExpired:
@@ -137,14 +155,7 @@ class Stack:
 
     def leftover(self) -> int:
         """How many of the run's process groups still have a process."""
-        left = 0
-        for p in self.procs.values():
-            try:
-                os.killpg(p.pid, 0)
-                left += 1
-            except (ProcessLookupError, PermissionError):
-                pass
-        return left
+        return groups_alive([p.pid for p in self.procs.values()])
 
     def log(self, name: str) -> str:
         return (self.run_dir / f"{name}.log").read_text(errors="replace")
