@@ -188,17 +188,21 @@ class Monitor:
         self.status: dict = {}
         self.now = 0.0                                 # newest ground-truth stamp [s]
         self.nonfinite_gt = 0                          # injected ones (the simulator's are not)
+        self.subs = []
         for n in names:
             t = self.tracks[n]
-            self.node.create_subscription(Odometry, f"/{n}/ground_truth",
-                                          lambda m, t=t: self._gt(t, m), DATA_QOS)
-            self.node.create_subscription(ControlState, f"/{n}/control_state",
-                                          lambda m, t=t: t.plans.append(
-                                              (m.header.stamp.sec + m.header.stamp.nanosec / NS,
-                                               m.u.x, m.u.y)), DATA_QOS)
-            self.node.create_subscription(Twist, f"/{n}/cmd_vel",
-                                          lambda m, t=t: t.cmds.append(
-                                              (self.now, m.linear.x, m.angular.z)), DATA_QOS)
+            self.subs += [
+                self.node.create_subscription(Odometry, f"/{n}/ground_truth",
+                                              lambda m, t=t: self._gt(t, m), DATA_QOS),
+                self.node.create_subscription(ControlState, f"/{n}/control_state",
+                                              lambda m, t=t: t.plans.append(
+                                                  (m.header.stamp.sec
+                                                   + m.header.stamp.nanosec / NS,
+                                                   m.u.x, m.u.y)), DATA_QOS),
+                self.node.create_subscription(Twist, f"/{n}/cmd_vel",
+                                              lambda m, t=t: t.cmds.append(
+                                                  (self.now, m.linear.x, m.angular.z)),
+                                              DATA_QOS)]
         self.node.create_subscription(String, "/sim/status",
                                       lambda m: self.status.update(json.loads(m.data)),
                                       STATUS_QOS)
@@ -212,6 +216,13 @@ class Monitor:
         t = ns / NS
         self.now = max(self.now, t)
         track.gt.append((t, x, y, yaw, float(msg.twist.twist.linear.x)))
+
+    def watching(self, min_plans: int = 2) -> bool:
+        """Every subscription matched and every robot seen (ground truth, ``min_plans`` plans).
+        Discovery of one endpoint can lag the others by a heartbeat; a scenario that starts
+        before it would see nothing of that robot."""
+        return (all(s.get_publisher_count() > 0 for s in self.subs)
+                and all(t.gt and len(t.plans) >= min_plans for t in self.tracks.values()))
 
     def spin_until(self, predicate: Callable[[], bool], timeout: float) -> bool:
         deadline = time.monotonic() + timeout
@@ -273,8 +284,7 @@ def kill_scenario(stack: Stack, mon: Monitor, target: str, *, rng: np.random.Gen
     (the victim, or any robot) starts a straight drive, at a random one in [0, T / 2) if None;
     if it is no longer driving then, the next drive is taken."""
     robots = stack.names
-    if not mon.spin_until(lambda: all(len(mon.tracks[n].plans) >= 2 for n in robots),
-                          startup_timeout):
+    if not mon.spin_until(mon.watching, startup_timeout):
         return Outcome(f"kill {target}", "-", "-", "-", "the stack did not start", ok=False)
     pool = {"follower": [n for n in robots if n != stack.leader], "leader": [stack.leader]}.get(
         target, [target] if target in robots else robots)
@@ -342,7 +352,7 @@ def inject_scenario(stack: Stack, mon: Monitor, context, *,
     from lf_nav.core.observation import LocalObservation
     from lf_nav.ros_toolkit import DATA_QOS
     follower = next(n for n in stack.names if n != stack.leader)
-    if not mon.spin_until(lambda: len(mon.tracks[follower].plans) >= 2, startup_timeout):
+    if not mon.spin_until(mon.watching, startup_timeout):
         return Outcome("inject malformed", "-", "-", "-", "the stack did not start", ok=False)
     node = mon.node
     pubs = {
