@@ -5,7 +5,7 @@
 #                             [--duration S] [--rtf X | --lockstep] [--out DIR]
 #                             [--physics-rate HZ] [--mocap-rate HZ] [--timeout S]
 #                             [--composed] [--exchange-rate HZ] [--method paper|extended]
-#                             [--cmd-vel-timeout S]
+#                             [--cmd-vel-timeout S] [--processes P]
 #                             [--check]
 #
 #   N             number of robots, an integer >= 1; must match the world's robots, or the world
@@ -31,7 +31,11 @@
 #                 number of physics ticks and divide T
 #   --timeout S   wall-clock limit of the whole run, a number in [0, 1e9] (default 0: none)
 #   --composed    simulator, mocap, sensor and the N controllers in one process and one
-#                 executor (the same nodes; the recorder stays apart)
+#                 executor (the same nodes; the recorder stays apart); = --processes 1
+#   --processes P the run in P processes (besides the recorder), an integer in [1, N + 1]:
+#                 P = 1 is --composed; P >= 2: simulator, mocap and sensor in the first, the N
+#                 controllers spread over the other P - 1 in contiguous blocks (logs
+#                 controllers_1.log ...); default: one process per node
 #   --method M    the controllers' control law: paper or extended (default: the world's
 #                 method key, else paper; docs/BEYOND.md)
 #   --cmd-vel-timeout S  the base's cmd_vel watchdog t_w, in [0, 1e6] (default 0.6, Kobuki),
@@ -66,7 +70,7 @@ N=$1; shift
 [[ "$N" =~ ^[1-9][0-9]*$ ]] || die "N must be an integer >= 1, got '$N'"
 WORLD="$ROOT/worlds/sec6_l_corridor.yaml"; USER_PARAMS=""; BAG=""; NO_BAG=""; DURATION=0
 RTF=1.0; LOCKSTEP=""; OUT=""; PHYSICS=50.0; MOCAP_RATE=""; TIMEOUT=0; COMPOSED=""
-EXCHANGE_RATE=""; CMD_VEL_TIMEOUT=""
+EXCHANGE_RATE=""; CMD_VEL_TIMEOUT=""; PROCESSES=""
 METHOD=""; CHECK_ONLY=""
 while [ $# -gt 0 ]; do
   case "$1" in
@@ -85,11 +89,20 @@ while [ $# -gt 0 ]; do
     --exchange-rate) EXCHANGE_RATE=$(value "$@"); shift 2 ;;
     --method) METHOD=$(value "$@"); shift 2 ;;
     --cmd-vel-timeout) CMD_VEL_TIMEOUT=$(value "$@"); shift 2 ;;
+    --processes) PROCESSES=$(value "$@"); shift 2 ;;
     --check) CHECK_ONLY=1; shift ;;
     -h|--help) usage; exit 0 ;;
     *) die "unknown option '$1' (see --help)" ;;
   esac
 done
+
+if [ -n "$PROCESSES" ]; then
+  [[ "$PROCESSES" =~ ^[1-9][0-9]*$ ]] && [ "$PROCESSES" -le $((N + 1)) ] \
+    || die "--processes must be an integer in [1, N + 1] = [1, $((N + 1))], got '$PROCESSES'"
+  [ -z "$COMPOSED" ] || [ "$PROCESSES" = 1 ] \
+    || die "--composed is --processes 1; it cannot be combined with --processes $PROCESSES"
+  [ "$PROCESSES" != 1 ] || { COMPOSED=1; PROCESSES=""; }
+fi
 
 # Interrupted before the nodes start: remove what this run created, then exit 130 / 143.
 INTERRUPTED=""
@@ -218,11 +231,19 @@ if [ -z "$NO_BAG" ]; then
 fi
 SIM_ARGS=()
 [ -n "$WAIT_NODES" ] && SIM_ARGS=(-p "wait_for_nodes:=$WAIT_NODES" -p "startup_delay:=1.5")
+FILES=()
+for ((i = 1; i < ${#PARAMS[@]}; i += 2)); do FILES+=(--params-file "${PARAMS[$i]}"); done
 if [ -n "$COMPOSED" ]; then
-  FILES=()
-  for ((i = 1; i < ${#PARAMS[@]}; i += 2)); do FILES+=(--params-file "${PARAMS[$i]}"); done
   start simulator ros2 run lf_sim composed --robots "$RUN/robots.txt" "${FILES[@]}" \
     --sim-args "${SIM_ARGS[@]}"
+elif [ -n "$PROCESSES" ]; then
+  K=$((PROCESSES - 1))
+  for ((k = 0; k < K; k++)); do      # block k: robots [k N / K, (k + 1) N / K)
+    start "controllers_$((k + 1))" ros2 run lf_sim composed --robots "$RUN/robots.txt" \
+      "${FILES[@]}" --no-world --controllers "$((k * N / K)):$(((k + 1) * N / K))"
+  done
+  start simulator ros2 run lf_sim composed --robots "$RUN/robots.txt" "${FILES[@]}" \
+    --controllers none --sim-args "${SIM_ARGS[@]}"
 else
   start mocap ros2 run lf_sim mocap --ros-args "${PARAMS[@]}"
   start sensor ros2 run lf_sim sensor --ros-args "${PARAMS[@]}"

@@ -10,7 +10,7 @@ import pytest
 
 rclpy = pytest.importorskip('rclpy')
 
-from lf_sim.nodes.composed import controller_arguments  # noqa: E402
+from lf_sim.nodes.composed import controller_arguments, controller_slice  # noqa: E402
 
 
 def test_controller_arguments(tmp_path):
@@ -33,13 +33,31 @@ def _spawn(repo_root, ros_domain, out, *extra):
 
 
 def test_composed_run_equals_the_separate_processes(repo_root, ros_domain, tmp_path):
+    """One process, two (world + 3 controllers) and three (world + 1 + 2 controllers) give the
+    lockstep run of one process per node, to the byte."""
     sep = _spawn(repo_root, ros_domain, tmp_path / 'sep')
-    comp = _spawn(repo_root, ros_domain, tmp_path / 'comp', '--composed')
-    assert sep['outcome'] == comp['outcome'] == 'duration' and comp['steps'] == 20
-    assert (tmp_path / 'sep' / 'ground_truth.csv').read_bytes() == \
-        (tmp_path / 'comp' / 'ground_truth.csv').read_bytes(), 'lockstep is deterministic'
-    for key in ('min_robot_distance', 'min_obstacle_distance', 'arc_lengths', 'contacts'):
-        assert sep[key] == comp[key], key
+    for name, extra in (('comp', ['--composed']), ('p2', ['--processes', '2']),
+                        ('p3', ['--processes', '3'])):
+        comp = _spawn(repo_root, ros_domain, tmp_path / name, *extra)
+        assert sep['outcome'] == comp['outcome'] == 'duration' and comp['steps'] == 20, name
+        assert (tmp_path / 'sep' / 'ground_truth.csv').read_bytes() == \
+            (tmp_path / name / 'ground_truth.csv').read_bytes(), f'{name}: lockstep differs'
+        for key in ('min_robot_distance', 'min_obstacle_distance', 'arc_lengths', 'contacts'):
+            assert sep[key] == comp[key], (name, key)
+    logs = sorted(p.name for p in (tmp_path / 'p3').glob('controllers_*.log'))
+    assert logs == ['controllers_1.log', 'controllers_2.log'], logs
+    hosted = [(tmp_path / 'p3' / log).read_text().count('controller for robot_')
+              for log in logs]
+    assert hosted == [1, 2], hosted
+
+
+def test_controller_slice():
+    assert controller_slice('all', 5) == slice(0, 5)
+    assert controller_slice('none', 5) == slice(0, 0)
+    assert controller_slice('1:3', 5) == slice(1, 3)
+    for bad in ('3:3', '0:6', '-1:2', 'a:b', '2'):
+        with pytest.raises(ValueError, match='--controllers'):
+            controller_slice(bad, 5)
 
 
 def test_composed_refuses_a_bad_parameter(repo_root, ros_domain, tmp_path):

@@ -1,12 +1,21 @@
-"""``lf_sim composed``: simulator, mocap, sensor and every controller in one process.
+"""``lf_sim composed``: several nodes of a run in one process and one executor.
 
-``ros2 run lf_sim composed --robots FILE --params-file F [--params-file G ...] [--sim-args ...]``
+``ros2 run lf_sim composed --robots FILE --params-file F [--params-file G ...]
+[--controllers all|none|I:J] [--no-world] [--sim-args ...]``
+
+By default: the simulator, mocap, sensor and every controller. ``--controllers I:J`` hosts only
+the controllers of lines I..J-1 (0-based) of ``--robots``, ``none`` none; ``--no-world`` leaves
+out the simulator, mocap and sensor. ``spawn_robots.sh --processes P`` spreads a run over P
+processes with them (docs/ROS_STACK.md "Several robots per process").
 
 The nodes are exactly those of the separate processes, built with the same command-line
 arguments (params files, ``__ns:=/<robot>`` for each controller, the leader's ``role`` and
-``path``), and spun by one executor (`lf_nav.ros_toolkit.spin_nodes`). ``--robots`` is the
-``name role [args]`` list that ``lf_sim.launch_tools prepare`` prints. The simulator shuts the
-process down at the end of the run. See docs/ROS_STACK.md "Spawning a run".
+``path``), and spun by one executor (`lf_nav.ros_toolkit.spin_nodes`). Each controller is its own
+node in its own namespace with its own state: the nodes of a process share nothing but the
+executor (and the process's DDS participant). ``--robots`` is the ``name role [args]`` list that
+``lf_sim.launch_tools prepare`` prints. With the world nodes, the simulator shuts the process
+down at the end of the run (its exit status is the process's); without them, the process runs
+until it is stopped (SIGINT/SIGTERM). See docs/ROS_STACK.md "Spawning a run".
 """
 
 from __future__ import annotations
@@ -25,7 +34,7 @@ from lf_sim.nodes.mocap import Mocap
 from lf_sim.nodes.sensor import Sensor
 from lf_sim.nodes.simulator import Simulator
 
-__all__ = ["controller_arguments", "main"]
+__all__ = ["controller_arguments", "controller_slice", "main"]
 
 
 def controller_arguments(robots_file: str, files: Sequence[str]) -> list[list[str]]:
@@ -39,22 +48,61 @@ def controller_arguments(robots_file: str, files: Sequence[str]) -> list[list[st
     return out
 
 
+def controller_slice(spec: str, n: int) -> slice:
+    """The robots (lines of ``--robots``) whose controllers a process hosts: ``all``, ``none``
+    or ``I:J`` (0 <= I < J <= n); ValueError naming the rule otherwise."""
+    if spec == 'all':
+        return slice(0, n)
+    if spec == 'none':
+        return slice(0, 0)
+    try:
+        i, j = (int(v) for v in spec.split(':'))
+    except ValueError:
+        raise ValueError(f"--controllers must be all, none or I:J (two integers), "
+                         f"got '{spec}'") from None
+    if not 0 <= i < j <= n:
+        raise ValueError(f"--controllers {spec}: need 0 <= I < J <= {n} (the robots file has "
+                         f"{n} robots)")
+    return slice(i, j)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Build every node of the run, spin them in one executor; the simulator's exit code."""
-    ap = argparse.ArgumentParser(prog='ros2 run lf_sim composed')
-    ap.add_argument('--robots', required=True)
-    ap.add_argument('--params-file', action='append', default=[])
-    ap.add_argument('--sim-args', nargs=argparse.REMAINDER, default=[])
+    ap = argparse.ArgumentParser(
+        prog='ros2 run lf_sim composed',
+        description='Several nodes of one run in one process and one executor (default: all).')
+    ap.add_argument('--robots', required=True,
+                    help="the run's robots file (name role [args] per line, from "
+                         "lf_sim.launch_tools prepare)")
+    ap.add_argument('--params-file', action='append', default=[],
+                    help='a ROS params file for every node (repeatable, in order)')
+    ap.add_argument('--controllers', default='all', metavar='all|none|I:J',
+                    help='which controllers to host: all (default), none, or the robots of '
+                         'lines I..J-1 (0-based) of --robots')
+    ap.add_argument('--no-world', action='store_true',
+                    help='leave out the simulator, mocap and sensor (a process of controllers '
+                         'only; it runs until stopped)')
+    ap.add_argument('--sim-args', nargs=argparse.REMAINDER, default=[],
+                    help="extra --ros-args of the simulator (the rest of the command line)")
     args = ap.parse_args(list(sys.argv[1:] if argv is None else argv))
     files = [a for f in args.params_file for a in ('--params-file', f)]
+    controllers = controller_arguments(args.robots, files)
+    try:
+        controllers = controllers[controller_slice(args.controllers, len(controllers))]
+    except ValueError as e:
+        ap.error(str(e))
+    if args.no_world and not controllers:
+        ap.error('--no-world with no controllers: nothing to host')
     stop = init_ros()
     nodes: list[Node] = []
     try:
-        nodes.append(Mocap(cli_args=['--ros-args', *files]))
-        nodes.append(Sensor(cli_args=['--ros-args', *files]))
-        for cli in controller_arguments(args.robots, files):
+        if not args.no_world:
+            nodes.append(Mocap(cli_args=['--ros-args', *files]))
+            nodes.append(Sensor(cli_args=['--ros-args', *files]))
+        for cli in controllers:
             nodes.append(Controller(cli_args=cli))
-        nodes.append(Simulator(cli_args=['--ros-args', *files, *args.sim_args]))
+        if not args.no_world:
+            nodes.append(Simulator(cli_args=['--ros-args', *files, *args.sim_args]))
     except ValueError as e:          # NodeConfigError, and any other refusal of a node
         for node in nodes:
             node.destroy_node()
@@ -65,7 +113,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         rclpy.try_shutdown()
         return 0
     spin_nodes(nodes, stop)
-    return int(getattr(nodes[-1], 'exit_code', 0))
+    return 0 if args.no_world else int(getattr(nodes[-1], 'exit_code', 0))
 
 
 if __name__ == '__main__':
