@@ -91,13 +91,24 @@ def ground_truth_messages():
     return out
 
 
+#: (topic, held_periods, late_commands) of the control_state messages, in order: the totals.
+CONTROL_STATES = [("/robot_1/control_state", 0, 0), ("/robot_2/control_state", 1, 0),
+                  ("/robot_1/control_state", 2, 1)]
+LATENCY = {"held_periods": 3, "late_commands": 1,
+           "by_robot": {"robot_1": {"held_periods": 2, "late_commands": 1},
+                        "robot_2": {"held_periods": 1, "late_commands": 0}}}
+
+
 def record(ros_context, executor, bag, parameters=()):
-    """The ground truth above, published over ROS and recorded by the Recorder (with the ROS
-    ``parameters``)."""
+    """The ground truth above (and CONTROL_STATES), published over ROS and recorded by the
+    Recorder (with the ROS ``parameters``)."""
+    from lf_msgs.msg import ControlState
     node = rclpy.create_node("gt_source", context=ros_context)
     pubs = {f"/robot_{i}/ground_truth": node.create_publisher(Odometry,
                                                               f"/robot_{i}/ground_truth", 10)
             for i in (1, 2, 3)}
+    pubs.update({t: node.create_publisher(ControlState, t, 10)
+                 for t in {t for t, _, _ in CONTROL_STATES}})
     clock = node.create_publisher(Clock, "/clock", 10)
     rec = Recorder(str(bag), context=ros_context, discovery_period=0.1,
                    parameter_overrides=list(parameters))
@@ -109,6 +120,9 @@ def record(ros_context, executor, bag, parameters=()):
     for topic, m in msgs:
         pubs[topic].publish(m)
         clock.publish(Clock(clock=m.header.stamp))
+    for topic, held, late in CONTROL_STATES:
+        pubs[topic].publish(ControlState(held_periods=held, late_commands=late))
+        msgs.append((topic, None))
     counts = {t: sum(1 for tt, _ in msgs if tt == t) for t in pubs}
     assert spin_until(executor, lambda: all(rec.received.get(t) == n for t, n in counts.items()),
                       15.0), rec.received
@@ -169,6 +183,7 @@ def test_recorded_bag_gives_the_hand_computed_metrics(recorded_bag, tmp_path):
     assert metrics["violations"] == {"d_c": 0, "d_o": 0, "d_n": 1, "los": 0}
     info = json.loads((out / "analysis.json").read_text())
     assert info["t_start"] == pytest.approx(10.0) and info["t_end"] == pytest.approx(10.3)
+    assert info["latency"] == LATENCY
     for png in ("trajectories.png", "time_series.png", "snapshots.png"):
         assert (out / png).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", png
 

@@ -86,6 +86,7 @@ def test_spawn_short_corridor_lockstep(repo_root, ros_domain, ros_context, execu
     print(out)
     assert proc.returncode == 0, out
     assert 'outcome=duration' in out and f'bag={bag}' in out
+    assert 'held_periods=0 late_commands=0' in out, 'lockstep: nothing held for latency'
 
     leader = names[world.leader]
     assert set(subscriptions) == set(names)

@@ -9,6 +9,7 @@ from __future__ import annotations
 import math
 import os
 import subprocess
+import time
 
 import numpy as np
 import pytest
@@ -58,6 +59,10 @@ class Peer:
     """Fake simulator/sensor/mocap around one controller; records what the controller says."""
 
     def __init__(self, context, executor, overrides: dict) -> None:
+        # This harness plays the base by hand: its sim time runs at whatever pace the test
+        # has, so the latency budget (sim time from wall time) means nothing here; its own
+        # tests set enforce_response_budget.
+        overrides = {"enforce_response_budget": False, **overrides}
         params = [Parameter(k, value=v) for k, v in overrides.items()]
         self.controller = Controller(context=context, namespace=NS, parameter_overrides=params)
         self.node = rclpy.node.Node("peer", namespace=NS, context=context)
@@ -101,8 +106,9 @@ class Peer:
         self.mocap_pub.publish(msg)
 
     def odom(self, t: float, base: Base, wait_for: str = "cmd",
-             timeout: float = 5.0) -> Twist | None:
-        """Publish odom at t; return the cmd_vel answering it (None if none in `timeout`)."""
+             timeout: float = 5.0, delay: float = 0.0) -> Twist | None:
+        """Publish odom at t; return the cmd_vel answering it (None if none in `timeout`).
+        ``delay`` [s; wall]: leave it unserved that long first (a late response)."""
         msg = Odometry()
         msg.header.stamp = conv.time_from_ns(int(round(t * 1e9)))
         msg.header.frame_id, msg.child_frame_id = f"{NS}/odom", FRAME
@@ -112,6 +118,7 @@ class Peer:
         msg.twist.twist.linear.x, msg.twist.twist.angular.z = base.v, base.w
         n = len(self.of(wait_for))
         self.odom_pub.publish(msg)
+        time.sleep(delay)              # the late response under test, not a wait for a condition
         if not spin_until(self.executor, lambda: len(self.of(wait_for)) > n, timeout):
             return None
         return self.of("cmd")[-1]
@@ -187,6 +194,49 @@ def test_follower_rotates_then_drives_u(make_peer) -> None:
     assert [m.id for m in markers] == [0, 1, 2, 3]
     assert all(m.header.frame_id == FRAME for m in markers)
     assert markers[3].points[1].x == pytest.approx(expected.u[0])
+
+
+@pytest.mark.parametrize("enforce, rtf, held", [(True, 1.0, True), (False, 1.0, False),
+                                                (True, 0.01, False)])
+def test_inputs_too_old_for_the_latency_budget_are_not_driven(make_peer, enforce, rtf,
+                                                              held) -> None:
+    """Free-running: a plan whose odometry waited longer than the budget dt + command_latency
+    (sim time = wall x real_time_factor) is not driven, a late command mid-drive becomes a
+    stop, and both are counted in control_state; enforce_response_budget false only counts."""
+    period, latency, late = 1.0, 0.25, 0.6        # late: 0.6 s wall > 0.05 + 0.25 s budget
+    peer = make_peer(T=period, command_latency=latency, enforce_response_budget=enforce,
+                     real_time_factor=rtf)
+    base = Base()
+    peer.publish_obs(0.0)
+    first = peer.odom(0.0, base, delay=late)
+    assert first is not None
+    assert spin_until(peer.executor, lambda: len(peer.of("state")) == 1, 5.0)
+    over = rtf * late > peer.controller.response_budget
+    assert peer.controller.response_budget == pytest.approx(0.05 + latency)
+    state = peer.of("state")[-1]
+    assert state.held_periods == int(over) and state.driven is not held
+    assert state.response >= rtf * late - 1e-9 and state.response < rtf * (late + 1.0)
+    if held:
+        assert (first.linear.x, first.angular.z) == (0.0, 0.0)
+        cmds = run_period(peer, base, 0.5, obs_each_tick=False)
+        assert all(c == (0.0, 0.0) for c in cmds), "a held period stays still"
+        assert len(peer.of("state")) == 1, "no second plan in the held period"
+    # The next period starts promptly: driven. A late odometry mid-drive: a stop (enforced).
+    t0 = period if held else 0.0
+    if held:
+        assert peer.odom(t0 - DT, base) is not None
+        peer.publish_obs(t0)
+        assert peer.odom(t0, base) is not None
+        assert spin_until(peer.executor, lambda: len(peer.of("state")) == 2, 5.0)
+        assert peer.of("state")[-1].driven and peer.of("state")[-1].held_periods == 1
+    for k in range(1, 6):
+        cmd = peer.odom(t0 + k * DT, base)
+        base.tick(cmd)
+    assert cmd.angular.z != 0.0 or cmd.linear.x != 0.0, "the prompt plan drives"
+    cmd = peer.odom(t0 + 6 * DT, base, delay=late)
+    assert peer.controller.late_commands == int(over)
+    stopped = (cmd.linear.x, cmd.angular.z) == (0.0, 0.0)
+    assert stopped is (over and enforce), (cmd.linear.x, cmd.angular.z)
 
 
 @pytest.mark.parametrize("method, terms, ext", [

@@ -82,6 +82,18 @@ def test_a_non_finite_command_is_a_zero_command_and_counted(bad):
     assert eng.command(0, 0.1, 0.0) is True and eng.status('x')['rejected_cmd_vel'] == 1
 
 
+def test_the_controllers_latency_totals_reach_the_status():
+    eng = engine(make_world([('robot_1', 0.0, 0.0, 0.0), ('robot_2', 1.0, 0.0, 0.0)]))
+    st = eng.status('x')
+    assert (st['held_periods'], st['late_commands'], st['max_response']) == (0, 0, 0.0)
+    eng.controller_report(0, 2, 1, 0.31)
+    eng.controller_report(1, 1, 0, 0.02)
+    eng.controller_report(0, 1, 0, math.nan)     # totals never go back (reordered messages)
+    st = eng.status('x')
+    assert (st['held_periods'], st['late_commands'], st['max_response']) == (3, 1, 0.31)
+    assert st['held_periods_by_robot'] == [2, 1]
+
+
 def test_schedule_sends_a_due_clock_with_the_next_exchange():
     eng = engine(make_world([('robot_1', 0.0, 0.0, 0.0)], param_overrides={'T': 0.4}),
                  exchange_rate=10.0, ground_truth_rate=5.0, clock_rate=5.0)

@@ -22,3 +22,14 @@ float64 u_bar_los
 float64[] neighbor_x
 float64[] neighbor_y
 bool[] preserved
+
+# The latency budget (free-running; docs/CONTROLLER.md "The latency budget"). driven: false when
+# this period's plan was not driven because its inputs were too old for the budget (the robot
+# held still). response: sim time from the publication of the plan's odometry or observation,
+# whichever is older, to the plan's first command [s; sim time; 0 in lockstep]. held_periods,
+# late_commands: this controller's totals so far, periods held and commands replaced by a stop
+# mid-drive because their odometry was too old.
+bool driven
+float64 response
+uint32 held_periods
+uint32 late_commands

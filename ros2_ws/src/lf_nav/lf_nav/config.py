@@ -60,6 +60,15 @@ CONTROLLER_PARAMETERS = (
     Spec("command_latency", "double", 0.1, "free-running only: extra delay with which the base "
          "may apply a cmd_vel; the braking plan allows for it (lockstep uses 0)",
          "s; sim time", 0.0, math.inf),
+    Spec("real_time_factor", "double", 1.0, "free-running: sim seconds per wall second of the "
+         "run (the simulator's real_time_factor; 1 on hardware); converts the measured "
+         "response [wall] to sim time for the latency budget", "-", 1e-3, 1e4),
+    Spec("enforce_response_budget", "bool", True, "free-running: a command whose odometry or "
+         "observation was published more than the budget dt + command_latency (sim time; dt "
+         "the odometry interval) before it is not driven: the robot holds still for the rest "
+         "of the period, and it is counted "
+         "(control_state held_periods / late_commands; docs/CONTROLLER.md \"The latency "
+         "budget\"); false: only counted"),
     Spec("physics_tick", "double", 0.02, "lockstep: the simulator's physics tick "
          "(1 / physics_rate); with the odometry interval dt the braking plan allows for a "
          "command lag of 1.25 dt + physics_tick (lf_nav.drive.lockstep_lag)", "s; sim time",

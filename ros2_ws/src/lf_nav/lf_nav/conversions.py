@@ -207,8 +207,9 @@ def _vector3(xy: NDArray[np.float64]) -> Vector3:
     return Vector3(x=float(xy[0]), y=float(xy[1]), z=0.0)
 
 
-def control_state_msg(result: ControlResult, obs: LocalObservation,
-                      header: Header) -> ControlStateMsg:
+def control_state_msg(result: ControlResult, obs: LocalObservation, header: Header, *,
+                      driven: bool = True, response: float = 0.0, held_periods: int = 0,
+                      late_commands: int = 0) -> ControlStateMsg:
     """Return the ControlState of one plan.
 
     Parameters
@@ -219,15 +220,20 @@ def control_state_msg(result: ControlResult, obs: LocalObservation,
         The observation `result` was computed from (its rows index ``result.neighbors``).
     header : std_msgs.msg.Header
         Stamp of the observation, frame ``"<robot>/base_link"``.
+    driven, response, held_periods, late_commands
+        The latency budget's record (ControlState.msg): whether the plan was driven, its
+        response [s; sim time], and the controller's totals so far.
 
     Returns
     -------
     lf_msgs.msg.ControlState
         u, v, the bounds of (49) (+inf where a bound does not apply), the neighbours N_i and
-        whether each link is preserved (sigma_ij = 1).
+        whether each link is preserved (sigma_ij = 1), and the latency record.
     """
     msg = ControlStateMsg()
     msg.header = header
+    msg.driven, msg.response = bool(driven), float(response)
+    msg.held_periods, msg.late_commands = int(held_periods), int(late_commands)
     msg.u, msg.v = _vector3(result.u), _vector3(result.v)
     for key in ("u_bar", "u_bar_con1", "u_bar_con2", "u_bar_col", "u_bar_obs", "u_bar_los"):
         setattr(msg, key, float(result.bounds.get(key, math.inf)))

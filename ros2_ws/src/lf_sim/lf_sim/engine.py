@@ -307,6 +307,10 @@ class SimEngine:
         self.cmd = np.zeros((self.n, 2))
         self.cmd_ns = np.full(self.n, -1, dtype=np.int64)   # sim time of the last cmd_vel
         self.rejected_cmd_vel = np.zeros(self.n, dtype=np.int64)   # non-finite ones, per robot
+        # The controllers' latency budget (their control_state, free-running), per robot.
+        self.held_periods = np.zeros(self.n, dtype=np.int64)
+        self.late_commands = np.zeros(self.n, dtype=np.int64)
+        self.max_response = 0.0          # [s; sim time]
         self.k = 0                       # physics tick index; sim time t = k dt
         self.started = False
         self.finished = False
@@ -359,6 +363,15 @@ class SimEngine:
         if not good:
             self.rejected_cmd_vel[i] += 1
         return good
+
+    def controller_report(self, i: int, held_periods: int, late_commands: int,
+                          response: float) -> None:
+        """Robot i's latency record from its control_state (totals so far; one plan's
+        response [s; sim time]); counted in the status."""
+        self.held_periods[i] = max(int(self.held_periods[i]), int(held_periods))
+        self.late_commands[i] = max(int(self.late_commands[i]), int(late_commands))
+        if math.isfinite(response):
+            self.max_response = max(self.max_response, float(response))
 
     def tick_done(self, i: int, stamp_ns: int) -> bool:
         """Robot i's tick_done stamped ``stamp_ns``; True when the next exchange may go."""
@@ -522,6 +535,10 @@ class SimEngine:
             'step_violations': dict(self.step_violations), 'along_step': True,
             'contacts': self.counts['robot_contacts'] + self.counts['obstacle_contacts'],
             'rejected_cmd_vel': int(self.rejected_cmd_vel.sum()),
+            'held_periods': int(self.held_periods.sum()),
+            'late_commands': int(self.late_commands.sum()),
+            'held_periods_by_robot': [int(h) for h in self.held_periods],
+            'max_response': round(self.max_response, 6),
             **{k: num(v) for k, v in self.minima.items()},
             'arc_lengths': [round(float(a), 4) for a in self.arcs],
             'leader_arc_length': round(float(self.arcs[self.world.leader]), 4),

@@ -166,7 +166,7 @@ class Track:
     """What one robot did: ground truth (t [s], x, y, yaw, v), plans, commands."""
 
     gt: list = field(default_factory=list)
-    plans: list = field(default_factory=list)      # (stamp [s], ux, uy) [m; body frame]
+    plans: list = field(default_factory=list)      # driven (stamp [s], ux, uy) [m; body frame]
     cmds: list = field(default_factory=list)       # (receipt t [s] = newest gt, v, w)
 
 
@@ -195,7 +195,7 @@ class Monitor:
                 self.node.create_subscription(Odometry, f"/{n}/ground_truth",
                                               lambda m, t=t: self._gt(t, m), DATA_QOS),
                 self.node.create_subscription(ControlState, f"/{n}/control_state",
-                                              lambda m, t=t: t.plans.append(
+                                              lambda m, t=t: m.driven and t.plans.append(
                                                   (m.header.stamp.sec
                                                    + m.header.stamp.nanosec / NS,
                                                    m.u.x, m.u.y)), DATA_QOS),

@@ -197,6 +197,7 @@ def node_parameters(world: Any, *, lockstep: bool, physics_rate: float,
     sensor = {"use_sim_time": True, **described, "lockstep": bool(lockstep),
               "n_rays": int(world.n_rays), "circles": bool(world.circles_mode), **core}
     controller = {"use_sim_time": True, "lockstep": bool(lockstep), "role": "follower",
+                  "real_time_factor": float(real_time_factor),
                   "physics_tick": 1.0 / float(physics_rate), "odom_interval": 1.0 / exchange,
                   "use_circles": bool(world.circles_mode), "method": world.method,
                   "extended_terms": ",".join(world.raw.get("extended_terms") or []), **core}
@@ -395,7 +396,9 @@ def _summary(status_path: str, bag: str, signal: str = "", failed: str = "") -> 
           f"rtf={fmt(st.get('rtf'))} contacts={st['contacts']} violations={st['violations']} "
           f"gn_disconnected_steps={st['gn_disconnected_steps']} "
           f"min_distance={fmt(st['min_robot_distance'])} "
-          f"min_obstacle_distance={fmt(st['min_obstacle_distance'])} bag={bag or '-'}")
+          f"min_obstacle_distance={fmt(st['min_obstacle_distance'])} "
+          f"held_periods={st.get('held_periods', '-')} "
+          f"late_commands={st.get('late_commands', '-')} bag={bag or '-'}")
     return 0 if st["outcome"] in ("success", "duration") else 1
 
 

@@ -48,12 +48,20 @@ WARN_PERIOD = 2.0
 
 @dataclass(frozen=True)
 class _Observed:
-    """An accepted observation: its stamp [ns; sim time] and as a message Time, and its arrays
-    (`conv.observation_from_msg`, converted once on arrival)."""
+    """An accepted observation: its stamp [ns; sim time] and as a message Time, its arrays
+    (`conv.observation_from_msg`, converted once on arrival), and when the sensor published it
+    [ns; wall clock, the DDS source timestamp]."""
 
     stamp_ns: int
     stamp: Time
     obs: LocalObservation
+    source_ns: int
+
+
+def _source_ns(info) -> int:
+    """The DDS source timestamp of a message (its publication) [ns; wall clock]; the
+    reception time where the middleware gives none."""
+    return int(info.get("source_timestamp") or info.get("received_timestamp") or time.time_ns())
 
 
 class Controller(Node):
@@ -79,6 +87,10 @@ class Controller(Node):
         self._pending_since = 0.0
         self.plans = 0
         self.rejected: dict[str, int] = {}          # malformed inputs, per kind
+        self.held_periods = 0                       # plans not driven: inputs too old
+        self.late_commands = 0                      # mid-drive commands over the budget
+        self._odom_source_ns = 0                    # newest odometry's publication [ns; wall]
+        self._planned_at_ns: int | None = None      # odom stamp of the newest plan (checked)
 
         self._cmd_pub = make_publisher(self, Twist, "cmd_vel")
         self._state_pub = make_publisher(self, ControlState, "control_state")
@@ -136,6 +148,10 @@ class Controller(Node):
         self._max_skew = cfg.max_stamp_skew
         self._wait_timeout = cfg.lockstep_wait_timeout
         self._latency = 0.0 if cfg.lockstep else cfg.command_latency
+        # The latency budget (free-running): the response the braking plan allows for.
+        self._latency_budget = not cfg.lockstep
+        self._rtf = cfg.real_time_factor
+        self._enforce = cfg.enforce_response_budget
         self._physics_tick = cfg.physics_tick
         self._odom_interval = cfg.odom_interval
         self._limits = drive_limits(cfg)
@@ -151,12 +167,13 @@ class Controller(Node):
         return f"/mocap/{self._robot}/pose"
 
     # ---------------------------------------------------------------- callbacks
-    def _on_observation(self, msg: LocalObservationMsg) -> None:
+    def _on_observation(self, msg: LocalObservationMsg, info: dict) -> None:
         try:       # converted once, on arrival: the plan uses the kept arrays
             obs = conv.observation_from_msg(msg, self._frame, self._params.d_s)
         except conv.ObservationError as exc:
             return self._reject("observation", exc.reason)
-        seen = _Observed(conv.ns_from_time(msg.header.stamp), msg.header.stamp, obs)
+        seen = _Observed(conv.ns_from_time(msg.header.stamp), msg.header.stamp, obs,
+                         _source_ns(info))
         problem = conv.stamp_problem(seen.stamp_ns, self._last_odom_ns, self._max_skew)
         if problem is not None:
             return self._reject("observation", problem)
@@ -183,8 +200,9 @@ class Controller(Node):
         if moving:                            # zero now, not at the next odometry
             self._cmd_pub.publish(conv.twist_msg())
 
-    def _on_odom(self, msg: Odometry) -> None:
+    def _on_odom(self, msg: Odometry, info: dict) -> None:
         pose = conv.pose_from_odometry(msg)
+        self._odom_source_ns = _source_ns(info)
         if not pose.is_finite():          # before it touches any state (dt, rest)
             if self._pending is not None:     # lockstep: release the waiting boundary once
                 return self._release(self._pending, "odom contains NaN/inf")
@@ -332,20 +350,61 @@ class Controller(Node):
         except (ValueError, FloatingPointError) as exc:
             return self._stop(f"compute_input refused the observation: {exc}")
         self._last_index = index
-        t_end = (index + 1) * self._T_ns * 1e-9
-        self._tracker = drive.start(drive.plan_segment(pose.xy, pose.yaw, result.u, t_end),
-                                    self._limits)
-        self.plans += 1
+        self._planned_at_ns = pose.stamp_ns
+        response = self._response(min(self._odom_source_ns, seen.source_ns))
+        late = self._over_budget(response)
         header = Header(stamp=seen.stamp, frame_id=self._frame)
-        self._state_pub.publish(conv.control_state_msg(result, obs, header))
-        self._marker_pub.publish(conv.markers_msg(result, obs, self._params.d_s, header,
-                                                  ns=self._robot or "lf"))
+        if late:
+            self.held_periods += 1
+        if late and self._enforce:
+            self._stop(f"latency: the plan's inputs were published {response * 1e3:.0f} ms "
+                       f"(sim) before its command > the budget dt + command_latency = "
+                       f"{self.response_budget:g} s; holding still this period "
+                       f"({self.held_periods} held)")
+        else:
+            t_end = (index + 1) * self._T_ns * 1e-9
+            self._tracker = drive.start(drive.plan_segment(pose.xy, pose.yaw, result.u, t_end),
+                                        self._limits)
+            self.plans += 1
+        self._state_pub.publish(conv.control_state_msg(
+            result, obs, header, driven=self._tracker is not None, response=response,
+            held_periods=self.held_periods, late_commands=self.late_commands))
+        if self._tracker is not None:
+            self._marker_pub.publish(conv.markers_msg(result, obs, self._params.d_s, header,
+                                                      ns=self._robot or "lf"))
+
+    def _response(self, source_ns: int) -> float:
+        """Sim time from an input's publication to now [s]: 0 in lockstep (the simulator
+        waits), else (wall now - source) x real_time_factor."""
+        if not self._latency_budget:
+            return 0.0
+        return max(0.0, (time.time_ns() - source_ns) * 1e-9 * self._rtf)
+
+    @property
+    def response_budget(self) -> float | None:
+        """The response the braking plan allows for [s; sim time]: one odometry interval dt
+        plus command_latency (`drive.free_running_lag`); None in lockstep."""
+        return self._dt + self._latency if self._latency_budget else None
+
+    def _over_budget(self, response: float) -> bool:
+        budget = self.response_budget
+        return budget is not None and response > budget
 
     def _at_rest(self, pose: conv.Pose2D) -> bool:
         return abs(pose.v) <= self._limits.rest_speed and abs(pose.w) <= self._limits.rest_rate
 
     def _act(self, pose: conv.Pose2D) -> None:
         """Publish cmd_vel for [t, t + dt): the tracker's command, or zero without a plan."""
+        if self._tracker is not None and self._tracker.phase != drive.DONE and \
+                pose.stamp_ns != self._planned_at_ns:       # (the plan's own was checked)
+            response = self._response(self._odom_source_ns)
+            if self._over_budget(response):
+                self.late_commands += 1
+                if self._enforce:
+                    self._stop(f"latency: odometry published {response * 1e3:.0f} ms (sim) "
+                               f"before the command > the budget dt + command_latency = "
+                               f"{self.response_budget:g} s; stopping ({self.late_commands} "
+                               f"late)")
         if self._tracker is None:
             self._cmd_pub.publish(conv.twist_msg())
             return

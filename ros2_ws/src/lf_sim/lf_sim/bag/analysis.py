@@ -46,6 +46,8 @@ from lf_sim.bag.reader import DAMAGED, BagError, BagReader, typestore_from_msgde
 
 GROUND_TRUTH_SUFFIX = "/ground_truth"
 ODOMETRY_TYPE = "nav_msgs/msg/Odometry"
+CONTROL_STATE_SUFFIX = "/control_state"
+CONTROL_STATE_TYPE = "lf_msgs/msg/ControlState"
 GRIDS = ("period", "stamps")
 #: The rules of the analysis' numbers (`lf_sim.bag.checks`).
 RULES = {"--snapshots": ">= 1"}
@@ -142,6 +144,35 @@ def ground_truth_tracks(bag: str | os.PathLike, *,
         a = a[first]
         tracks[robot] = Track(robot, a[:, 0], a[:, 1:3], a[:, 3])
     return tracks
+
+
+def latency_record(bag: str | os.PathLike) -> dict[str, Any] | None:
+    """The controllers' latency budget in the bag: periods held and late commands per robot
+    (the totals in each robot's last ``control_state``; docs/CONTROLLER.md "The latency
+    budget"). None when the bag has no control_state or was recorded before those fields."""
+    with BagReader(bag) as reader:
+        topics = {t: s.type for t, s in reader.topics.items()
+                  if t.endswith(CONTROL_STATE_SUFFIX) and s.type == CONTROL_STATE_TYPE}
+        msgdef = reader.msgdefs.get(CONTROL_STATE_TYPE, "")
+        if not topics or "held_periods" not in msgdef:
+            return None
+        from rosbags.serde import SerdeError
+        store = typestore_from_msgdefs({CONTROL_STATE_TYPE: msgdef})
+        last = {m.topic: m for m in reader.messages(list(topics))}
+        by_robot = {}
+        for topic, m in sorted(last.items()):
+            try:
+                state = store.deserialize_cdr(m.data, CONTROL_STATE_TYPE)
+            except (*DAMAGED, SerdeError) as e:
+                raise BagError(f"{reader.path}: a {topic} message (log time {m.log_time_ns} "
+                               f"ns) is not a valid {CONTROL_STATE_TYPE} "
+                               f"({type(e).__name__}: {e})") from e
+            by_robot[topic[1:-len(CONTROL_STATE_SUFFIX)]] = {
+                "held_periods": int(state.held_periods),
+                "late_commands": int(state.late_commands)}
+    return {"held_periods": sum(r["held_periods"] for r in by_robot.values()),
+            "late_commands": sum(r["late_commands"] for r in by_robot.values()),
+            "by_robot": by_robot}
 
 
 def resample(tracks: dict[str, Track], names: Sequence[str], *, period: float,
@@ -384,6 +415,7 @@ def analyze_bag(bag: str | os.PathLike, out_dir: str | os.PathLike, *,
             "t_start": float(traj.t[0]), "t_end": float(traj.t[-1]), "robots": traj.names,
             "ground_truth_samples": {n: int(len(tr.t)) for n, tr in tracks.items()},
             "straight_steps": int(sum(len(b) + 1 for b in traj.between)),
+            "latency": latency_record(bag),
             "figures": [p.name for p in figures]}, indent=2) + "\n")
     except BaseException:
         if created:                                 # a failed run leaves nothing behind

@@ -17,6 +17,7 @@ import time
 from typing import Any, Callable
 
 from geometry_msgs.msg import Twist
+from lf_msgs.msg import ControlState
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
@@ -84,6 +85,12 @@ class Simulator(Node):
             for i, r in enumerate(self.names):
                 make_subscription(self, Header, f'/{r}/tick_done',
                                   lambda m, i=i: self._on_tick_done(i, m), DATA_QOS)
+        else:        # the controllers' latency budget, for the status (lockstep: always 0)
+            for i, r in enumerate(self.names):
+                make_subscription(self, ControlState, f'/{r}/control_state',
+                                  lambda m, i=i: self.engine.controller_report(
+                                      i, m.held_periods, m.late_commands, m.response),
+                                  DATA_QOS)
         # rclpy's EventsExecutor has no guard conditions; it also serves messages in arrival
         # order, so there the tick can advance right in the last tick_done callback.
         self.advance_guard = (self.create_guard_condition(self._lockstep_advance)
