@@ -148,15 +148,21 @@ def test_pacer_catches_up_and_drops():
 
 def test_startup_gate_waits_delays_and_gives_up():
     gate = StartupGate(gated=True, startup_delay=0.5, startup_timeout=10.0, since=100.0)
-    assert gate.update(100.1, ['/a/cmd_vel (publisher)']) == ('wait', [])
-    verdict, logs = gate.update(105.0, ['/a/cmd_vel (publisher)'])
-    assert verdict == 'wait' and logs[0].text.startswith('startup: waiting for 1 endpoint(s)')
-    assert gate.update(106.0, [])[0] == 'wait', 'complete: the delay starts'
-    assert gate.update(106.4, [])[0] == 'wait'
-    assert gate.update(106.5, [])[0] == 'start'
-    assert gate.update(106.6, ['x'])[0] == 'wait' and gate.ready_at is None, 'lost: again'
+    assert gate.update(100.1, ['/a/cmd_vel (publisher)'], 4) == ('wait', [])
+    verdict, logs = gate.update(105.0, ['/a/cmd_vel (publisher)'], 4)
+    assert verdict == 'wait' and logs[0].text.startswith(
+        'startup: 3/4 ready, waiting 5 s for 1 endpoint(s), e.g. /a/cmd_vel')
+    assert gate.update(107.0, ['/a/cmd_vel (publisher)'], 4) == ('wait', []), 'every 5 s'
+    assert gate.update(108.0, [], 4)[0] == 'wait', 'complete: the delay starts'
+    assert gate.update(108.4, [], 4)[0] == 'wait'
+    verdict, logs = gate.update(108.5, [], 4)
+    assert verdict == 'start' and gate.took == pytest.approx(8.5)
+    assert logs[0].text == ('startup: the graph was complete after 8.0 s (4 endpoints and '
+                            'nodes); t = 0 after 8.5 s')
+    assert gate.update(108.6, ['x'])[0] == 'wait' and gate.ready_at is None, 'lost: again'
     verdict, logs = gate.update(110.1, ['x'])
     assert verdict == 'failed' and logs[0].level == 'error' and 'x' in logs[0].text
+    assert 'gave up after 10.1 s' in logs[0].text
     assert StartupGate(False, 0.5, 0.0, since=0.0).update(0.0, []) == ('start', [])
 
 

@@ -124,25 +124,35 @@ class StartupGate:
     startup_timeout: float
     since: float
     ready_at: float | None = None
+    last_progress: float = 0.0
+    took: float | None = None        # wall time from the gate's start to t = 0 [s]
 
-    def update(self, now: float, missing: list[str]) -> tuple[str, list]:
+    def update(self, now: float, missing: list[str], total: int = 0) -> tuple[str, list]:
         """``("wait" | "start" | "failed", log events)`` at wall time ``now`` with the
-        endpoints and nodes still ``missing`` (empty when ungated)."""
+        endpoints and nodes still ``missing`` (empty when ungated) out of ``total``; progress
+        is logged every 5 s, and the time start-up took when it is over."""
+        waited = now - self.since
         if missing:
             self.ready_at = None
-            waited = now - self.since
             if self.startup_timeout > 0 and waited > self.startup_timeout:
-                return 'failed', [Log('error', 'startup: gave up waiting for '
-                                      + ', '.join(missing))]
-            if int(waited / 5.0) != int((waited - 0.05) / 5.0):
-                return 'wait', [Log('info', f'startup: waiting for {len(missing)} '
-                                            f'endpoint(s), e.g. {missing[0]}')]
+                return 'failed', [Log('error', f'startup: gave up after {waited:.1f} s '
+                                      f'(startup_timeout) waiting for {len(missing)} of '
+                                      f'{total or len(missing)}: ' + ', '.join(missing))]
+            if now - (self.last_progress or self.since) >= 5.0:
+                self.last_progress = now
+                ready = f'{total - len(missing)}/{total} ready, ' if total else ''
+                return 'wait', [Log('info', f'startup: {ready}waiting {waited:.0f} s for '
+                                            f'{len(missing)} endpoint(s), e.g. {missing[0]}')]
             return 'wait', []
         if self.ready_at is None:
             self.ready_at = now
         if now - self.ready_at < (self.startup_delay if self.gated else 0.0):
             return 'wait', []
-        return 'start', []
+        self.took = waited
+        return 'start', [Log('info', f'startup: the graph was complete after '
+                                     f'{self.ready_at - self.since:.1f} s ({total} endpoints '
+                                     f'and nodes); t = 0 after {waited:.1f} s')] if self.gated \
+            else []
 
 
 @dataclass
@@ -311,6 +321,7 @@ class SimEngine:
         self.held_periods = np.zeros(self.n, dtype=np.int64)
         self.late_commands = np.zeros(self.n, dtype=np.int64)
         self.max_response = 0.0          # [s; sim time]
+        self.startup_time: float | None = None     # wall time before t = 0 [s]
         self.k = 0                       # physics tick index; sim time t = k dt
         self.started = False
         self.finished = False
@@ -539,6 +550,7 @@ class SimEngine:
             'late_commands': int(self.late_commands.sum()),
             'held_periods_by_robot': [int(h) for h in self.held_periods],
             'max_response': round(self.max_response, 6),
+            'startup_time': None if self.startup_time is None else round(self.startup_time, 3),
             **{k: num(v) for k, v in self.minima.items()},
             'arc_lengths': [round(float(a), 4) for a in self.arcs],
             'leader_arc_length': round(float(self.arcs[self.world.leader]), 4),

@@ -393,7 +393,8 @@ def _summary(status_path: str, bag: str, signal: str = "", failed: str = "") -> 
                                       else str(v))
     outcome = "node_failed" if failed else st["outcome"]
     print(f"outcome={outcome}{sig} steps={st['steps']} sim_time={fmt(st['sim_time'])}s "
-          f"rtf={fmt(st.get('rtf'))} contacts={st['contacts']} violations={st['violations']} "
+          f"rtf={fmt(st.get('rtf'))} startup_time={fmt(st.get('startup_time'))}s "
+          f"contacts={st['contacts']} violations={st['violations']} "
           f"gn_disconnected_steps={st['gn_disconnected_steps']} "
           f"min_distance={fmt(st['min_robot_distance'])} "
           f"min_obstacle_distance={fmt(st['min_obstacle_distance'])} "

@@ -31,6 +31,10 @@ from lf_sim.config import NS, SimulatorConfig
 from lf_sim.engine import (Finished, LockstepWatch, Log, Publish, SimEngine, StartupGate, Status,
                            required_endpoints)
 from lf_sim.kinematics import world_to_odom
+
+#: Wall seconds between two checks of the ROS graph before t = 0 (a check queries every
+#: required endpoint: 5-6 per robot).
+GRAPH_CHECK_PERIOD = 0.25
 from lf_sim.nodes.world_param import declare_world
 
 
@@ -102,6 +106,7 @@ class Simulator(Node):
         self.watch.published(now)
         self.tick_timer = None
         self.last_gone_check = 0.0
+        self.last_graph_check = -math.inf
         self.watch_timer = self.create_timer(0.05, self._watch)
         tm = eng.timing
         self.get_logger().info(
@@ -197,11 +202,14 @@ class Simulator(Node):
             else:
                 self._lockstep_advance()
 
-    def _graph_missing(self) -> list[str]:
-        """The endpoints and nodes the start waits for (graph queries)."""
-        missing = []
+    def _graph_missing(self) -> tuple[list[str], int]:
+        """The endpoints and nodes the start waits for (graph queries) that are missing, and
+        how many it waits for."""
+        missing, total = [], len(self.wait_for_nodes)
         if self.config.wait_for_graph:
-            for topic, kind in required_endpoints(self.names, self.lockstep):
+            required = required_endpoints(self.names, self.lockstep)
+            total += len(required)
+            for topic, kind in required:
                 count = (self.count_subscribers(topic) if kind == 'sub'
                          else self.count_publishers(topic))
                 if count < 1:
@@ -210,11 +218,15 @@ class Simulator(Node):
         if self.wait_for_nodes:
             present = set(self.get_node_names())
             missing += [f'node {n}' for n in self.wait_for_nodes if n not in present]
-        return missing
+        return missing, total
 
     def _startup_gate(self, now: float) -> None:
-        verdict, events = self.gate.update(now, self._graph_missing() if self.gate.gated
-                                           else [])
+        if self.gate.gated and now - self.last_graph_check < GRAPH_CHECK_PERIOD:
+            return
+        self.last_graph_check = now
+        verdict, events = self.gate.update(now, *(self._graph_missing() if self.gate.gated
+                                                  else ([], 0)))
+        self.engine.startup_time = self.gate.took
         self._handle(events)
         if verdict == 'failed':
             self._handle([self.engine.finish('startup_failed')])
