@@ -54,6 +54,19 @@ def bench_world(n: int, path: Path) -> Path:
     return path
 
 
+def pss_mib(pid: int) -> float | None:
+    """Proportional set size [MiB] of a process (shared pages split between their users: what
+    the processes of a run add up to), or None when it is gone."""
+    try:
+        with open(f"/proc/{pid}/smaps_rollup") as f:
+            for line in f:
+                if line.startswith("Pss:"):
+                    return int(line.split()[1]) / 1024.0
+    except OSError:
+        return None
+    return None
+
+
 def proc_sample(pid: int) -> tuple[float, float] | None:
     """(cpu seconds, rss MiB) of a process, or None when it is gone."""
     try:
@@ -160,6 +173,7 @@ def run_one(n: int, mode: str, duration: float, out: Path, domain: int,
     pids: dict[str, int] = {}
     first: dict[str, tuple[float, float, float]] = {}
     last: dict[str, tuple[float, float, float]] = {}
+    pss: dict[str, float] = {}
     while proc.poll() is None:
         pid_file = run / "pids.txt"
         if pid_file.is_file():
@@ -173,6 +187,9 @@ def run_one(n: int, mode: str, duration: float, out: Path, domain: int,
             if s is not None and s[1] > 0.0:      # a zombie has no resident memory
                 first.setdefault(name, (now, *s))
                 last[name] = (now, *s)
+                p = pss_mib(pid)
+                if p is not None:
+                    pss[name] = max(pss.get(name, 0.0), p)
         time.sleep(0.5)
     output = proc.stdout.read() if proc.stdout else ""
     latency = probe.close()
@@ -183,14 +200,19 @@ def run_one(n: int, mode: str, duration: float, out: Path, domain: int,
         t0, c0, _ = first[name]
         t1, c1, rss = last[name]
         procs[name] = {"cpu_percent": round(100.0 * (c1 - c0) / max(t1 - t0, 1e-9), 1),
-                       "rss_mib": round(rss, 1)}
-    controllers = [v for k, v in procs.items() if k.startswith("controller_")]
+                       "rss_mib": round(rss, 1), "pss_mib": round(pss.get(name, 0.0), 1)}
+    controllers = [v for k, v in procs.items() if k.startswith("controller")]
     return {
         "n": n, "mode": mode, "spawn_args": list(spawn_args or []), "bag": bag,
         "sim_time": status.get("sim_time"), "rtf": status.get("rtf"),
         "wall_time": status.get("wall_time"), "outcome": status.get("outcome"),
         "catch_up": {k: status.get(k) for k in ("catch_ups", "caught_up_ticks",
                                                 "longest_catch_up", "drops", "dropped_time")},
+        "startup_time": status.get("startup_time"),
+        "held_periods": status.get("held_periods"), "late_commands": status.get("late_commands"),
+        "max_response": status.get("max_response"), "steps": status.get("steps"),
+        "violations": status.get("violations"),
+        "total_pss_mib": round(sum(pss.values()), 1), "process_count": len(procs),
         "exit_code": proc.returncode, "loadavg_before": [round(x, 2) for x in load0],
         "loadavg_after": [round(x, 2) for x in os.getloadavg()],
         "latency_ms": {k: percentiles(v) for k, v in latency.items()},
@@ -241,7 +263,11 @@ def main(argv: list[str] | None = None) -> int:
                   f" dropped {cu['dropped_time']} s "
                   f"sim cpu={sim.get('cpu_percent')}% rss={sim.get('rss_mib')} MiB "
                   f"ctrl cpu={r['controller_mean']['cpu_percent']}% "
-                  f"rss={r['controller_mean']['rss_mib']} MiB load={r['loadavg_after'][0]}",
+                  f"rss={r['controller_mean']['rss_mib']} MiB startup={r['startup_time']} s "
+                  f"held={r['held_periods']} late={r['late_commands']} "
+                  f"max_response={r['max_response']} s "
+                  f"total pss={r['total_pss_mib']} MiB in {r['process_count']} processes "
+                  f"load={r['loadavg_after'][0]}",
                   flush=True)
             (out / "bench.json").write_text(json.dumps(results, indent=1))
     print(f"wrote {out / 'bench.json'}")

@@ -86,7 +86,8 @@ class Peer:
         pubs = (self.odom_pub, self.obs_pub)
         return all(p.get_subscription_count() >= 1 for p in pubs) and \
             self.node.count_publishers("cmd_vel") >= 1 and \
-            self.controller.count_subscribers("control_state") >= 1
+            self.controller.count_subscribers("control_state") >= 1 and \
+            self.controller._marker_pub.get_subscription_count() >= 1   # built only then
 
     def of(self, kind: str) -> list:
         return [m for k, m in self.events if k == kind]

@@ -11,8 +11,6 @@ from __future__ import annotations
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.sparse.csgraph import connected_components
-
 from .deactivation import preserved_neighbors
 from .geometry import within_d_n
 from .params import Params
@@ -42,6 +40,9 @@ def is_connected(A: NDArray[np.bool_] | NDArray[np.float64]) -> bool:
     a = np.asarray(A) != 0
     if a.shape[0] <= 1:
         return True
+    # Imported here: scipy.sparse costs ~18 MiB and ~0.4 s per process, and the controllers
+    # never test connectivity (the simulator, mocap-free analysis and batch runs do).
+    from scipy.sparse.csgraph import connected_components
     n_comp, _ = connected_components(a | a.T, directed=False)
     return bool(n_comp == 1)
 

@@ -369,7 +369,8 @@ class Controller(Node):
         self._state_pub.publish(conv.control_state_msg(
             result, obs, header, driven=self._tracker is not None, response=response,
             held_periods=self.held_periods, late_commands=self.late_commands))
-        if self._tracker is not None:
+        # Built only when someone listens (RViz, Foxglove, the recorder): ~5 ms per plan.
+        if self._tracker is not None and self._marker_pub.get_subscription_count() > 0:
             self._marker_pub.publish(conv.markers_msg(result, obs, self._params.d_s, header,
                                                       ns=self._robot or "lf"))
 

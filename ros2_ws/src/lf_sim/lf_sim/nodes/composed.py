@@ -95,14 +95,18 @@ def main(argv: Sequence[str] | None = None) -> int:
         ap.error('--no-world with no controllers: nothing to host')
     stop = init_ros()
     nodes: list[Node] = []
+    # No parameter services on hosted nodes: every parameter is read-only and in params.yaml,
+    # and each node's six services would sit in the one executor's wait set, rebuilt at every
+    # wake-up (docs/ROS_STACK.md "Several robots per process").
+    lean = dict(start_parameter_services=False)
     try:
         if not args.no_world:
-            nodes.append(Mocap(cli_args=['--ros-args', *files]))
-            nodes.append(Sensor(cli_args=['--ros-args', *files]))
+            nodes.append(Mocap(cli_args=['--ros-args', *files], **lean))
+            nodes.append(Sensor(cli_args=['--ros-args', *files], **lean))
         for cli in controllers:
-            nodes.append(Controller(cli_args=cli))
+            nodes.append(Controller(cli_args=cli, **lean))
         if not args.no_world:
-            nodes.append(Simulator(cli_args=['--ros-args', *files, *args.sim_args]))
+            nodes.append(Simulator(cli_args=['--ros-args', *files, *args.sim_args], **lean))
     except ValueError as e:          # NodeConfigError, and any other refusal of a node
         for node in nodes:
             node.destroy_node()
