@@ -35,7 +35,9 @@
 #   --processes P the run in P processes (besides the recorder), an integer in [1, N + 1]:
 #                 P = 1 is --composed; P >= 2: simulator, mocap and sensor in the first, the N
 #                 controllers spread over the other P - 1 in contiguous blocks (logs
-#                 controllers_1.log ...); default: one process per node
+#                 controllers_1.log ...); default: one process per node, except where that
+#                 is more processes than localhost discovery reaches (N + 4 > 30 with
+#                 ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST): then P = 1 + ceil(N / 25), said so
 #   --method M    the controllers' control law: paper or extended (default: the world's
 #                 method key, else paper; docs/BEYOND.md)
 #   --cmd-vel-timeout S  the base's cmd_vel watchdog t_w, in [0, 1e6] (default 0.6, Kobuki),
@@ -102,6 +104,23 @@ if [ -n "$PROCESSES" ]; then
   [ -z "$COMPOSED" ] || [ "$PROCESSES" = 1 ] \
     || die "--composed is --processes 1; it cannot be combined with --processes $PROCESSES"
   [ "$PROCESSES" != 1 ] || { COMPOSED=1; PROCESSES=""; }
+fi
+
+# Localhost discovery (rmw_fastrtps, ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST) announces to the
+# ports of 32 participants only (its UDP transport's maxInitialPeersRange): a run of more
+# processes does not discover itself (N = 50 with one process per node gave up on 23 robots).
+# Keep 2 of the 32 for observers (a probe, ros2 topic).
+MAX_PROCESSES=30
+if [ "${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}" = LOCALHOST ]; then
+  if [ -z "$COMPOSED" ] && [ -z "$PROCESSES" ] && [ $((N + 4)) -gt $MAX_PROCESSES ]; then
+    PROCESSES=$((1 + (N + 24) / 25))
+    echo "spawn_robots: $N robots: one process per node would be $((N + 4)) DDS participants," \
+      "more than the $MAX_PROCESSES that localhost discovery reaches; running with" \
+      "--processes $PROCESSES (docs/ROS_STACK.md \"Several robots per process\")"
+  fi
+  [ -z "$PROCESSES" ] || [ $((PROCESSES + 1)) -le $MAX_PROCESSES ] \
+    || die "--processes $PROCESSES: with the recorder that is more than the $MAX_PROCESSES" \
+      "processes localhost discovery reaches; use at most $((MAX_PROCESSES - 1))"
 fi
 
 # Interrupted before the nodes start: remove what this run created, then exit 130 / 143.

@@ -228,3 +228,24 @@ def test_the_outcome_line_names_a_node_that_failed(tmp_path, capsys):
     assert capsys.readouterr().out.startswith('outcome=node_failed node=robot_2 steps=3')
     assert main(['summary', str(tmp_path / 'none.json'), '--failed', 'sensor']) == 1
     assert capsys.readouterr().out.startswith('outcome=node_failed node=sensor (before')
+
+
+def test_a_large_group_runs_in_several_processes_by_default(repo_root, tmp_path):
+    """One process per node at N = 40 would be 44 DDS participants, more than localhost
+    discovery reaches (32): the script picks --processes itself and says so; an explicit P
+    beyond the limit is refused."""
+    world = tmp_path / 'w.yaml'
+    world.write_text('name: g\nparams: simulation\nrobots: {generate: {count: 40, seed: 1}}\n'
+                     'path: [[0, 0], [5, 0]]\nfinish: {arc_length: 1.0}\nmax_steps: 100\n')
+    spawn = [os.path.join(repo_root, 'scripts', 'spawn_robots.sh'), '40', '--world', str(world),
+             '--lockstep', '--check']
+    env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
+    proc = subprocess.run(spawn, capture_output=True, text=True, timeout=120, env=env)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert 'running with --processes 3' in proc.stdout, proc.stdout
+    proc = subprocess.run(spawn + ['--processes', '30'], capture_output=True, text=True,
+                          timeout=120, env=env)
+    assert proc.returncode == 2 and '--processes 30' in proc.stderr, proc.stderr
+    proc = subprocess.run(spawn + ['--processes', '2'], capture_output=True, text=True,
+                          timeout=120, env=env)
+    assert proc.returncode == 0 and 'running with' not in proc.stdout, proc.stdout
