@@ -146,6 +146,18 @@ class Probe:
                 "odom_to_cmd_vel": odom_cmd}
 
 
+def ready_after(simulator_log: Path, launched: float) -> float | None:
+    """Wall seconds from the spawn command to t = 0: the stamp of the simulator's "starting at
+    t = 0" log line (process start, imports, world checks and discovery all included)."""
+    try:
+        for line in simulator_log.read_text(errors="replace").splitlines():
+            if "starting at t = 0" in line:
+                return round(float(line.split("[")[2].split("]")[0]) - launched, 2)
+    except (OSError, IndexError, ValueError):
+        return None
+    return None
+
+
 def percentiles(values: list[float]) -> dict[str, float | None]:
     if not values:
         return {"p50": None, "p90": None, "p99": None, "count": 0}
@@ -168,6 +180,7 @@ def run_one(n: int, mode: str, duration: float, out: Path, domain: int,
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain))
     load0 = os.getloadavg()
     probe = Probe(domain)
+    launched = time.time()
     proc = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                             text=True, start_new_session=True)
     pids: dict[str, int] = {}
@@ -209,6 +222,7 @@ def run_one(n: int, mode: str, duration: float, out: Path, domain: int,
         "catch_up": {k: status.get(k) for k in ("catch_ups", "caught_up_ticks",
                                                 "longest_catch_up", "drops", "dropped_time")},
         "startup_time": status.get("startup_time"),
+        "ready_after": ready_after(run / "simulator.log", launched),
         "held_periods": status.get("held_periods"), "late_commands": status.get("late_commands"),
         "max_response": status.get("max_response"), "steps": status.get("steps"),
         "violations": status.get("violations"),
