@@ -24,7 +24,9 @@
 #                 one; created only once every input is accepted
 #   --physics-rate HZ  physics tick rate, in [1, 10000] (default 50); T must be a whole number
 #                 of ticks
-#   --mocap-rate HZ    mocap rate, in [0.001, 10000] (default: the fastest <= 20 Hz that fits T)
+#   --mocap-rate HZ    mocap rate, in [0.001, 10000] (default: free-running the fastest
+#                 <= 20 Hz that fits T; lockstep the period boundaries, 1/T, at most 0.5 s
+#                 apart: a lockstep controller plans from nothing else)
 #   --exchange-rate HZ rate of /clock, odom, tick_done and cmd_vel latching, in [0, 10000]
 #                 (0 or default: lockstep 10 Hz at 50 Hz physics and T = 0.5 s, see
 #                 docs/ROS_STACK.md; free-running the physics rate); its period must be a whole

@@ -51,6 +51,27 @@ def test_composed_run_equals_the_separate_processes(repo_root, ros_domain, tmp_p
     assert hosted == [1, 2], hosted
 
 
+def test_lockstep_mocap_at_the_period_boundaries_changes_nothing(repo_root, ros_domain,
+                                                                 tmp_path):
+    """The lockstep default mocap rate is 1/T (T = 0.5 s: 2 Hz, not 10): the run is the one
+    with 10 Hz poses, to the byte, because a lockstep controller plans only from the boundary
+    observation; the poses between boundaries were work for nothing."""
+    sec6 = os.path.join(repo_root, 'worlds', 'sec6_l_corridor.yaml')
+    runs = {}
+    for name, extra in (('default', []), ('10hz', ['--mocap-rate', '10'])):
+        env = dict(os.environ, ROS_DOMAIN_ID=str(ros_domain))
+        out = tmp_path / name
+        proc = subprocess.run([os.path.join(repo_root, 'scripts', 'spawn_robots.sh'), '7',
+                               '--world', sec6, '--lockstep', '--composed', '--no-bag',
+                               '--duration', '3', '--out', str(out), '--timeout', '90',
+                               *extra], env=env, capture_output=True, text=True, timeout=150)
+        assert proc.returncode == 0, proc.stdout + proc.stderr
+        runs[name] = (out / 'ground_truth.csv').read_bytes()
+        params = (out / 'params.yaml').read_text()
+        assert f"rate: {'10.0' if extra else '2.0'}" in params, params
+    assert runs['default'] == runs['10hz'] and runs['default'].count(b'\n') == 8
+
+
 def test_controller_slice():
     assert controller_slice('all', 5) == slice(0, 5)
     assert controller_slice('none', 5) == slice(0, 0)

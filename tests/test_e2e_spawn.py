@@ -124,6 +124,12 @@ def test_launch_tools_mocap_rate_and_params(repo_root, tmp_path):
     assert mocap_rate_for(50.0, 0.1) == pytest.approx(10.0)
     assert mocap_rate_for(50.0, 0.5) == pytest.approx(10.0)
     assert mocap_rate_for(100.0, 0.1) == pytest.approx(20.0)
+    # Lockstep: the period boundaries only (a lockstep controller plans from nothing else),
+    # at most 0.5 s apart.
+    assert mocap_rate_for(50.0, 0.5, lockstep=True) == pytest.approx(2.0)
+    assert mocap_rate_for(50.0, 0.1, lockstep=True) == pytest.approx(10.0)
+    assert mocap_rate_for(50.0, 2.0, lockstep=True) == pytest.approx(2.0)
+    assert mocap_rate_for(50.0, 0.7, lockstep=True) == pytest.approx(1 / 0.14)   # 7 ticks
     with pytest.raises(ValueError, match='whole number'):
         mocap_rate_for(30.0, 0.05)
     world_file = os.path.join(repo_root, 'worlds', 'short_corridor.yaml')

@@ -108,9 +108,16 @@ def resolve_world(world_file: str, count: int | None, run_dir: str,
     return str(out.resolve()), load_world(out)
 
 
-def mocap_rate_for(physics_rate: float, T: float, max_rate: float = 20.0) -> float:
-    """Return the fastest mocap rate <= max_rate [Hz] whose period is a whole number of physics
-    ticks and divides the control period T (so every boundary k T has a pose).
+def mocap_rate_for(physics_rate: float, T: float, max_rate: float = 20.0, *,
+                   lockstep: bool = False, lockstep_max_period: float = 0.5) -> float:
+    """Return the default mocap rate [Hz]: a period that is a whole number of physics ticks and
+    divides the control period T (so every boundary k T has a pose).
+
+    Free-running: the fastest such rate <= ``max_rate`` (a controller plans from the first
+    observation after the boundary, so it wants them soon). Lockstep: the slowest one whose
+    period is at most ``lockstep_max_period`` (1/T for T <= 0.5 s): a lockstep controller plans
+    only from the observation stamped at the boundary, so poses in between only cost work; the
+    cap keeps the newest observation well inside the controllers' observation_timeout (1 s).
     """
     dt = Fraction(1, 1) / Fraction(physics_rate).limit_denominator(10 ** 6)
     t = Fraction(T).limit_denominator(10 ** 6)
@@ -118,8 +125,12 @@ def mocap_rate_for(physics_rate: float, T: float, max_rate: float = 20.0) -> flo
     if n_ticks.denominator != 1:
         raise ValueError(f"T = {T} s is not a whole number of physics ticks at {physics_rate} Hz")
     ticks = int(n_ticks)
-    for k in range(1, ticks + 1):
-        if ticks % k == 0 and 1.0 / float(k * dt) <= max_rate + 1e-9:
+    divisors = [k for k in range(1, ticks + 1) if ticks % k == 0]
+    if lockstep:
+        fit = [k for k in divisors if float(k * dt) <= lockstep_max_period + 1e-9]
+        return float(1 / (max(fit) * dt)) if fit else float(1 / dt)
+    for k in divisors:
+        if 1.0 / float(k * dt) <= max_rate + 1e-9:
             return float(1 / (k * dt))
     return 1.0 / T
 
@@ -180,7 +191,7 @@ def node_parameters(world: Any, *, lockstep: bool, physics_rate: float,
     from lf_sim.model.world_description import describe_world
     core = _core_values(world.params)
     described = {"world_description": describe_world(world)}
-    rate = mocap_rate or mocap_rate_for(physics_rate, world.params.T)
+    rate = mocap_rate or mocap_rate_for(physics_rate, world.params.T, lockstep=lockstep)
     exchange = exchange_rate or exchange_rate_for(physics_rate, world.params.T,
                                                   lockstep=lockstep)
     sim = {**described, "physics_rate": float(physics_rate),
