@@ -12,7 +12,12 @@ if [ -f /opt/ros/jazzy/setup.bash ] && [ -z "${LF_USE_VENV:-}" ]; then
   # shellcheck disable=SC1091
   source /opt/ros/jazzy/setup.bash
   if [ ! -f "$_lf_root/ros2_ws/install/local_setup.bash" ]; then
-    (cd "$_lf_root/ros2_ws" && colcon build --symlink-install) >&2 || return 1
+    # The system tf2_msgs is used, not the workspace's stand-in (scripts/underlay.sh).
+    # shellcheck source=underlay.sh
+    source "$_lf_root/scripts/underlay.sh"
+    # shellcheck disable=SC2046  # zero or more words
+    (cd "$_lf_root/ros2_ws" && colcon build --symlink-install \
+      $(lf_underlay_skips "$_lf_root")) >&2 || return 1
   fi
 else
   if [ ! -f "$_lf_root/ros2_ws/install/local_setup.bash" ] || [ ! -x "$_lf_root/.venv/bin/python" ] \

@@ -84,17 +84,27 @@ fi
 
 # 5. Build the workspace. Python packages are symlink-installed, so editing their sources needs
 #    no rebuild; only the files that change what colcon produces are hashed.
-BUILD_HASH=$(cd "$ROOT/ros2_ws/src" && find . -name package.xml -o -name CMakeLists.txt \
+#    Packages the underlay already provides are left out (scripts/underlay.sh: the tf2_msgs
+#    stand-in, where a wheel of tf2_msgs is installed); the list is part of the stamp.
+# shellcheck source=underlay.sh
+source "$ROOT/scripts/underlay.sh"
+SKIP=$(AMENT_PREFIX_PATH="$VENV" lf_underlay_skips "$ROOT")
+BUILD_HASH=$( (cd "$ROOT/ros2_ws/src" && find . -name package.xml -o -name CMakeLists.txt \
   -o -name setup.py -o -name setup.cfg -o -path '*/msg/*' -o -path '*/resource/*' | sort \
-  | xargs sha256sum | sha256sum | cut -d' ' -f1)
+  | xargs sha256sum; echo "skip: $SKIP") | sha256sum | cut -d' ' -f1)
 if ! stamp_ok colcon "$BUILD_HASH" || [ ! -f "$ROOT/ros2_ws/install/local_setup.bash" ]; then
-  log "colcon build (about 10 s)"
+  log "colcon build (about 10 s)${SKIP:+; provided by the underlay, not built: ${SKIP#*$'\n'}}"
+  rm -f "$STAMPS/colcon"            # a failed build leaves no stamp behind
+  for pkg in ${SKIP#*$'\n'}; do     # an earlier build's copy would shadow the underlay's
+    rm -rf "$ROOT/ros2_ws/install/$pkg" "$ROOT/ros2_ws/build/$pkg"
+  done
   mkdir -p "$ROOT/ros2_ws/log"
   (
     export VIRTUAL_ENV="$VENV" PATH="$VENV/bin:$PATH"
     export AMENT_PREFIX_PATH="$VENV" CMAKE_PREFIX_PATH="$VENV"
     cd "$ROOT/ros2_ws"
-    colcon --log-base log build --symlink-install \
+    # shellcheck disable=SC2086  # $SKIP: zero or more words
+    colcon --log-base log build --symlink-install $SKIP \
       --cmake-args -DPython3_EXECUTABLE="$VENV/bin/python" -DBUILD_TESTING=OFF \
       --event-handlers console_direct- > "$ROOT/ros2_ws/log/last_build.txt" 2>&1 \
       || { tail -40 "$ROOT/ros2_ws/log/last_build.txt" >&2; exit 1; }
