@@ -16,13 +16,14 @@ from typing import Sequence
 
 import numpy as np
 from builtin_interfaces.msg import Time
-from geometry_msgs.msg import Point, PoseStamped, Quaternion, Twist, Vector3
+from geometry_msgs.msg import Point, PoseStamped, Quaternion, TransformStamped, Twist, Vector3
 from lf_msgs.msg import ControlState as ControlStateMsg
 from lf_msgs.msg import LocalObservation as LocalObservationMsg
 from nav_msgs.msg import Odometry
 from numpy.typing import NDArray
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import ColorRGBA, Header
+from tf2_msgs.msg import TFMessage
 from visualization_msgs.msg import Marker, MarkerArray
 
 from lf_nav.core.controller import ControlResult
@@ -34,7 +35,8 @@ __all__ = [
     "pose_from_odometry", "pose_from_pose_stamped", "odometry_msg", "fill_odometry",
     "pose_stamped_msg", "twist_msg", "twist_to_command", "observation_from_msg",
     "observation_msg", "control_state_msg", "markers_msg", "WORLD_FRAME", "RANGE_TOLERANCE",
-    "stamp_problem", "pose_problem", "twist_problem", "world_markers_msg",
+    "stamp_problem", "pose_problem", "twist_problem", "world_markers_msg", "tf_message",
+    "fill_tf_message", "transforms_from_tf_message", "PlanarTransform",
 ]
 
 _NS = 1_000_000_000
@@ -385,6 +387,98 @@ def fill_odometry(msg: Odometry, stamp: Time, x: float, y: float, yaw: float, v:
     t = msg.twist.twist
     t.linear.x = float(v)
     t.angular.z = float(w)
+
+
+@dataclass(frozen=True)
+class PlanarTransform:
+    """One transform of a TFMessage, read back as a planar pose: where ``child`` is in
+    ``parent``.
+
+    Attributes
+    ----------
+    stamp_ns : int
+        Header stamp [ns; sim time].
+    parent, child : str
+        ``header.frame_id`` and ``child_frame_id``.
+    x, y : float
+        Translation [m; parent frame].
+    yaw : float
+        Rotation about z [rad; parent frame] (roll and pitch ignored, as in
+        `yaw_from_quaternion`).
+    z : float
+        Translation along z [m] (0 for every lf transform).
+    """
+
+    stamp_ns: int
+    parent: str
+    child: str
+    x: float
+    y: float
+    yaw: float
+    z: float = 0.0
+
+
+def tf_message(parents: Sequence[str], children: Sequence[str], ns: int,
+               x: Sequence[float], y: Sequence[float], yaw: Sequence[float]) -> TFMessage:
+    """Return a tf2_msgs/TFMessage with one planar transform per frame pair, in order.
+
+    Transform k says where frame ``children[k]`` is in ``parents[k]`` (REP-105: the pose of the
+    child's origin and axes): translation (``x[k]``, ``y[k]``, 0) [m; parent frame], rotation
+    ``yaw[k]`` [rad] about z, stamped ``ns`` [ns of sim time]. Refill it with
+    `fill_tf_message` (frames kept) rather than building a new one per publication.
+
+    Raises
+    ------
+    ValueError
+        The sequences have different lengths.
+    """
+    n = len(parents)
+    if not len(children) == len(x) == len(y) == len(yaw) == n:
+        raise ValueError(f"tf_message: {n} parents, {len(children)} children, {len(x)}, "
+                         f"{len(y)}, {len(yaw)} x, y, yaw")
+    msg = TFMessage()
+    transforms = []
+    for parent, child in zip(parents, children):
+        t = TransformStamped()
+        t.header.frame_id = parent
+        t.child_frame_id = child
+        t.transform.rotation.w = 1.0
+        transforms.append(t)
+    msg.transforms = transforms
+    fill_tf_message(msg, time_from_ns(ns), x, y, yaw)
+    return msg
+
+
+def fill_tf_message(msg: TFMessage, stamp: Time, x: Sequence[float], y: Sequence[float],
+                    yaw: Sequence[float]) -> None:
+    """Refill a TFMessage made by `tf_message` (frames kept): every transform gets ``stamp``
+    and transform k the translation (``x[k]``, ``y[k]``, 0) [m; its parent frame] and the
+    rotation ``yaw[k]`` [rad] about z."""
+    half = 0.5 * np.asarray(yaw, dtype=np.float64)
+    rows = zip(msg.transforms, np.asarray(x, dtype=np.float64).tolist(),
+               np.asarray(y, dtype=np.float64).tolist(), np.sin(half).tolist(),
+               np.cos(half).tolist())
+    for t, tx, ty, qz, qw in rows:
+        t.header.stamp = stamp
+        tf = t.transform
+        tr, q = tf.translation, tf.rotation
+        tr.x = tx
+        tr.y = ty
+        q.z = qz
+        q.w = qw
+
+
+def transforms_from_tf_message(msg: TFMessage) -> list[PlanarTransform]:
+    """Return the transforms of a TFMessage (rclpy's or a bag's decoded one) as planar poses
+    [m, rad; each transform's parent frame], in message order."""
+    out = []
+    for t in msg.transforms:
+        tr, q = t.transform.translation, t.transform.rotation
+        out.append(PlanarTransform(stamp_ns=ns_from_time(t.header.stamp),
+                                   parent=str(t.header.frame_id), child=str(t.child_frame_id),
+                                   x=float(tr.x), y=float(tr.y), yaw=yaw_from_quaternion(q),
+                                   z=float(tr.z)))
+    return out
 
 
 def pose_stamped_msg(ns: int, frame_id: str, x: float, y: float, yaw: float) -> PoseStamped:

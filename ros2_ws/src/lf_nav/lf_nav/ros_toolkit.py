@@ -4,8 +4,8 @@
   (description with unit, `FloatingPointRange` / `IntegerRange`, read-only) into its frozen
   config; `declare_core` does the same for the control law's `PARAMETER_TABLE` and runs the
   core `check` once. Every refusal is a `NodeConfigError` naming the parameter or rule.
-- `DATA_QOS`, `CLOCK_QOS`, `STATUS_QOS`; `make_publisher` / `make_subscription` without
-  rclpy's default QoS-event handlers.
+- `DATA_QOS`, `CLOCK_QOS`, `STATUS_QOS`, `TF_QOS`, `TF_STATIC_QOS`; `make_publisher` /
+  `make_subscription` without rclpy's default QoS-event handlers.
 - `run_node` (the Jazzy main: refusal -> exit status 2), `spin_nodes` (one executor for many
   nodes, composed mode) and `init_cli` (recorder, replay).
 """
@@ -32,9 +32,9 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from lf_nav.core.params import ParameterError, Params, check, params_from_mapping
 from lf_nav.param_table import REQUIRED, NodeConfigError, Spec, core_specs
 
-__all__ = ["NodeConfigError", "DATA_QOS", "CLOCK_QOS", "STATUS_QOS", "make_publisher",
-           "make_subscription", "descriptor", "declare", "declare_all", "declare_core",
-           "run_node", "spin_nodes", "init_cli", "init_ros", "stop_on_signals"]
+__all__ = ["NodeConfigError", "DATA_QOS", "CLOCK_QOS", "STATUS_QOS", "TF_QOS", "TF_STATIC_QOS",
+           "make_publisher", "make_subscription", "descriptor", "declare", "declare_all",
+           "declare_core", "run_node", "spin_nodes", "init_cli", "init_ros", "stop_on_signals"]
 
 #: Data topics: reliable, keep last 10 (the architecture's QoS).
 DATA_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
@@ -44,6 +44,14 @@ CLOCK_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
 #: Status topic: the last status is kept for late subscribers.
 STATUS_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+#: /tf: tf2_ros's broadcaster profile (DynamicBroadcasterQoS): reliable, volatile, keep last 100.
+TF_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
+                    durability=DurabilityPolicy.VOLATILE, history=HistoryPolicy.KEEP_LAST)
+#: /tf_static: tf2_ros's StaticBroadcasterQoS: reliable, transient local, keep last 1 (so the
+#: one message must hold every static transform).
+TF_STATIC_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                           durability=DurabilityPolicy.TRANSIENT_LOCAL,
+                           history=HistoryPolicy.KEEP_LAST)
 
 _TYPE = {"double": Parameter.Type.DOUBLE, "integer": Parameter.Type.INTEGER,
          "bool": Parameter.Type.BOOL, "string": Parameter.Type.STRING}
