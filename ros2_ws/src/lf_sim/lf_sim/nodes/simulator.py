@@ -4,7 +4,9 @@ ROS input and output only; the simulation is `lf_sim.engine.SimEngine` (pacing, 
 schedule, lockstep gate, physics, contact and violation counting, success and stuck). The node
 subscribes ``/<robot>/cmd_vel`` (and in lockstep ``/<robot>/tick_done``), publishes ``/clock``,
 ``/<robot>/odom`` (frame ``<robot>/odom``, origin = initial pose), ``/<robot>/ground_truth``
-(frame ``world``) and a JSON status on ``/sim/status``, waits for the ROS graph before t = 0 and
+(frame ``world``), TF (REP-105: ``/tf_static`` world -> ``<robot>/odom`` once, ``/tf``
+``<robot>/odom`` -> ``<robot>/base_link`` with the ground truth), ``/world/markers`` and a
+JSON status on ``/sim/status``, waits for the ROS graph before t = 0 and
 shuts down at the end of the run. Protocol: docs/ARCHITECTURE.md; parameters, status keys and
 the free-running catch-up: docs/ROS_STACK.md.
 """
@@ -21,11 +23,13 @@ from nav_msgs.msg import Odometry
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Header, String
+from tf2_msgs.msg import TFMessage
 from visualization_msgs.msg import MarkerArray
 
 from lf_nav import conversions as conv
-from lf_nav.ros_toolkit import (CLOCK_QOS, DATA_QOS, STATUS_QOS, NodeConfigError, declare_all,
-                                declare_core, make_publisher, make_subscription, run_node)
+from lf_nav.ros_toolkit import (CLOCK_QOS, DATA_QOS, STATUS_QOS, TF_QOS, TF_STATIC_QOS,
+                                NodeConfigError, declare_all, declare_core, make_publisher,
+                                make_subscription, run_node)
 from lf_sim.config import NS, SimulatorConfig
 from lf_sim.engine import (Finished, LockstepWatch, Log, Publish, SimEngine, StartupGate, Status,
                            required_endpoints)
@@ -74,6 +78,20 @@ class Simulator(Node):
                         for r in self.names]
         self.gt_pubs = [make_publisher(self, Odometry, f'/{r}/ground_truth', DATA_QOS)
                         for r in self.names]
+        # TF (REP-105): world -> <robot>/odom is each robot's initial pose, once, kept for late
+        # subscribers; <robot>/odom -> <robot>/base_link is its odometry pose, with the ground
+        # truth. One TFMessage for every robot per publication, refilled like the odometry.
+        self.tf_static_pub = make_publisher(self, TFMessage, '/tf_static', TF_STATIC_QOS)
+        origin = eng.origin
+        self.tf_static_pub.publish(conv.tf_message(
+            [conv.WORLD_FRAME] * eng.n, [f'{r}/odom' for r in self.names], 0,
+            origin[:, 0], origin[:, 1], origin[:, 2]))
+        self.tf_pub = make_publisher(self, TFMessage, '/tf', TF_QOS)
+        zeros = [0.0] * eng.n
+        self.tf_msg = conv.tf_message([f'{r}/odom' for r in self.names],
+                                      [f'{r}/base_link' for r in self.names], 0,
+                                      zeros, zeros, zeros)
+        self.tf_last_ns = -1            # a re-sent tick (same stamp) is not re-sent on /tf
         # cmd_vel subscriptions are created before tick_done ones: the executor serves ready
         # subscriptions in creation order, and the tick advances from a guard condition served
         # after them, so a cmd_vel published before its tick_done is always applied.
@@ -246,8 +264,9 @@ class Simulator(Node):
         stamp = conv.time_from_ns(ev.t_ns)
         if ev.clock_ns is not None:
             self.clock_pub.publish(conv.clock_msg(ev.clock_ns))
-        if ev.odom:
+        if ev.odom or ev.ground_truth:
             ox, oy, oyaw = world_to_odom(s, self.engine.origin)
+        if ev.odom:
             for i, msg in enumerate(self.odom_msgs):
                 conv.fill_odometry(msg, stamp, ox[i], oy[i], oyaw[i], s.v[i], s.w[i])
                 self.odom_pubs[i].publish(msg)
@@ -255,6 +274,10 @@ class Simulator(Node):
             for i, msg in enumerate(self.gt_msgs):
                 conv.fill_odometry(msg, stamp, s.x[i], s.y[i], s.yaw[i], s.v[i], s.w[i])
                 self.gt_pubs[i].publish(msg)
+            if ev.t_ns > self.tf_last_ns:   # tf2 drops a repeated stamp, with a warning
+                conv.fill_tf_message(self.tf_msg, stamp, ox, oy, oyaw)
+                self.tf_pub.publish(self.tf_msg)
+                self.tf_last_ns = ev.t_ns
         self.watch.published(time.monotonic())
 
     def _finished(self, ev: Finished) -> None:
