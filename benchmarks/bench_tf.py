@@ -1,0 +1,130 @@
+"""What /tf adds to the simulator's exchange (a benchmark, not a test).
+
+    python benchmarks/bench_tf.py [--n 7 50] [--exchanges 3000] [--subscribers 1]
+
+Per exchange with ground truth, the simulator (`lf_sim.nodes.simulator.Simulator._publish`)
+refills and publishes N odometry and N ground-truth messages and, since issue 15, one
+TFMessage with N transforms. This times both parts on the simulator's own publishers and
+messages (``--subscribers`` plain subscriptions in a second node of the same process, never
+spun, so every publication is serialized and written to a matched reader as in a run; on a
+leased ROS domain, localhost-only discovery as scripts/env.sh sets it), and
+prints the median and the 90th percentile per exchange [us] with the load average beside
+them.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+try:                          # the built workspace (scripts/env.sh)
+    import lf_nav.conversions  # noqa: F401
+except ImportError:
+    sys.exit("source scripts/env.sh first (the ROS messages come from the built workspace)")
+
+import rclpy  # noqa: E402
+from nav_msgs.msg import Odometry  # noqa: E402
+from tf2_msgs.msg import TFMessage  # noqa: E402
+
+from lf_nav import conversions as conv  # noqa: E402
+from lf_nav.ros_toolkit import DATA_QOS, TF_QOS, make_publisher  # noqa: E402
+from lf_sim.kinematics import UnicycleState, world_to_odom  # noqa: E402
+from lf_sim.launch_tools import leased_domain  # noqa: E402
+
+
+def _percentiles(samples: list[float]) -> tuple[float, float]:
+    s = sorted(samples)
+    return statistics.median(s) * 1e6, s[int(0.9 * (len(s) - 1))] * 1e6
+
+
+def bench(n: int, exchanges: int, subscribers: int) -> dict[str, tuple[float, float]]:
+    """Median and p90 [us per exchange] of the odometry + ground truth and of the TF part."""
+    with leased_domain() as domain:
+        return _bench(n, exchanges, subscribers, domain)
+
+
+def _bench(n: int, exchanges: int, subscribers: int,
+           domain: int) -> dict[str, tuple[float, float]]:
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=domain)
+    try:
+        node = rclpy.create_node("bench_tf_sim", context=context)
+        peer = rclpy.create_node("bench_tf_peer", context=context)
+        names = [f"robot_{i + 1}" for i in range(n)]
+        odom_pubs = [make_publisher(node, Odometry, f"/{r}/odom", DATA_QOS) for r in names]
+        gt_pubs = [make_publisher(node, Odometry, f"/{r}/ground_truth", DATA_QOS)
+                   for r in names]
+        tf_pub = make_publisher(node, TFMessage, "/tf", TF_QOS)
+        for _ in range(subscribers):
+            for r in names:
+                peer.create_subscription(Odometry, f"/{r}/odom", lambda m: None, DATA_QOS)
+                peer.create_subscription(Odometry, f"/{r}/ground_truth", lambda m: None,
+                                         DATA_QOS)
+            peer.create_subscription(TFMessage, "/tf", lambda m: None, TF_QOS)
+        deadline = time.monotonic() + 10.0
+        while time.monotonic() < deadline and subscribers and (
+                tf_pub.get_subscription_count() < subscribers
+                or gt_pubs[-1].get_subscription_count() < subscribers):
+            time.sleep(0.05)
+        odom_msgs = [conv.odometry_msg(0, f"{r}/odom", f"{r}/base_link", 0, 0, 0, 0, 0)
+                     for r in names]
+        gt_msgs = [conv.odometry_msg(0, "world", f"{r}/base_link", 0, 0, 0, 0, 0)
+                   for r in names]
+        zeros = [0.0] * n
+        tf_msg = conv.tf_message([f"{r}/odom" for r in names], [f"{r}/base_link" for r in names],
+                                 0, zeros, zeros, zeros)
+        rng = np.random.default_rng(0)
+        origin = np.column_stack([rng.uniform(-5, 5, (n, 2)), rng.uniform(-3, 3, n)])
+        odom_t, tf_t = [], []
+        for k in range(exchanges):
+            s = UnicycleState(x=origin[:, 0] + rng.normal(0, 1, n),
+                              y=origin[:, 1] + rng.normal(0, 1, n), yaw=rng.uniform(-3, 3, n),
+                              v=rng.uniform(0, 0.5, n), w=rng.uniform(-1, 1, n))
+            stamp = conv.time_from_ns(k * 100_000_000)
+            t0 = time.perf_counter()
+            ox, oy, oyaw = world_to_odom(s, origin)
+            for i, msg in enumerate(odom_msgs):
+                conv.fill_odometry(msg, stamp, ox[i], oy[i], oyaw[i], s.v[i], s.w[i])
+                odom_pubs[i].publish(msg)
+            for i, msg in enumerate(gt_msgs):
+                conv.fill_odometry(msg, stamp, s.x[i], s.y[i], s.yaw[i], s.v[i], s.w[i])
+                gt_pubs[i].publish(msg)
+            t1 = time.perf_counter()
+            conv.fill_tf_message(tf_msg, stamp, ox, oy, oyaw)
+            tf_pub.publish(tf_msg)
+            t2 = time.perf_counter()
+            odom_t.append(t1 - t0)
+            tf_t.append(t2 - t1)
+        peer.destroy_node()
+        node.destroy_node()
+        return {"odom + ground truth": _percentiles(odom_t), "tf": _percentiles(tf_t)}
+    finally:
+        rclpy.try_shutdown(context=context)
+
+
+def main() -> None:
+    """Run the benchmark for each ``--n`` and print one line per part."""
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--n", type=int, nargs="+", default=[7, 50])
+    ap.add_argument("--exchanges", type=int, default=3000)
+    ap.add_argument("--subscribers", type=int, default=1)
+    args = ap.parse_args()
+    for n in args.n:
+        load = os.getloadavg()[0]
+        res = bench(n, args.exchanges, args.subscribers)
+        for part, (p50, p90) in res.items():
+            print(f"N = {n:3d}  {part:20s} p50 {p50:8.1f} us  p90 {p90:8.1f} us per exchange"
+                  f"  (load {load:.1f})", flush=True)
+        ratio = res["tf"][0] / res["odom + ground truth"][0]
+        print(f"N = {n:3d}  tf / (odom + ground truth) = {ratio:.3f}", flush=True)
+
+
+if __name__ == "__main__":
+    main()
