@@ -82,6 +82,35 @@ def test_stack_bag_opens_in_rosbags_with_only_its_embedded_definitions(stack_run
     assert stamps["/clock"] == stamps["/robot_1/ground_truth"]
 
 
+def test_stack_bag_holds_tf_with_its_schema(stack_run):
+    """/tf and /tf_static are recorded like every topic: type, embedded ros2msg schema, Jazzy
+    type hash, offered QoS; one /tf_static message with every robot, one /tf per ground
+    truth stamp."""
+    from test_tf import JAZZY_TFMESSAGE_HASH
+    status = json.loads((stack_run / "status.json").read_text())
+    robots = status["robots"]
+    with BagReader(stack_run / "bag") as r:
+        for topic, durability in (("/tf", "volatile"), ("/tf_static", "transient_local")):
+            spec = r.topics[topic]
+            assert spec.type == "tf2_msgs/msg/TFMessage"
+            assert spec.type_description_hash == JAZZY_TFMESSAGE_HASH
+            assert [(q.reliability, q.durability) for q in spec.offered_qos_profiles] == \
+                [("reliable", durability)], topic
+        schema = r.msgdefs["tf2_msgs/msg/TFMessage"]
+        assert schema.startswith("geometry_msgs/TransformStamped[] transforms\n")
+        for dep in ("geometry_msgs/TransformStamped", "std_msgs/Header",
+                    "geometry_msgs/Transform", "geometry_msgs/Quaternion"):
+            assert f"\nMSG: {dep}\n" in schema, dep
+        (static,) = [m for _, m in r.decoded(["/tf_static"])]
+        assert [(t.header.frame_id, t.child_frame_id) for t in static.transforms] == \
+            [("world", f"{n}/odom") for n in robots]
+        tf_stamps = [(m.transforms[0].header.stamp.sec, m.transforms[0].header.stamp.nanosec)
+                     for _, m in r.decoded(["/tf"])]
+        gt_stamps = {(m.header.stamp.sec, m.header.stamp.nanosec)
+                     for _, m in r.decoded([f"/{robots[0]}/ground_truth"])}
+    assert tf_stamps == sorted(gt_stamps), "one /tf per ground-truth stamp"
+
+
 def test_stack_bag_decodes_in_mcap_ros2(stack_run):
     with BagReader(stack_run / "bag") as r:
         n = sum(1 for _ in r.decoded())
@@ -175,6 +204,7 @@ def test_stack_bag_replays_into_the_same_messages(stack_run, ros_context, execut
     with BagReader(bag) as r:
         topics = [t for t in r.topics if t not in ("/rosout", "/parameter_events")]
         original = {t: [m.data for m in r.messages([t])] for t in topics}
+    assert {"/tf", "/tf_static", "/world/markers"} <= set(topics)
     _replay_and_record(bag, topics, ros_context, executor, ros_domain, tmp_path / "again")
     with BagReader(tmp_path / "again") as r:
         for t in topics:
