@@ -242,6 +242,20 @@ def test_tf_static_reaches_a_late_subscriber(ros_context, executor, tmp_path):
     assert (t.parent, t.child, t.stamp_ns) == ('world', 'robot_1/odom', 0)
 
 
+def test_a_resent_lockstep_tick_is_not_resent_on_tf(ros_context, executor, tmp_path):
+    """tf2 refuses a transform whose stamp it has (TF_REPEATED_DATA): the lockstep re-send of
+    a stalled tick repeats odometry and ground truth, not /tf."""
+    world = make_world(tmp_path, [('robot_1', 0.0, 0.0, 0.0)])
+    sim, fake = start(ros_context, executor, world, republish_period=0.1)
+    ctl = FakeControllers(fake, ['robot_1'], lambda n, t: None)
+    ctl.hold.add('robot_1')
+    tf = []
+    fake.create_subscription(TFMessage, '/tf', tf.append, TF_QOS)
+    assert spin_until(executor, lambda: len(ctl.odom['robot_1']) >= 3, 20.0), 'no re-sends'
+    assert {conv.ns_from_time(m.header.stamp) for m in ctl.odom['robot_1']} == {0}
+    assert [conv.ns_from_time(m.transforms[0].header.stamp) for m in tf] == [0]
+
+
 # ------------------------------------------------------------------ every marker resolves
 def _stack_nodes(context, repo_root: str, tmp_path: Path) -> tuple[list, list[str]]:
     """Mocap, sensor, the controllers and the simulator of a lockstep run, as composed mode
