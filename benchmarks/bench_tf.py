@@ -4,7 +4,9 @@
 
 Per exchange with ground truth, the simulator (`lf_sim.nodes.simulator.Simulator._publish`)
 refills and publishes N odometry and N ground-truth messages and, since issue 15, one
-TFMessage with N transforms. This times both parts on the simulator's own publishers and
+TFMessage with N transforms, refilled in its serialized form (`conv.SerializedTF`). This
+times both parts, and for comparison the same TFMessage published as a message object
+(`fill_tf_message`; each /tf is then published twice), on the simulator's own publishers and
 messages (``--subscribers`` plain subscriptions in a second node of the same process, never
 spun, so every publication is serialized and written to a matched reader as in a run; on a
 leased ROS domain, localhost-only discovery as scripts/env.sh sets it), and
@@ -78,11 +80,12 @@ def _bench(n: int, exchanges: int, subscribers: int,
         gt_msgs = [conv.odometry_msg(0, "world", f"{r}/base_link", 0, 0, 0, 0, 0)
                    for r in names]
         zeros = [0.0] * n
-        tf_msg = conv.tf_message([f"{r}/odom" for r in names], [f"{r}/base_link" for r in names],
-                                 0, zeros, zeros, zeros)
+        frames = ([f"{r}/odom" for r in names], [f"{r}/base_link" for r in names])
+        tf_msg = conv.tf_message(*frames, 0, zeros, zeros, zeros)
+        tf_cdr = conv.SerializedTF(*frames, 0, zeros, zeros, zeros)
         rng = np.random.default_rng(0)
         origin = np.column_stack([rng.uniform(-5, 5, (n, 2)), rng.uniform(-3, 3, n)])
-        odom_t, tf_t = [], []
+        odom_t, tf_t, obj_t = [], [], []
         for k in range(exchanges):
             s = UnicycleState(x=origin[:, 0] + rng.normal(0, 1, n),
                               y=origin[:, 1] + rng.normal(0, 1, n), yaw=rng.uniform(-3, 3, n),
@@ -97,14 +100,19 @@ def _bench(n: int, exchanges: int, subscribers: int,
                 conv.fill_odometry(msg, stamp, s.x[i], s.y[i], s.yaw[i], s.v[i], s.w[i])
                 gt_pubs[i].publish(msg)
             t1 = time.perf_counter()
-            conv.fill_tf_message(tf_msg, stamp, ox, oy, oyaw)
-            tf_pub.publish(tf_msg)
+            tf_cdr.fill(k * 100_000_000, ox, oy, oyaw)       # what the simulator does
+            tf_pub.publish(tf_cdr.data)
             t2 = time.perf_counter()
+            conv.fill_tf_message(tf_msg, stamp, ox, oy, oyaw)   # the message object instead
+            tf_pub.publish(tf_msg)
+            t3 = time.perf_counter()
             odom_t.append(t1 - t0)
             tf_t.append(t2 - t1)
+            obj_t.append(t3 - t2)
         peer.destroy_node()
         node.destroy_node()
-        return {"odom + ground truth": _percentiles(odom_t), "tf": _percentiles(tf_t)}
+        return {"odom + ground truth": _percentiles(odom_t), "tf": _percentiles(tf_t),
+                "tf as message object": _percentiles(obj_t)}
     finally:
         rclpy.try_shutdown(context=context)
 
@@ -120,7 +128,7 @@ def main() -> None:
         load = os.getloadavg()[0]
         res = bench(n, args.exchanges, args.subscribers)
         for part, (p50, p90) in res.items():
-            print(f"N = {n:3d}  {part:20s} p50 {p50:8.1f} us  p90 {p90:8.1f} us per exchange"
+            print(f"N = {n:3d}  {part:22s} p50 {p50:8.1f} us  p90 {p90:8.1f} us per exchange"
                   f"  (load {load:.1f})", flush=True)
         ratio = res["tf"][0] / res["odom + ground truth"][0]
         print(f"N = {n:3d}  tf / (odom + ground truth) = {ratio:.3f}", flush=True)

@@ -122,6 +122,24 @@ def test_tf_message_round_trip_and_refill():
                     [[4.0, 6.0, math.pi], [5.0, 7.0, -0.5]], atol=1e-12)
 
 
+@pytest.mark.parametrize('names', [['robot_1'], [f'robot_{i}' for i in range(1, 13)],
+                                   ['a', 'bb', 'ccc', 'dddd', 'r\u00e9']])
+def test_serialized_tf_is_the_serialized_message(names):
+    """The simulator's in-place /tf bytes decode to the message `fill_tf_message` makes, for
+    frame names of every length modulo the CDR alignment (and a non-ASCII one)."""
+    parents, children = [f'{r}/odom' for r in names], [f'{r}/base_link' for r in names]
+    n, zeros = len(names), [0.0] * len(names)
+    cdr = conv.SerializedTF(parents, children, 0, zeros, zeros, zeros)
+    msg = conv.tf_message(parents, children, 0, zeros, zeros, zeros)
+    rng = np.random.default_rng(len(names))
+    for ns in (0, 1, 999_999_999, 1_000_000_000, 86_400 * 10 ** 9 + 7):
+        x, y, yaw = rng.normal(0.0, 5.0, (3, n))
+        cdr.fill(ns, x, y, yaw)
+        conv.fill_tf_message(msg, conv.time_from_ns(ns), x, y, yaw)
+        assert deserialize_message(cdr.data, TFMessage) == msg, ns
+        assert len(cdr.data) == len(serialize_message(msg))
+
+
 def test_tf_message_refuses_mismatched_lengths():
     with pytest.raises(ValueError, match='2 parents, 1 children'):
         conv.tf_message(['world', 'world'], ['a'], 0, [0.0, 0.0], [0.0, 0.0], [0.0, 0.0])

@@ -36,7 +36,7 @@ __all__ = [
     "pose_stamped_msg", "twist_msg", "twist_to_command", "observation_from_msg",
     "observation_msg", "control_state_msg", "markers_msg", "WORLD_FRAME", "RANGE_TOLERANCE",
     "stamp_problem", "pose_problem", "twist_problem", "world_markers_msg", "tf_message",
-    "fill_tf_message", "transforms_from_tf_message", "PlanarTransform",
+    "fill_tf_message", "transforms_from_tf_message", "PlanarTransform", "SerializedTF",
 ]
 
 _NS = 1_000_000_000
@@ -466,6 +466,100 @@ def fill_tf_message(msg: TFMessage, stamp: Time, x: Sequence[float], y: Sequence
         tr.y = ty
         q.z = qz
         q.w = qw
+
+
+class SerializedTF:
+    """A `tf_message` kept serialized, refilled in place: the simulator's /tf at every
+    ground-truth stamp.
+
+    rclpy's conversion of a message to C walks every nested field in Python-level calls
+    (about 6 us per TransformStamped), while publishing bytes costs a few us whatever N is. So
+    the message is built once with `tf_message`, serialized by the middleware
+    (`rclpy.serialization.serialize_message`), and `fill` writes only the stamps, translations
+    and rotations into that buffer through numpy views: the same bytes as serializing the
+    refilled message (`tests/test_tf.py` compares them), for `Publisher.publish(bytes)`.
+
+    The offsets follow CDR (``XCDR1``, what ROS 2's middlewares use): after the 4-byte
+    encapsulation header, a uint32 sequence length, then per transform the stamp (int32 sec,
+    uint32 nanosec), the two strings (uint32 length with the NUL, bytes, NUL), and the seven
+    float64 of translation and rotation, 8-byte aligned. The constructor checks them against
+    the serialized message and refuses (RuntimeError) a layout it does not recognise.
+
+    Parameters
+    ----------
+    parents, children, ns, x, y, yaw
+        As for `tf_message`: frames, stamp [ns; sim time], planar poses [m, m, rad; parent
+        frame].
+    """
+
+    def __init__(self, parents: Sequence[str], children: Sequence[str], ns: int,
+                 x: Sequence[float], y: Sequence[float], yaw: Sequence[float]) -> None:
+        from rclpy.serialization import deserialize_message, serialize_message
+        msg = tf_message(parents, children, ns, x, y, yaw)
+        self._data = bytearray(serialize_message(msg))
+        body = 4                                          # the encapsulation header
+        stamps, doubles, r = [], [], 4                    # r: offset in the body
+        pads: list[tuple[int, int]] = []                  # alignment bytes (left unset)
+
+        def align(r: int, to: int) -> int:
+            pads.append((r, -(-r // to) * to))
+            return pads[-1][1]
+
+        for parent, child in zip(parents, children):
+            r = align(r, 4)
+            stamps.append(r)
+            r += 8
+            for frame in (parent, child):
+                r = align(r, 4) + 4 + len(frame.encode("utf-8")) + 1
+            r = align(r, 8)
+            doubles.append(r)
+            r += 56
+        if len(self._data) != body + r or self._data[1] != 1:
+            raise RuntimeError(f"SerializedTF: unexpected serialization of TFMessage "
+                               f"({len(self._data)} bytes, expected {body + r}, encapsulation "
+                               f"{bytes(self._data[:4]).hex()}); publish the message instead")
+        for a, b in pads:                                 # deterministic bytes
+            self._data[body + a:body + b] = bytes(b - a)
+        self._u32 = np.frombuffer(self._data, dtype="<u4", offset=body, count=r // 4)
+        self._f64 = np.frombuffer(self._data, dtype="<f8", offset=body, count=r // 8)
+        sec = np.asarray(stamps, dtype=np.intp) // 4
+        self._sec, self._nanosec = sec, sec + 1
+        d = np.asarray(doubles, dtype=np.intp) // 8
+        self._tx, self._ty, self._qz, self._qw = d, d + 1, d + 5, d + 6
+        # the offsets, checked: distinct values written here must read back from the bytes
+        n = len(parents)
+        probe = np.arange(1.0, 1.0 + n) + 0.25
+        self.fill(ns + 1, probe, -probe, np.full(n, 0.5))
+        got = transforms_from_tf_message(deserialize_message(bytes(self._data), TFMessage))
+        want = [PlanarTransform(ns + 1, p, c, float(v), -float(v), 0.5)
+                for p, c, v in zip(parents, children, probe)]
+        if len(got) != n or any(
+                (g.stamp_ns, g.parent, g.child, g.x, g.y, g.z) !=
+                (w.stamp_ns, w.parent, w.child, w.x, w.y, w.z) or abs(g.yaw - w.yaw) > 1e-12
+                for g, w in zip(got, want)):
+            raise RuntimeError("SerializedTF: the CDR offsets do not match the middleware's "
+                               "serialization of TFMessage; publish the message instead")
+        self.fill(ns, x, y, yaw)
+
+    def fill(self, ns: int, x: Sequence[float], y: Sequence[float],
+             yaw: Sequence[float]) -> None:
+        """Write stamp ``ns`` [ns; sim time] into every transform, and transform k's
+        translation (``x[k]``, ``y[k]``, 0) [m; parent frame] and rotation ``yaw[k]`` [rad]
+        about z (as `fill_tf_message`)."""
+        sec, nanosec = divmod(int(ns), _NS)
+        self._u32[self._sec] = sec & 0xFFFFFFFF           # int32, two's complement
+        self._u32[self._nanosec] = nanosec
+        half = 0.5 * np.asarray(yaw, dtype=np.float64)
+        f = self._f64
+        f[self._tx] = x
+        f[self._ty] = y
+        f[self._qz] = np.sin(half)
+        f[self._qw] = np.cos(half)
+
+    @property
+    def data(self) -> bytes:
+        """The serialized TFMessage as filled last (for ``Publisher.publish``)."""
+        return bytes(self._data)
 
 
 def transforms_from_tf_message(msg: TFMessage) -> list[PlanarTransform]:

@@ -80,17 +80,19 @@ class Simulator(Node):
                         for r in self.names]
         # TF (REP-105): world -> <robot>/odom is each robot's initial pose, once, kept for late
         # subscribers; <robot>/odom -> <robot>/base_link is its odometry pose, with the ground
-        # truth. One TFMessage for every robot per publication, refilled like the odometry.
+        # truth. One TFMessage for every robot per publication, built once and refilled.
         self.tf_static_pub = make_publisher(self, TFMessage, '/tf_static', TF_STATIC_QOS)
         origin = eng.origin
         self.tf_static_pub.publish(conv.tf_message(
             [conv.WORLD_FRAME] * eng.n, [f'{r}/odom' for r in self.names], 0,
             origin[:, 0], origin[:, 1], origin[:, 2]))
+        # /tf is refilled in its serialized form: at N = 50 that is ~20 times cheaper than
+        # publishing the message object (conv.SerializedTF, docs/ROS_STACK.md "TF").
         self.tf_pub = make_publisher(self, TFMessage, '/tf', TF_QOS)
         zeros = [0.0] * eng.n
-        self.tf_msg = conv.tf_message([f'{r}/odom' for r in self.names],
-                                      [f'{r}/base_link' for r in self.names], 0,
-                                      zeros, zeros, zeros)
+        self.tf_cdr = conv.SerializedTF([f'{r}/odom' for r in self.names],
+                                        [f'{r}/base_link' for r in self.names], 0,
+                                        zeros, zeros, zeros)
         self.tf_last_ns = -1            # a re-sent tick (same stamp) is not re-sent on /tf
         # cmd_vel subscriptions are created before tick_done ones: the executor serves ready
         # subscriptions in creation order, and the tick advances from a guard condition served
@@ -275,8 +277,8 @@ class Simulator(Node):
                 conv.fill_odometry(msg, stamp, s.x[i], s.y[i], s.yaw[i], s.v[i], s.w[i])
                 self.gt_pubs[i].publish(msg)
             if ev.t_ns > self.tf_last_ns:   # tf2 drops a repeated stamp, with a warning
-                conv.fill_tf_message(self.tf_msg, stamp, ox, oy, oyaw)
-                self.tf_pub.publish(self.tf_msg)
+                self.tf_cdr.fill(ev.t_ns, ox, oy, oyaw)
+                self.tf_pub.publish(self.tf_cdr.data)
                 self.tf_last_ns = ev.t_ns
         self.watch.published(time.monotonic())
 
