@@ -117,6 +117,35 @@ def test_plan_replays_by_publish_time_by_default(tmp_path):
     assert [t for t, _ in by_log] == ["/b", "/a", "/a"] and {o for _, o in by_log} == {0.0}
 
 
+@pytest.mark.parametrize("timing", ["publish", "log"])
+def test_plan_with_start_first_sends_the_latched_topics(tmp_path, timing):
+    """--start skips the head of the bag, but not the last state of a transient-local topic
+    (/tf_static, /world/markers): it goes out at once, the volatile ones are skipped."""
+    latched = QosProfileSpec(history="keep_last", depth=1, durability="transient_local")
+    defs = MessageDefinitions()
+    with BagWriter(tmp_path / "bag") as w:
+        text, h = defs.get("std_msgs/msg/Header")
+        w.add_topic(TopicSpec("/tf_static", "std_msgs/msg/Header", h, [latched]), text)
+        w.add_topic(TopicSpec("/status", "std_msgs/msg/Header", h, [latched]), text)
+        w.add_topic(TopicSpec("/a", "std_msgs/msg/Header", h, [QosProfileSpec()]), text)
+        w.write("/tf_static", serialize_message(Header(frame_id="static")), T0)
+        for k in range(10):                                   # every 0.1 s
+            t = T0 + k * 100_000_000
+            w.write("/a", serialize_message(Header(frame_id=f"a{k}")), t)
+            if k in (2, 4, 7):
+                w.write("/status", serialize_message(Header(frame_id=f"s{k}")), t)
+    with BagReader(tmp_path / "bag") as r:
+        assert schedule.latched_topics(r) == ["/tf_static", "/status"]
+        items = list(schedule.plan(r, start_s=0.5, clock_hz=0, timing=timing))
+        everything = list(schedule.plan(r, clock_hz=0, timing=timing))
+    got = [(i.topic, deserialize_message(i.data, Header).frame_id, round(i.offset_s, 6))
+           for i in items]
+    assert got == [("/tf_static", "static", 0.0), ("/status", "s4", 0.0), ("/a", "a5", 0.0),
+                   ("/a", "a6", 0.1), ("/a", "a7", 0.2), ("/status", "s7", 0.2),
+                   ("/a", "a8", 0.3), ("/a", "a9", 0.4)]
+    assert len(everything) == 14, "without --start nothing is sent twice"
+
+
 def test_plan_refuses_bad_options(tmp_path):
     write_bag(tmp_path / "bag", [("/a", "std_msgs/msg/Header", T0, Header())])
     with BagReader(tmp_path / "bag") as r, pytest.raises(ValueError, match="--rate"):

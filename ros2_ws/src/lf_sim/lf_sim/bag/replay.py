@@ -11,6 +11,11 @@ replays by receive time (what ``ros2 bag play`` does). ``/clock``:
   like any topic, and no other clock is made (never two clocks);
 * the bag has none: a ``rosgraph_msgs/Clock`` carrying the bag time ``t_k`` is scheduled at
   ``clock_hz`` (what ``ros2 bag play --clock`` does), before the data due at the same time.
+
+A replay that skips the head of the bag (``start`` > 0) first publishes, at once, the last
+skipped message of each latched topic (every recorded publisher offered transient-local
+durability: ``/tf_static``, ``/world/markers``, ``/sim/status``), so that a viewer joining there
+still has the static transforms and the world, as a late subscriber of the run would have.
 """
 
 from __future__ import annotations
@@ -145,12 +150,36 @@ def plan(reader: BagReader, *, topics: Sequence[str] | None = None, rate: float 
         t0 = first.publish_time_ns
         raw = itertools.chain([first], raw)
         time_of = _publish_time
-    msgs = message_schedule(raw, t0, rate=rate, start_s=start_s, time_of=time_of)
+    msgs: Iterator[Scheduled] = message_schedule(raw, t0, rate=rate, start_s=start_s,
+                                                 time_of=time_of)
+    latched = latched_topics(reader, wanted)
+    if start_s > 0 and latched:
+        msgs = itertools.chain(_latched_at_start(reader, latched, t0, start_s, time_of), msgs)
     if CLOCK_TOPIC in reader.topics:
         return msgs
     clock = clock_schedule(t0, reader.end_ns, rate=rate, start_s=start_s, clock_hz=clock_hz)
     # clock first on equal due times, so consumers see the time before the data stamped at it
     return heapq.merge(clock, msgs, key=lambda s: (s.offset_s, s.topic != CLOCK_TOPIC))
+
+
+def latched_topics(reader: BagReader, topics: Sequence[str] | None = None) -> list[str]:
+    """The bag's topics (of ``topics``, if given) whose every recorded publisher offered
+    transient-local durability."""
+    return [n for n, t in reader.topics.items() if (not topics or n in topics)
+            and t.offered_qos_profiles
+            and all(q.durability == "transient_local" for q in t.offered_qos_profiles)]
+
+
+def _latched_at_start(reader: BagReader, latched: Sequence[str], t0_ns: int, start_s: float,
+                      time_of: Callable[[RawMessage], int]) -> list[Scheduled]:
+    """The last message of each latched topic before bag second ``start_s``, due at once."""
+    cut = t0_ns + int(round(start_s * 1e9))
+    last: dict[str, RawMessage] = {}
+    for m in reader.messages(latched):
+        if time_of(m) < cut and (m.topic not in last or time_of(m) >= time_of(last[m.topic])):
+            last[m.topic] = m
+    return [Scheduled(0.0, time_of(m), m.topic, m.type, m.data)
+            for m in sorted(last.values(), key=time_of)]
 
 
 def replay_topics(reader: BagReader, topics: Sequence[str] | None = None) -> dict[str, str]:
