@@ -21,6 +21,7 @@ from lf_msgs.msg import ControlState as ControlStateMsg
 from lf_msgs.msg import LocalObservation as LocalObservationMsg
 from nav_msgs.msg import Odometry
 from numpy.typing import NDArray
+from rclpy.serialization import deserialize_message, serialize_message
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import ColorRGBA, Header
 from tf2_msgs.msg import TFMessage
@@ -476,14 +477,16 @@ class SerializedTF:
     (about 6 us per TransformStamped), while publishing bytes costs a few us whatever N is. So
     the message is built once with `tf_message`, serialized by the middleware
     (`rclpy.serialization.serialize_message`), and `fill` writes only the stamps, translations
-    and rotations into that buffer through numpy views: the same bytes as serializing the
-    refilled message (`tests/test_tf.py` compares them), for `Publisher.publish(bytes)`.
+    and rotations into that buffer through numpy views, for `Publisher.publish(bytes)`. The
+    bytes decode to the message `fill_tf_message` would make (`tests/test_tf.py` compares
+    them); only the alignment padding, which the middleware leaves unset, is zeroed here.
 
     The offsets follow CDR (``XCDR1``, what ROS 2's middlewares use): after the 4-byte
     encapsulation header, a uint32 sequence length, then per transform the stamp (int32 sec,
     uint32 nanosec), the two strings (uint32 length with the NUL, bytes, NUL), and the seven
-    float64 of translation and rotation, 8-byte aligned. The constructor checks them against
-    the serialized message and refuses (RuntimeError) a layout it does not recognise.
+    float64 of translation and rotation, 8-byte aligned. The constructor checks the size, then
+    fills distinct values and decodes them back, and refuses (RuntimeError) a layout it does
+    not recognise.
 
     Parameters
     ----------
@@ -494,12 +497,11 @@ class SerializedTF:
 
     def __init__(self, parents: Sequence[str], children: Sequence[str], ns: int,
                  x: Sequence[float], y: Sequence[float], yaw: Sequence[float]) -> None:
-        from rclpy.serialization import deserialize_message, serialize_message
         msg = tf_message(parents, children, ns, x, y, yaw)
         self._data = bytearray(serialize_message(msg))
         body = 4                                          # the encapsulation header
         stamps, doubles, r = [], [], 4                    # r: offset in the body
-        pads: list[tuple[int, int]] = []                  # alignment bytes (left unset)
+        pads: list[tuple[int, int]] = []                  # alignment padding [from, to)
 
         def align(r: int, to: int) -> int:
             pads.append((r, -(-r // to) * to))
