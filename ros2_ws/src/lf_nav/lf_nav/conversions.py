@@ -16,13 +16,15 @@ from typing import Sequence
 
 import numpy as np
 from builtin_interfaces.msg import Time
-from geometry_msgs.msg import Point, PoseStamped, Quaternion, Twist, Vector3
+from geometry_msgs.msg import Point, PoseStamped, Quaternion, TransformStamped, Twist, Vector3
 from lf_msgs.msg import ControlState as ControlStateMsg
 from lf_msgs.msg import LocalObservation as LocalObservationMsg
 from nav_msgs.msg import Odometry
 from numpy.typing import NDArray
+from rclpy.serialization import deserialize_message, serialize_message
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import ColorRGBA, Header
+from tf2_msgs.msg import TFMessage
 from visualization_msgs.msg import Marker, MarkerArray
 
 from lf_nav.core.controller import ControlResult
@@ -34,7 +36,8 @@ __all__ = [
     "pose_from_odometry", "pose_from_pose_stamped", "odometry_msg", "fill_odometry",
     "pose_stamped_msg", "twist_msg", "twist_to_command", "observation_from_msg",
     "observation_msg", "control_state_msg", "markers_msg", "WORLD_FRAME", "RANGE_TOLERANCE",
-    "stamp_problem", "pose_problem", "twist_problem", "world_markers_msg",
+    "stamp_problem", "pose_problem", "twist_problem", "world_markers_msg", "tf_message",
+    "fill_tf_message", "transforms_from_tf_message", "PlanarTransform", "SerializedTF",
 ]
 
 _NS = 1_000_000_000
@@ -391,6 +394,193 @@ def fill_odometry(msg: Odometry, stamp: Time, x: float, y: float, yaw: float, v:
     t = msg.twist.twist
     t.linear.x = float(v)
     t.angular.z = float(w)
+
+
+@dataclass(frozen=True)
+class PlanarTransform:
+    """One transform of a TFMessage, read back as a planar pose: where ``child`` is in
+    ``parent``.
+
+    Attributes
+    ----------
+    stamp_ns : int
+        Header stamp [ns; sim time].
+    parent, child : str
+        ``header.frame_id`` and ``child_frame_id``.
+    x, y : float
+        Translation [m; parent frame].
+    yaw : float
+        Rotation about z [rad; parent frame] (roll and pitch ignored, as in
+        `yaw_from_quaternion`).
+    z : float
+        Translation along z [m] (0 for every lf transform).
+    """
+
+    stamp_ns: int
+    parent: str
+    child: str
+    x: float
+    y: float
+    yaw: float
+    z: float = 0.0
+
+
+def tf_message(parents: Sequence[str], children: Sequence[str], ns: int,
+               x: Sequence[float], y: Sequence[float], yaw: Sequence[float]) -> TFMessage:
+    """Return a tf2_msgs/TFMessage with one planar transform per frame pair, in order.
+
+    Transform k says where frame ``children[k]`` is in ``parents[k]`` (REP-105: the pose of the
+    child's origin and axes): translation (``x[k]``, ``y[k]``, 0) [m; parent frame], rotation
+    ``yaw[k]`` [rad] about z, stamped ``ns`` [ns of sim time]. Refill it with
+    `fill_tf_message` (frames kept) rather than building a new one per publication.
+
+    Raises
+    ------
+    ValueError
+        The sequences have different lengths.
+    """
+    n = len(parents)
+    if not len(children) == len(x) == len(y) == len(yaw) == n:
+        raise ValueError(f"tf_message: {n} parents, {len(children)} children, {len(x)}, "
+                         f"{len(y)}, {len(yaw)} x, y, yaw")
+    msg = TFMessage()
+    transforms = []
+    for parent, child in zip(parents, children):
+        t = TransformStamped()
+        t.header.frame_id = parent
+        t.child_frame_id = child
+        t.transform.rotation.w = 1.0
+        transforms.append(t)
+    msg.transforms = transforms
+    fill_tf_message(msg, time_from_ns(ns), x, y, yaw)
+    return msg
+
+
+def fill_tf_message(msg: TFMessage, stamp: Time, x: Sequence[float], y: Sequence[float],
+                    yaw: Sequence[float]) -> None:
+    """Refill a TFMessage made by `tf_message` (frames kept): every transform gets ``stamp``
+    and transform k the translation (``x[k]``, ``y[k]``, 0) [m; its parent frame] and the
+    rotation ``yaw[k]`` [rad] about z."""
+    half = 0.5 * np.asarray(yaw, dtype=np.float64)
+    rows = zip(msg.transforms, np.asarray(x, dtype=np.float64).tolist(),
+               np.asarray(y, dtype=np.float64).tolist(), np.sin(half).tolist(),
+               np.cos(half).tolist())
+    for t, tx, ty, qz, qw in rows:
+        t.header.stamp = stamp
+        tf = t.transform
+        tr, q = tf.translation, tf.rotation
+        tr.x = tx
+        tr.y = ty
+        q.z = qz
+        q.w = qw
+
+
+class SerializedTF:
+    """A `tf_message` kept serialized, refilled in place: the simulator's /tf at every
+    ground-truth stamp.
+
+    rclpy's conversion of a message to C walks every nested field in Python-level calls
+    (about 6 us per TransformStamped), while publishing bytes costs a few us whatever N is. So
+    the message is built once with `tf_message`, serialized by the middleware
+    (`rclpy.serialization.serialize_message`), and `fill` writes only the stamps, translations
+    and rotations into that buffer through numpy views, for `Publisher.publish(bytes)`. The
+    bytes decode to the message `fill_tf_message` would make (`tests/test_tf.py` compares
+    them); only the alignment padding, which the middleware leaves unset, is zeroed here.
+
+    The offsets follow CDR (``XCDR1``, what ROS 2's middlewares use): after the 4-byte
+    encapsulation header, a uint32 sequence length, then per transform the stamp (int32 sec,
+    uint32 nanosec), the two strings (uint32 length with the NUL, bytes, NUL), and the seven
+    float64 of translation and rotation, 8-byte aligned. The constructor checks the size, then
+    fills distinct values and decodes them back, and refuses (RuntimeError) a layout it does
+    not recognise.
+
+    Parameters
+    ----------
+    parents, children, ns, x, y, yaw
+        As for `tf_message`: frames, stamp [ns; sim time], planar poses [m, m, rad; parent
+        frame].
+    """
+
+    def __init__(self, parents: Sequence[str], children: Sequence[str], ns: int,
+                 x: Sequence[float], y: Sequence[float], yaw: Sequence[float]) -> None:
+        msg = tf_message(parents, children, ns, x, y, yaw)
+        self._data = bytearray(serialize_message(msg))
+        body = 4                                          # the encapsulation header
+        stamps, doubles, r = [], [], 4                    # r: offset in the body
+        pads: list[tuple[int, int]] = []                  # alignment padding [from, to)
+
+        def align(r: int, to: int) -> int:
+            pads.append((r, -(-r // to) * to))
+            return pads[-1][1]
+
+        for parent, child in zip(parents, children):
+            r = align(r, 4)
+            stamps.append(r)
+            r += 8
+            for frame in (parent, child):
+                r = align(r, 4) + 4 + len(frame.encode("utf-8")) + 1
+            r = align(r, 8)
+            doubles.append(r)
+            r += 56
+        if len(self._data) != body + r or self._data[1] != 1:
+            raise RuntimeError(f"SerializedTF: unexpected serialization of TFMessage "
+                               f"({len(self._data)} bytes, expected {body + r}, encapsulation "
+                               f"{bytes(self._data[:4]).hex()}); publish the message instead")
+        for a, b in pads:                                 # deterministic bytes
+            self._data[body + a:body + b] = bytes(b - a)
+        self._u32 = np.frombuffer(self._data, dtype="<u4", offset=body, count=r // 4)
+        self._f64 = np.frombuffer(self._data, dtype="<f8", offset=body, count=r // 8)
+        sec = np.asarray(stamps, dtype=np.intp) // 4
+        self._sec, self._nanosec = sec, sec + 1
+        d = np.asarray(doubles, dtype=np.intp) // 8
+        self._tx, self._ty, self._qz, self._qw = d, d + 1, d + 5, d + 6
+        # the offsets, checked: distinct values written here must read back from the bytes
+        n = len(parents)
+        probe = np.arange(1.0, 1.0 + n) + 0.25
+        self.fill(ns + 1, probe, -probe, np.full(n, 0.5))
+        got = transforms_from_tf_message(deserialize_message(bytes(self._data), TFMessage))
+        want = [PlanarTransform(ns + 1, p, c, float(v), -float(v), 0.5)
+                for p, c, v in zip(parents, children, probe)]
+        if len(got) != n or any(
+                (g.stamp_ns, g.parent, g.child, g.x, g.y, g.z) !=
+                (w.stamp_ns, w.parent, w.child, w.x, w.y, w.z) or abs(g.yaw - w.yaw) > 1e-12
+                for g, w in zip(got, want)):
+            raise RuntimeError("SerializedTF: the CDR offsets do not match the middleware's "
+                               "serialization of TFMessage; publish the message instead")
+        self.fill(ns, x, y, yaw)
+
+    def fill(self, ns: int, x: Sequence[float], y: Sequence[float],
+             yaw: Sequence[float]) -> None:
+        """Write stamp ``ns`` [ns; sim time] into every transform, and transform k's
+        translation (``x[k]``, ``y[k]``, 0) [m; parent frame] and rotation ``yaw[k]`` [rad]
+        about z (as `fill_tf_message`)."""
+        sec, nanosec = divmod(int(ns), _NS)
+        self._u32[self._sec] = sec & 0xFFFFFFFF           # int32, two's complement
+        self._u32[self._nanosec] = nanosec
+        half = 0.5 * np.asarray(yaw, dtype=np.float64)
+        f = self._f64
+        f[self._tx] = x
+        f[self._ty] = y
+        f[self._qz] = np.sin(half)
+        f[self._qw] = np.cos(half)
+
+    @property
+    def data(self) -> bytes:
+        """The serialized TFMessage as filled last (for ``Publisher.publish``)."""
+        return bytes(self._data)
+
+
+def transforms_from_tf_message(msg: TFMessage) -> list[PlanarTransform]:
+    """Return the transforms of a TFMessage (rclpy's or a bag's decoded one) as planar poses
+    [m, rad; each transform's parent frame], in message order."""
+    out = []
+    for t in msg.transforms:
+        tr, q = t.transform.translation, t.transform.rotation
+        out.append(PlanarTransform(stamp_ns=ns_from_time(t.header.stamp),
+                                   parent=str(t.header.frame_id), child=str(t.child_frame_id),
+                                   x=float(tr.x), y=float(tr.y), yaw=yaw_from_quaternion(q),
+                                   z=float(tr.z)))
+    return out
 
 
 def pose_stamped_msg(ns: int, frame_id: str, x: float, y: float, yaw: float) -> PoseStamped:
