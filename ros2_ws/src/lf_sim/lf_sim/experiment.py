@@ -2,7 +2,8 @@
 
     experiment run   --world FILE [--seed S] [--no-deactivation] --out DIR
     experiment sweep --study fig7|fig8|fig9|examples|all --out DIR [--seeds 30] [--jobs 2]
-                     [--widths ...] [--sensing points|circles]
+                     [--widths ...] [--sensing points|circles] [--backend local|dask]
+                     [--scheduler ADDRESS]
     experiment plot  --sweep DIR --out DIR
     experiment plot  --run DIR --out DIR [--steps K ...] [--window XMIN XMAX YMIN YMAX]
     experiment world --study fig7 --width W [--case C] [--seed S] [--sensing M] --out FILE
@@ -30,6 +31,7 @@ for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
 from lf_nav.errors import (InputError, check_input_file, check_output_dir,  # noqa: E402
                            cli_main)
 from lf_nav.rules import number_problem  # noqa: E402
+from lf_sim.backends import BACKENDS, check_backend  # noqa: E402
 from lf_sim.figures import plot_run_dir, plot_sweep_dir  # noqa: E402
 from lf_sim.studies import (FIG_WIDTHS, METHODS, SENSING_MODES, STUDIES,  # noqa: E402
                             case_by_name, case_world, check_method)
@@ -81,8 +83,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     s = sub.add_parser("sweep", help="run a parameter study of Sec. V into DIR/<study>.csv",
                        description="Run the Fig. 7, 8 or 9 study (all: the three) on a "
-                                   "process pool. One CSV row per run, appended as it "
-                                   "finishes; re-running the same command resumes.")
+                                   "process pool or a dask cluster (--backend). One CSV row "
+                                   "per run, appended as it finishes; re-running the same "
+                                   "command resumes.")
     s.add_argument("--study", required=True, choices=(*STUDIES, "examples", "all"),
                    help="fig7, fig8, fig9; examples: the recorded runs behind the Fig. 10 "
                         "snapshots and the Figs. 12-14 time series (DIR/runs/fig10, "
@@ -119,6 +122,16 @@ def build_parser() -> argparse.ArgumentParser:
                    help="metres of free path after the finish line, where the leader stops; "
                    "runs go on after success until the group regroups (regroup_steps; "
                    "default 0: the paper's worlds)")
+    s.add_argument("--backend", choices=BACKENDS, default="local",
+                   help="where the runs execute: local = a process pool of --jobs workers "
+                        "(default); dask = a dask.distributed cluster: the one at --scheduler, "
+                        "else a LocalCluster of --jobs workers on this machine. The CSV rows "
+                        "are the same (only wall_s and their order differ)")
+    s.add_argument("--scheduler", "--address", dest="scheduler", metavar="ADDRESS",
+                   help="with --backend dask: the address of a running dask scheduler, e.g. "
+                        "tcp://10.0.0.5:8786 (its workers need the same checkout and "
+                        "environment; --jobs is then unused). Refused when it does not answer "
+                        "within 20 s")
     s.add_argument("--quiet", action="store_true", help="no progress bar")
 
     q = sub.add_parser("plot", help="draw Figs. 7-9 from a sweep, or Figs. 10, 12-14 from a run",
@@ -178,7 +191,8 @@ def _command(args: argparse.Namespace) -> int:
                          widths=args.widths, cases=args.cases, max_steps=args.max_steps,
                          window=args.stuck_window, count=args.count,
                          sensing=args.sensing, methods=tuple(dict.fromkeys(args.method)),
-                         free_path=args.free_path, progress=not args.quiet)
+                         free_path=args.free_path, progress=not args.quiet,
+                         backend=args.backend, scheduler=args.scheduler)
             print(f"wrote {path}", file=sys.stderr)
         if args.study in ("all", "examples"):
             for d in run_examples(Path(args.out), sec6_world=args.sec6_world,
@@ -278,6 +292,7 @@ def _flag(flag: str, check: Callable[..., object], *values: object) -> None:
 
 def _check_choices(args: argparse.Namespace) -> None:
     if args.command == "sweep":
+        check_backend(args.backend, args.scheduler)
         for label in args.method:
             _flag("--method", check_method, label)
         for c in args.cases or ():

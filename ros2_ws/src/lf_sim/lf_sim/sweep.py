@@ -1,8 +1,9 @@
-"""The sweep engine: one study on a process pool into a resumable CSV; single and example runs.
+"""The sweep engine: one study on a pool into a resumable CSV; single and example runs.
 
 Every run is `lf_sim.model.batch.simulate` of a world from `lf_sim.studies`; a sweep appends one
-CSV row (`lf_sim.studies.CSV_FIELDS`) per finished run and resumes where it stopped. The CLI is
-`lf_sim.experiment`.
+CSV row (`lf_sim.studies.CSV_FIELDS`) per finished run and resumes where it stopped. The pool is
+a local process pool or a dask.distributed cluster (`lf_sim.backends`); the rows are the same
+either way. The CLI is `lf_sim.experiment`.
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from lf_nav.errors import InputError
+from lf_sim.backends import check_backend, open_pool
 from lf_sim.studies import (CSV_FIELDS, EXAMPLES, FIG_WIDTHS, STUDIES, Case, case_world,
                             check_method, check_sensing, example_world, run_id)
 
@@ -103,23 +105,25 @@ def sweep(study: str, out: Path, *, seeds: int = 30, jobs: int = 2,
           widths: Sequence[float] = FIG_WIDTHS, cases: Sequence[str] | None = None,
           max_steps: int | None = None, window: int | None = None, count: int = 10,
           sensing: str = "points", methods: Sequence[str] = ("paper",),
-          free_path: float = 0.0, progress: bool = True) -> Path:
+          free_path: float = 0.0, progress: bool = True, backend: str = "local",
+          scheduler: str | None = None) -> Path:
     """Run one study into ``out/<study>.csv``, skipping runs already there (resume).
 
     Each finished run is appended as one CSV line and flushed; on Ctrl-C the workers are
-    stopped and the file holds exactly the finished runs. Both sensing modes can share a CSV
-    (the ``sensing`` column tells them apart), and so can both methods (``method``).
+    stopped (dask: the unfinished tasks cancelled) and the file holds exactly the finished runs.
+    Both sensing modes can share a CSV (the ``sensing`` column tells them apart), and so can both
+    methods (``method``). ``backend`` is ``local`` (a pool of ``jobs`` processes) or ``dask``
+    (the scheduler at ``scheduler``, else a LocalCluster of ``jobs`` workers;
+    `lf_sim.backends.open_pool`).
     """
-    import multiprocessing as mp
-
     from tqdm import tqdm
 
+    check_backend(backend, scheduler)
     check_sensing(sensing)
     for method in methods:
         check_method(method)
     if not free_path >= 0:
         raise InputError(f"free path must be >= 0 m, got {free_path}")
-    out.mkdir(parents=True, exist_ok=True)
     csv_path = out / f"{study}.csv"
     _upgrade_header(csv_path)
     done = {r["run_id"] for r in read_rows(csv_path)}
@@ -129,42 +133,51 @@ def sweep(study: str, out: Path, *, seeds: int = 30, jobs: int = 2,
              if run_id(c, float(w), s, sensing, m, free_path) not in done]
     new_file = not csv_path.exists() or csv_path.stat().st_size == 0
     total = len(methods) * len(selected) * len(widths) * seeds
-    with open(csv_path, "a", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=CSV_FIELDS)
+    if not tasks:
         if new_file:
-            writer.writeheader()
-            f.flush()
-        bar = tqdm(total=total, initial=total - len(tasks), desc=study, unit="run",
-                   disable=not progress, dynamic_ncols=True)
-        if not tasks:
-            bar.close()
-            return csv_path
-        fork = sys.platform.startswith("linux")
-        if fork and jobs > 1:
-            _warm_kernels(tasks[0])        # compiled once here, inherited by every worker
-        ctx = mp.get_context("fork" if fork else "spawn")
-        pool = ctx.Pool(max(1, jobs), initializer=_worker_init)
-        old_int = signal.signal(signal.SIGINT, _interrupt)  # also when started with SIGINT ignored
-        old_term = signal.signal(signal.SIGTERM, _interrupt)
-        try:
+            out.mkdir(parents=True, exist_ok=True)
+            _write_header(csv_path)
+        tqdm(total=total, initial=total, desc=study, unit="run", disable=not progress,
+             dynamic_ncols=True).close()
+        return csv_path
+    if backend == "local" and sys.platform.startswith("linux") and jobs > 1:
+        _warm_kernels(tasks[0])        # compiled once here, inherited by every worker
+    # Before the CSV is touched: a scheduler that does not answer is refused with nothing written.
+    pool = open_pool(backend, jobs, scheduler, initializer=_worker_init)
+    out.mkdir(parents=True, exist_ok=True)
+    old_int = signal.signal(signal.SIGINT, _interrupt)  # also when started with SIGINT ignored
+    old_term = signal.signal(signal.SIGTERM, _interrupt)
+    bar = tqdm(total=total, initial=total - len(tasks), desc=study, unit="run",
+               disable=not progress, dynamic_ncols=True)
+    try:
+        with open(csv_path, "a", newline="") as f:
+            writer = csv.DictWriter(f, fieldnames=CSV_FIELDS)
+            if new_file:
+                writer.writeheader()
+                f.flush()
             for row in pool.imap_unordered(_sweep_task, tasks, chunksize=1):
                 writer.writerow(row)
                 f.flush()
                 bar.update(1)
                 bar.set_postfix_str(f"last {row['case']} w={row['width']} {row['outcome']}")
-            pool.close()
-        except KeyboardInterrupt:
-            pool.terminate()
-            bar.close()
-            print(f"\ninterrupted: {csv_path} holds every finished run; run the same command "
-                  "again to resume", file=sys.stderr)
-            raise
-        finally:
-            pool.join()
-            bar.close()
-            signal.signal(signal.SIGINT, old_int)
-            signal.signal(signal.SIGTERM, old_term)
+        pool.close()
+    except KeyboardInterrupt:
+        pool.terminate()
+        bar.close()
+        print(f"\ninterrupted: {csv_path} holds every finished run; run the same command "
+              "again to resume", file=sys.stderr)
+        raise
+    finally:
+        pool.join()
+        bar.close()
+        signal.signal(signal.SIGINT, old_int)
+        signal.signal(signal.SIGTERM, old_term)
     return csv_path
+
+
+def _write_header(csv_path: Path) -> None:
+    with open(csv_path, "w", newline="") as f:
+        csv.DictWriter(f, fieldnames=CSV_FIELDS).writeheader()
 
 
 def _interrupt(signum: int, frame: Any) -> None:
