@@ -14,7 +14,8 @@ setup(
     zip_safe=True,
     maintainer='lf developers',
     maintainer_email='lf@example.invalid',
-    description='Simulator, mocap, sensor emulation, recorder, replay, analysis, batch experiments.',
+    description='Simulator, mocap, sensor emulation, recorder, replay, analysis, live view, '
+                'batch experiments.',
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
@@ -26,6 +27,7 @@ setup(
             'analyze = lf_sim.entry:analyze',
             'experiment = lf_sim.entry:experiment',
             'composed = lf_sim.entry:composed',
+            'foxglove = lf_sim.entry:foxglove',
         ],
     },
 )

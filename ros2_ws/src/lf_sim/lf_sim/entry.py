@@ -5,7 +5,7 @@ from __future__ import annotations
 from lf_nav.entry import run
 
 __all__ = ["simulator", "mocap", "sensor", "recorder", "replay", "analyze", "experiment",
-           "composed"]
+           "composed", "foxglove"]
 
 
 def simulator() -> int:
@@ -38,3 +38,7 @@ def experiment() -> int:
 
 def composed() -> int:
     return run("lf_sim.nodes.composed")
+
+
+def foxglove() -> int:
+    return run("lf_sim.nodes.foxglove_bridge")

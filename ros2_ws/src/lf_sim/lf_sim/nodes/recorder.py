@@ -23,7 +23,7 @@ import importlib
 import sys
 import threading
 import time
-from typing import Any, Sequence
+from typing import Any, Collection, Container, Sequence
 
 import rclpy
 from rclpy.clock import Clock, ClockType
@@ -98,6 +98,29 @@ def message_class(msgtype: str) -> Any:
     return getattr(importlib.import_module(f"{pkg}.msg"), name)
 
 
+def new_topics(node: Node, known: Container[str],
+               only: Collection[str] = ()) -> list[tuple[str, str, list[Any]]]:
+    """The graph's topics to follow: not in ``known``, in ``only`` (when given), and with at
+    least one publisher other than ``node``.
+
+    Returns
+    -------
+    list of (name, type, publishers)
+        The topic name, its (first) type ``pkg/msg/Type`` and the `TopicEndpointInfo` of its
+        other publishers (their offered QoS: `subscription_qos`).
+    """
+    own = node.get_fully_qualified_name()
+    found = []
+    for name, types in node.get_topic_names_and_types():
+        if name in known or (only and name not in only):
+            continue
+        infos = [i for i in node.get_publishers_info_by_topic(name)
+                 if f"{i.node_namespace.rstrip('/')}/{i.node_name}" != own]
+        if infos:
+            found.append((name, types[0], infos))
+    return found
+
+
 def _hash_string(type_hash: Any) -> str:
     """rclpy's TypeHash (or dict) -> ``RIHS01_<hex>``; "" when unset."""
     version = getattr(type_hash, "version", None)
@@ -168,17 +191,9 @@ class Recorder(Node):
 
     def discover(self) -> None:
         """Subscribe to topics that have publishers and are not recorded yet."""
-        own = self.get_fully_qualified_name()
-        for name, types in self.get_topic_names_and_types():
-            if name in self._recording or name in self._skipped:
-                continue
-            if self.only and name not in self.only:
-                continue
-            infos = [i for i in self.get_publishers_info_by_topic(name)
-                     if f"{i.node_namespace.rstrip('/')}/{i.node_name}" != own]
-            if not infos:
-                continue
-            self._subscribe(name, types[0], infos)
+        for name, msgtype, infos in new_topics(self, self._recording.keys() | self._skipped,
+                                               self.only):
+            self._subscribe(name, msgtype, infos)
 
     def _subscribe(self, name: str, msgtype: str, infos: Sequence[Any]) -> None:
         try:
