@@ -245,3 +245,25 @@ def test_pure_modules_import_without_ros():
     proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
                           timeout=120)
     assert proc.returncode == 0 and proc.stdout.strip() == "OK", proc.stderr
+
+
+def test_status_carries_the_fiedler_value_of_g_sigma():
+    """/sim/status' fiedler is lambda_2 of G_sigma at the last control period, as the batch
+    metrics and the bag analysis compute it; min_fiedler its minimum so far; a lone robot has
+    neither."""
+    from lf_nav.core.graph import sigma_graph
+    from lf_sim.model.metrics import step_metrics
+    world = make_world([('robot_1', 0.0, 0.0, 0.0), ('robot_2', -0.5, 0.1, 0.3),
+                        ('robot_3', -0.9, -0.2, -0.2)])
+    eng = engine(world)
+    status = next(e.status for e in eng.start() if isinstance(e, Status))
+    x = world.positions
+    sigma = sigma_graph(x, world.yaws, world.obstacles, world.params, world.n_rays)
+    expected = step_metrics(x, sigma, world.obstacles, world.params)["fiedler"]
+    assert expected > 0
+    assert status['fiedler'] == pytest.approx(expected, abs=1e-6)
+    assert status['min_fiedler'] == status['fiedler']
+    json.dumps(status)
+    lone = engine(make_world([('robot_1', 0.0, 0.0, 0.0)]))
+    status = next(e.status for e in lone.start() if isinstance(e, Status))
+    assert status['fiedler'] is None and status['min_fiedler'] is None

@@ -21,7 +21,7 @@ from typing import Callable, NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
-from lf_nav.core.graph import is_connected
+from lf_nav.core.graph import fiedler_value, is_connected, sigma_graph
 from lf_nav.core.leader import arc_length_of
 from lf_nav.core.params import Params
 from lf_nav.core.sensing import neighbor_graph, point_obstacle_distance, sensing_graph
@@ -328,7 +328,9 @@ class SimEngine:
         self.prev_x: NDArray[np.float64] | None = None    # positions at the previous tick
         self.prev_inside = np.zeros(self.n, dtype=bool)
         self.in_contact: set = set()
-        self.minima = {'min_robot_distance': math.inf, 'min_obstacle_distance': math.inf}
+        self.minima = {'min_robot_distance': math.inf, 'min_obstacle_distance': math.inf,
+                       'min_fiedler': math.inf}
+        self.fiedler = math.nan         # lambda_2 of G_sigma at the last control period
         self.end = RunEnd(world.finish_arc_length, self.stuck_rule)
         self.arcs = np.array([arc_length_of(p, world.path) for p in world.positions])
         self.traj = open(cfg.trajectory_file, 'w') if cfg.trajectory_file else None
@@ -338,6 +340,8 @@ class SimEngine:
         # Warm up the compiled core (numba loads or compiles on first call) before t = 0.
         x0 = self.state.positions
         neighbor_graph(x0, sensing_graph(x0, self.obstacles, params), params)
+        if self.n > 1:
+            sigma_graph(x0, self.state.yaw, self.obstacles, params, world.n_rays)
         if self.has_obstacles:
             point_obstacle_distance(x0, self.obstacles)
         check_step(x0, None, self.obstacles, x0)
@@ -486,6 +490,10 @@ class SimEngine:
         self.period_d_c[:] = False
         self.period_d_o[:] = False
         if self.n > 1:
+            # lambda_2 of G_sigma (54), as the bag analysis computes it from the ground truth
+            sigma = sigma_graph(x, s.yaw, self.obstacles, self.params, self.world.n_rays)
+            self.fiedler = float(fiedler_value(sigma.astype(np.float64)))
+            self.minima['min_fiedler'] = min(self.minima['min_fiedler'], self.fiedler)
             e_n = neighbor_graph(x, sensing_graph(x, self.obstacles, self.params), self.params)
             if not is_connected(e_n):
                 self.counts['gn_disconnected_steps'] += 1
@@ -522,7 +530,7 @@ class SimEngine:
             'step_violations': dict(self.step_violations), 'along_step': True,
             'contacts': self.counts['robot_contacts'] + self.counts['obstacle_contacts'],
             'rejected_cmd_vel': int(self.rejected_cmd_vel.sum()),
-            **{k: num(v) for k, v in self.minima.items()},
+            **{k: num(v) for k, v in self.minima.items()}, 'fiedler': num(self.fiedler),
             'arc_lengths': [round(float(a), 4) for a in self.arcs],
             'leader_arc_length': round(float(self.arcs[self.world.leader]), 4),
             'finish_arc_length': self.world.finish_arc_length,
