@@ -403,3 +403,107 @@ def test_the_command_serves_and_stops_cleanly(ros_domain, sig):
             proc.wait()
     assert proc.returncode == 0, (out, err)
     assert "foxglove: served" in out and "Traceback" not in err, (out, err)
+
+
+# ---------------------------------------------------------------------------- the layout
+
+
+LAYOUT = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "docs",
+                      "foxglove", "lf.json")
+README = os.path.join(os.path.dirname(LAYOUT), "..", "..", "README.md")
+#: REP-105 TF of issue #15 (item 1): the simulator's, in the README's topic table once merged.
+TF_TOPICS = {"/tf": "tf2_msgs/msg/TFMessage", "/tf_static": "tf2_msgs/msg/TFMessage"}
+
+
+def stack_topics(robots: list[str]) -> dict[str, str]:
+    """Topic -> type of the stack, from README's topic table, for these robot names."""
+    import re
+    topics: dict[str, str] = {}
+    for line in open(README, encoding="utf-8"):
+        cells = [c.strip() for c in line.strip().strip("|").split("|")]
+        if len(cells) < 2 or not cells[0].startswith("`/"):
+            continue
+        names = re.findall(r"`([^`]+)`", cells[0])
+        types = [t.split(" (")[0].strip() for t in cells[1].split(",")]
+        types = types if len(types) == len(names) else types[:1] * len(names)
+        for name, msgtype in zip(names, types):
+            pkg, typ = msgtype.split("/")
+            for r in robots if "<robot>" in name else [None]:
+                topics[name.replace("<robot>", r) if r else name] = f"{pkg}/msg/{typ}"
+    for name, msgtype in TF_TOPICS.items():
+        topics.setdefault(name, msgtype)
+    return topics
+
+
+def message_fields(msgtype: str) -> set[str]:
+    """The top-level field names of a message type, from its definition."""
+    text = MessageDefinitions().get(msgtype)[0].split("=" * 80)[0]
+    fields = set()
+    for line in text.splitlines():
+        line = line.split("#", 1)[0].strip()
+        if line and "=" not in line.split()[1]:
+            fields.add(line.split()[1])
+    return fields
+
+
+def panel_ids(node: Any) -> list[str]:
+    return [node] if isinstance(node, str) else panel_ids(node["first"]) + \
+        panel_ids(node["second"])
+
+
+def status_keys() -> set[str]:
+    """The keys of the simulator's /sim/status (its engine, as the node publishes it)."""
+    from lf_nav.param_table import config_defaults
+    from lf_sim.config import SimulatorConfig
+    from lf_sim.engine import SimEngine, Status
+    from lf_sim.model.world import world_from_mapping
+    world = world_from_mapping({
+        'name': 'e', 'params': 'simulation', 'leader': 'robot_1',
+        'robots': [{'name': 'robot_1', 'x': 0.0, 'y': 0.0, 'yaw': 0.0},
+                   {'name': 'robot_2', 'x': -0.5, 'y': 0.0, 'yaw': 0.0}],
+        'path': [[0.0, 0.0], [5.0, 0.0]], 'finish': {'arc_length': 4.0}, 'max_steps': 100})
+    eng = SimEngine(world, world.params, config_defaults(SimulatorConfig, world_file='-'))
+    return set(next(e.status for e in eng.start() if isinstance(e, Status)))
+
+
+def test_layout_references_only_topics_frames_and_fields_that_exist(repo_root):
+    import re
+    from lf_sim.model.world import load_world
+    layout = json.load(open(LAYOUT, encoding="utf-8"))
+    configs = layout["configById"]
+    assert sorted(panel_ids(layout["layout"])) == sorted(configs), "every panel placed once"
+    robots = load_world(os.path.join(repo_root, "worlds", "sec6_l_corridor.yaml")).names
+    topics = stack_topics(robots)
+
+    # the user script: reads /sim/status keys the simulator publishes, outputs what is plotted
+    (script,) = layout["userNodes"].values()
+    src = script["sourceCode"]
+    assert re.search(r'inputs = \["/sim/status"\]', src)
+    output = re.search(r'output = "(/studio_script/[\w/]+)"', src).group(1)
+    out_fields = set(re.findall(r"^  (\w+): number;$", src, re.M))
+    read = set(re.findall(r"num\(status\.(\w+)\)", src))
+    assert read and read == out_fields, (read, out_fields)
+    assert read <= status_keys(), f"not in /sim/status: {read - status_keys()}"
+
+    three_d = [c for k, c in configs.items() if k.startswith("3D!")]
+    plots = [c for k, c in configs.items() if k.startswith("Plot!")]
+    assert len(three_d) == 1 and len(plots) >= 3
+    (scene,) = three_d
+    assert scene["followTf"] == "world"
+    assert {"/tf", "/tf_static", "/world/markers"} <= set(scene["topics"])
+    assert {f"/{r}/markers" for r in robots} <= set(scene["topics"])
+    assert set(scene["topics"]) <= set(topics), set(scene["topics"]) - set(topics)
+    frames = {"world"} | {f"{r}/{f}" for r in robots for f in ("odom", "base_link")}
+    assert {k.removeprefix("frame:") for k in scene["transforms"]} <= frames
+
+    plotted = [p["value"] for c in plots for p in c["paths"]]
+    assert any(v.endswith(".fiedler") for v in plotted)
+    assert any(v.endswith(".min_robot_distance") for v in plotted)
+    assert any("/control_state." in v for v in plotted)
+    for value in plotted:
+        topic, field = value.rsplit(".", 1)
+        if topic == output:
+            assert field in out_fields, value
+        else:
+            assert topic in topics, value
+            assert field in message_fields(topics[topic]), value
