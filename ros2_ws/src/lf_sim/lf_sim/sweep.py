@@ -144,12 +144,12 @@ def sweep(study: str, out: Path, *, seeds: int = 30, jobs: int = 2,
         _warm_kernels(tasks[0])        # compiled once here, inherited by every worker
     # Before the CSV is touched: a scheduler that does not answer is refused with nothing written.
     pool = open_pool(backend, jobs, scheduler, initializer=_worker_init)
-    out.mkdir(parents=True, exist_ok=True)
     old_int = signal.signal(signal.SIGINT, _interrupt)  # also when started with SIGINT ignored
     old_term = signal.signal(signal.SIGTERM, _interrupt)
     bar = tqdm(total=total, initial=total - len(tasks), desc=study, unit="run",
                disable=not progress, dynamic_ncols=True)
     try:
+        out.mkdir(parents=True, exist_ok=True)
         with open(csv_path, "a", newline="") as f:
             writer = csv.DictWriter(f, fieldnames=CSV_FIELDS)
             if new_file:
