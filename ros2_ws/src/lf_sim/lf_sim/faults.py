@@ -99,7 +99,10 @@ class Stack:
         out = subprocess.run(
             [sys.executable, "-m", "lf_sim.launch_tools", "prepare", "--world", str(wfile), "--n",
              str(n), "--out", str(self.run_dir), "--rtf", str(rtf), "--duration", str(duration),
-             "--cmd-vel-timeout", str(cmd_vel_timeout), *(["--lockstep"] if lockstep else [])],
+             "--cmd-vel-timeout", str(cmd_vel_timeout),
+             # ground truth (at the mocap rate) every 0.1 s, the resolution stop_budget
+             # allows for; the lockstep default would be the period boundaries only
+             "--mocap-rate", str(GT_RATE), *(["--lockstep"] if lockstep else [])],
             capture_output=True, text=True, env=self.env, check=True)
         self.robots = [line.split(maxsplit=2) for line in out.stdout.splitlines() if line]
         self.names = [r[0] for r in self.robots]
@@ -165,9 +168,9 @@ class Stack:
 class Track:
     """What one robot did: ground truth (t [s], x, y, yaw, v), plans, commands."""
 
-    gt: list = field(default_factory=list)
+    gt: list = field(default_factory=list)         # + the DDS source timestamp [ns; wall]
     plans: list = field(default_factory=list)      # driven (stamp [s], ux, uy) [m; body frame]
-    cmds: list = field(default_factory=list)       # (receipt t [s] = newest gt, v, w)
+    cmds: list = field(default_factory=list)       # (receipt t [s] = newest gt, v, w, src)
 
 
 class Monitor:
@@ -193,21 +196,23 @@ class Monitor:
             t = self.tracks[n]
             self.subs += [
                 self.node.create_subscription(Odometry, f"/{n}/ground_truth",
-                                              lambda m, t=t: self._gt(t, m), DATA_QOS),
+                                              lambda m, info, t=t: self._gt(t, m, info),
+                                              DATA_QOS),
                 self.node.create_subscription(ControlState, f"/{n}/control_state",
                                               lambda m, t=t: m.driven and t.plans.append(
                                                   (m.header.stamp.sec
                                                    + m.header.stamp.nanosec / NS,
                                                    m.u.x, m.u.y)), DATA_QOS),
                 self.node.create_subscription(Twist, f"/{n}/cmd_vel",
-                                              lambda m, t=t: t.cmds.append(
-                                                  (self.now, m.linear.x, m.angular.z)),
+                                              lambda m, info, t=t: t.cmds.append(
+                                                  (self.now, m.linear.x, m.angular.z,
+                                                   int(info["source_timestamp"]))),
                                               DATA_QOS)]
         self.node.create_subscription(String, "/sim/status",
                                       lambda m: self.status.update(json.loads(m.data)),
                                       STATUS_QOS)
 
-    def _gt(self, track: Track, msg) -> None:
+    def _gt(self, track: Track, msg, info) -> None:
         from lf_nav import conversions as conv
         ns, x, y, yaw = conv.stamped_xy_yaw(msg)
         if not all(map(math.isfinite, (x, y, yaw))):
@@ -215,7 +220,15 @@ class Monitor:
             return
         t = ns / NS
         self.now = max(self.now, t)
-        track.gt.append((t, x, y, yaw, float(msg.twist.twist.linear.x)))
+        track.gt.append((t, x, y, yaw, float(msg.twist.twist.linear.x),
+                         int(info["source_timestamp"])))
+
+    def sim_time_at(self, wall_ns: int) -> float:
+        """The newest ground-truth stamp the simulator had published by wall time ``wall_ns``
+        (DDS source timestamps) [s]: the sim time of an event, whatever the monitor's own lag
+        in reading its queue (a lockstep run is far ahead of a loaded monitor)."""
+        return max((g[0] for tr in self.tracks.values() for g in tr.gt if g[5] <= wall_ns),
+                   default=0.0)
 
     def watching(self, min_plans: int = 2) -> bool:
         """Every subscription matched and every robot seen (ground truth, ``min_plans`` plans).
@@ -237,12 +250,17 @@ class Monitor:
         self.node.destroy_node()
 
 
+#: The ground-truth (and mocap) rate of a Stack [Hz]: stop_budget allows 1 / GT_RATE for the
+#: sampling.
+GT_RATE = 10.0
+
+
 def stop_budget(T: float, t_w: float, v: float, a_max: float = 0.3) -> float:
     """How long a robot may still move after a fault [s; sim time]: the watchdog t_w (a dead
     controller's last command) or the rest of its period T (a plan whose inputs stopped; the
     drive is at rest by the period end), then braking from v at a_max, plus one period of
-    ground truth for the sampling."""
-    return max(t_w, T) + v / a_max + 0.1
+    ground truth (1 / GT_RATE) for the sampling."""
+    return max(t_w, T) + v / a_max + 1.0 / GT_RATE
 
 
 def segment_overrun(track: Track, plan: tuple, end_xy: np.ndarray) -> tuple[float, float]:
@@ -303,15 +321,21 @@ def kill_scenario(stack: Stack, mon: Monitor, target: str, *, rng: np.random.Gen
             break
     if target in ("follower", "leader") or target in robots:
         victim = target = watch
-    t_kill = mon.now
-    v_kill = {n: max([abs(mon.tracks[n].gt[-1][4]) if mon.tracks[n].gt else 0.0]
-                     + [abs(c[1]) for c in mon.tracks[n].cmds[-3:]]) for n in robots}
     plans_at_kill = {n: len(mon.tracks[n].plans) for n in robots}
+    w_kill = time.time_ns()
     stack.kill(target)
     affected = [victim] if victim else robots
-    budget = {n: stop_budget(stack.T, stack.cmd_vel_timeout, abs(v_kill[n])) for n in robots}
-    horizon = t_kill + max(budget.values()) + 1.0
+    # Generous first: the monitor may lag the simulator; the budgets come from what was
+    # published before the kill (source timestamps), once the monitor has read it.
+    horizon = mon.now + stop_budget(stack.T, stack.cmd_vel_timeout, 0.7) + 1.0
     mon.spin_until(lambda: mon.now >= horizon, 60.0)
+    t_kill = mon.sim_time_at(w_kill)
+
+    def v_at_kill(tr: Track) -> float:
+        gt = [abs(g[4]) for g in tr.gt if g[5] <= w_kill][-1:]
+        return max(gt + [abs(c[1]) for c in tr.cmds if c[3] <= w_kill][-3:] + [0.0])
+    v_kill = {n: v_at_kill(mon.tracks[n]) for n in robots}
+    budget = {n: stop_budget(stack.T, stack.cmd_vel_timeout, v_kill[n]) for n in robots}
     stopped = 0
     notes = []
     for n in affected:
