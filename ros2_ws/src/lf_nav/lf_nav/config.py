@@ -6,6 +6,7 @@ declared beside these with defaults from ``preset``; docs/CONTROLLER.md shows bo
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -14,7 +15,8 @@ from numpy.typing import NDArray
 from lf_nav import drive
 from lf_nav.core.extended import method_flags
 from lf_nav.core.params import PRESETS
-from lf_nav.param_table import KOBUKI_SPECS, LOCKSTEP, Spec, config_class
+from lf_nav.param_table import (KOBUKI_SPECS, LOCKSTEP, POSE_QOS, POSE_TOPIC, Spec,
+                                config_class, pose_input_problems)
 from lf_nav.rules import MIN_PATH_POINTS, path_problems
 
 __all__ = ["ROLES", "DEFAULT_DT", "CONTROLLER_PARAMETERS", "ControllerConfig", "validate",
@@ -37,6 +39,13 @@ CONTROLLER_PARAMETERS = (
     Spec("path", "numbers", None, "leader's target path [x0, y0, x1, y1, ...] (doubles or "
          "integers), at least two points, finite, no point repeating the previous one "
          "(the world file's rules)", "m; world frame"),
+    dataclasses.replace(POSE_TOPIC, description="leader only (its own pose): "
+                        + POSE_TOPIC.description + "; a remap of the relative name mocap_pose "
+                        "wins"),
+    dataclasses.replace(POSE_QOS, description="leader only: " + POSE_QOS.description),
+    Spec("twist_stamped", "bool", False, "publish cmd_vel as geometry_msgs/TwistStamped (frame "
+         "<robot>/base_link, stamp = the odometry's) instead of Twist, for bases driven by "
+         "diff_drive_controller; the simulator takes Twist"),
     Spec("deactivation", "bool", True,
          "link deactivation (24); false keeps every E_n link (Fig. 7 comparison)"),
     Spec("use_circles", "bool", False,
@@ -122,6 +131,8 @@ def validate(cfg: "ControllerConfig") -> list[str]:
         problems.append(f"parameter 'role' must be one of {ROLES}, got {cfg.role!r}")
     elif cfg.role == "leader":
         problems.extend(p for p in leader_path(cfg.path)[1:] if p)
+    # The namespace gives the robot's name; any valid name checks the template.
+    problems.extend(pose_input_problems(cfg.pose_topic, cfg.pose_qos, ["robot"]))
     try:
         method_of(cfg)
     except ValueError as exc:

@@ -16,7 +16,8 @@ from typing import Sequence
 
 import numpy as np
 from builtin_interfaces.msg import Time
-from geometry_msgs.msg import Point, PoseStamped, Quaternion, Twist, Vector3
+from geometry_msgs.msg import (Point, PoseStamped, Quaternion, Twist, TwistStamped,
+                               Vector3)
 from lf_msgs.msg import ControlState as ControlStateMsg
 from lf_msgs.msg import LocalObservation as LocalObservationMsg
 from nav_msgs.msg import Odometry
@@ -32,9 +33,10 @@ __all__ = [
     "ObservationError", "Pose2D", "ns_from_time", "time_from_ns", "seconds_from_time",
     "clock_msg", "yaw_to_quaternion", "yaw_from_quaternion", "stamped_xy_yaw",
     "pose_from_odometry", "pose_from_pose_stamped", "odometry_msg", "fill_odometry",
-    "pose_stamped_msg", "twist_msg", "twist_to_command", "observation_from_msg",
-    "observation_msg", "control_state_msg", "markers_msg", "WORLD_FRAME", "RANGE_TOLERANCE",
-    "stamp_problem", "pose_problem", "twist_problem", "world_markers_msg",
+    "pose_stamped_msg", "twist_msg", "twist_stamped_msg", "twist_to_command",
+    "observation_from_msg", "observation_msg", "control_state_msg", "markers_msg",
+    "WORLD_FRAME", "RANGE_TOLERANCE", "stamp_problem", "pose_problem", "twist_problem",
+    "world_markers_msg",
 ]
 
 _NS = 1_000_000_000
@@ -445,4 +447,14 @@ def twist_msg(v: float = 0.0, w: float = 0.0) -> Twist:
     """Return a Twist with forward speed `v` [m/s] and yaw rate `w` [rad/s]."""
     msg = Twist()
     msg.linear.x, msg.angular.z = float(v), float(w)
+    return msg
+
+
+def twist_stamped_msg(v: float, w: float, ns: int, frame_id: str) -> TwistStamped:
+    """Return a TwistStamped (stamp ``ns`` [ns], frame ``frame_id``, the body frame) with
+    forward speed `v` [m/s] and yaw rate `w` [rad/s] (the twist of `twist_msg`)."""
+    msg = TwistStamped()
+    msg.header.stamp = time_from_ns(ns)
+    msg.header.frame_id = frame_id
+    msg.twist = twist_msg(v, w)
     return msg

@@ -16,11 +16,13 @@ from typing import Any, Iterable, Mapping, Sequence
 
 from lf_nav.core.params import PARAMETER_TABLE, PRESETS, ParameterError, Params
 from lf_nav.drive import KOBUKI
-from lf_nav.rules import number_problem
+from lf_nav.rules import ROBOT_PLACEHOLDER, number_problem, topic_template_problem
 
 __all__ = ["NodeConfigError", "Spec", "REQUIRED", "config_class", "config_defaults", "core_specs",
            "require", "spec_problem", "markdown_table", "core_markdown_table", "LOCKSTEP",
-           "WORLD_DESCRIPTION", "WORLD_FILE", "KOBUKI_SPECS", "update_docs", "doc_blocks"]
+           "WORLD_DESCRIPTION", "WORLD_FILE", "KOBUKI_SPECS", "update_docs", "doc_blocks",
+           "POSE_TOPIC", "POSE_QOS", "POSE_QOS_CHOICES", "DEFAULT_POSE_TOPIC",
+           "pose_input_problems"]
 
 
 class NodeConfigError(ParameterError):
@@ -162,6 +164,35 @@ KOBUKI_SPECS = (
          "controller dies stops within its planned step; set the same value for both",
          "s; sim time", 0.0, 1e6),
 )
+#: The mocap pose topic of the architecture (`lf_sim mocap`); vrpn_mocap's is
+#: ``/vrpn_mocap/{robot}/pose`` (docs/HARDWARE.md).
+DEFAULT_POSE_TOPIC = f"/mocap/{ROBOT_PLACEHOLDER}/pose"
+#: The QoS of the pose subscriptions: ``reliable`` (`lf_nav.ros_toolkit.DATA_QOS`, what lf's
+#: mocap node offers) or ``sensor_data`` (rclpy's ``qos_profile_sensor_data``: best effort,
+#: what vrpn_mocap offers by default; it also matches a reliable publisher).
+POSE_QOS_CHOICES = ("reliable", "sensor_data")
+#: The pose input of the sensor and the leader's controller (one row, two tables).
+POSE_TOPIC = Spec("pose_topic", "string", DEFAULT_POSE_TOPIC,
+                  f"each robot's mocap pose (geometry_msgs/PoseStamped, frame world): an "
+                  f"absolute topic with {ROBOT_PLACEHOLDER} for the robot's name "
+                  f"(vrpn_mocap: /vrpn_mocap/{ROBOT_PLACEHOLDER}/pose)")
+POSE_QOS = Spec("pose_qos", "string", POSE_QOS_CHOICES[0],
+                "QoS of the pose subscriptions: 'reliable' (lf's mocap) or 'sensor_data' "
+                "(rclpy's qos_profile_sensor_data, best effort: vrpn_mocap's default; also "
+                "takes a reliable publisher)")
+
+
+def pose_input_problems(pose_topic: str, pose_qos: str, robots: Iterable[str]) -> list[str]:
+    """The broken rules of the parameters ``pose_topic`` (`topic_template_problem` with each
+    robot's name) and ``pose_qos`` (one of `POSE_QOS_CHOICES`)."""
+    problems = []
+    topic_problem = topic_template_problem(pose_topic, robots)
+    if topic_problem is not None:
+        problems.append(f"parameter 'pose_topic' {topic_problem}")
+    if pose_qos not in POSE_QOS_CHOICES:
+        problems.append(f"parameter 'pose_qos' must be one of {', '.join(POSE_QOS_CHOICES)}, "
+                        f"got {pose_qos!r}")
+    return problems
 
 
 # ------------------------------------------------------------------ docs

@@ -4,8 +4,9 @@
   (description with unit, `FloatingPointRange` / `IntegerRange`, read-only) into its frozen
   config; `declare_core` does the same for the control law's `PARAMETER_TABLE` and runs the
   core `check` once. Every refusal is a `NodeConfigError` naming the parameter or rule.
-- `DATA_QOS`, `CLOCK_QOS`, `STATUS_QOS`; `make_publisher` / `make_subscription` without
-  rclpy's default QoS-event handlers.
+- `DATA_QOS`, `CLOCK_QOS`, `STATUS_QOS`, `POSE_QOS_PROFILES`; `make_publisher` without
+  rclpy's default QoS-event handlers; `make_subscription` with one handler only, which logs
+  the first incompatible-QoS publisher of the subscription (`incompatible_qos_logger`).
 - `run_node` (the Jazzy main: refusal -> exit status 2), `spin_nodes` (one executor for many
   nodes, composed mode) and `init_cli` (recorder, replay).
 """
@@ -27,13 +28,15 @@ from rclpy.exceptions import (InvalidParameterTypeException, InvalidParameterVal
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSPolicyKind, QoSProfile,
+                       ReliabilityPolicy, qos_profile_sensor_data)
 
 from lf_nav.core.params import ParameterError, Params, check, params_from_mapping
 from lf_nav.param_table import REQUIRED, NodeConfigError, Spec, core_specs
 
-__all__ = ["NodeConfigError", "DATA_QOS", "CLOCK_QOS", "STATUS_QOS", "make_publisher",
-           "make_subscription", "descriptor", "declare", "declare_all", "declare_core",
+__all__ = ["NodeConfigError", "DATA_QOS", "CLOCK_QOS", "STATUS_QOS", "POSE_QOS_PROFILES",
+           "make_publisher", "make_subscription", "make_pose_subscription",
+           "incompatible_qos_logger", "descriptor", "declare", "declare_all", "declare_core",
            "run_node", "spin_nodes", "init_cli", "init_ros", "stop_on_signals"]
 
 #: Data topics: reliable, keep last 10 (the architecture's QoS).
@@ -60,11 +63,87 @@ def make_publisher(node: Node, msg_type: Any, topic: str, qos: QoSProfile = DATA
 
 
 def make_subscription(node: Node, msg_type: Any, topic: str, callback: Callable[[Any], None],
-                      qos: QoSProfile = DATA_QOS) -> Any:
-    """Create a subscription without rclpy's default QoS-event handlers (see make_publisher)."""
-    return node.create_subscription(msg_type, topic, callback, qos,
-                                    event_callbacks=SubscriptionEventCallbacks(
-                                        use_default_callbacks=False))
+                      qos: QoSProfile = DATA_QOS, *, hint: str = "", raw: bool = False) -> Any:
+    """Create a subscription whose only QoS-event handler is `incompatible_qos_logger`.
+
+    No other rclpy default handler (see make_publisher): one waitable per subscription, and a
+    publisher that cannot match is never silent. ``hint`` ends that log line (what to change).
+    """
+    resolved = node.resolve_topic_name(topic)
+    return node.create_subscription(
+        msg_type, topic, callback, qos, raw=raw, event_callbacks=SubscriptionEventCallbacks(
+            incompatible_qos=incompatible_qos_logger(node, resolved, qos, hint),
+            use_default_callbacks=False))
+
+
+#: A QoS policy kind -> the `QoSProfile` attribute that holds it (for the log line).
+_POLICY_FIELD = {QoSPolicyKind.RELIABILITY: "reliability",
+                 QoSPolicyKind.DURABILITY: "durability", QoSPolicyKind.DEADLINE: "deadline",
+                 QoSPolicyKind.LIVELINESS: "liveliness",
+                 QoSPolicyKind.LIVELINESS_LEASE_DURATION: "liveliness_lease_duration"}
+
+
+def _policy_value(profile: QoSProfile, field: str) -> str:
+    value = getattr(profile, field)
+    name = getattr(value, "name", None)
+    if name is not None:
+        return name.lower()
+    return f"{value.nanoseconds * 1e-9:g} s"
+
+
+def incompatible_qos_logger(node: Node, topic: str, requested: QoSProfile,
+                            hint: str = "") -> Callable[[Any], None]:
+    """The ``incompatible_qos`` event callback of one subscription of ``node`` on ``topic``.
+
+    The first event is logged at ERROR, once per subscription: the topic, the policy, what the
+    publishers on the topic offer (from the graph) and what the subscription requests, e.g.
+    ``incompatible QoS on /vrpn_mocap/robot_1/pose: the publisher offers reliability
+    best_effort, this subscription requests reliable; nothing it publishes arrives here``.
+    Later events (more such publishers) go to the debug level.
+    """
+    logged = []
+
+    def on_event(info: Any) -> None:
+        try:
+            kind = QoSPolicyKind(info.last_policy_kind)
+            policy = kind.name.lower()
+        except ValueError:
+            kind, policy = None, f"policy {info.last_policy_kind}"
+        field = _POLICY_FIELD.get(kind) if kind is not None else None
+        wanted, offered = "(unknown)", "(unknown)"
+        if field is not None:
+            wanted = _policy_value(requested, field)
+            try:
+                peers = node.get_publishers_info_by_topic(topic)
+            except (RCLError, RuntimeError):
+                peers = []
+            values = sorted({_policy_value(p.qos_profile, field) for p in peers} - {wanted})
+            offered = " / ".join(values) or offered
+        text = (f"incompatible QoS on {topic}: the publisher offers {policy} {offered}, this "
+                f"subscription requests {wanted}; nothing it publishes arrives here "
+                f"({info.total_count} such publisher(s) so far){hint}")
+        if logged:
+            node.get_logger().debug(text)
+        else:
+            logged.append(True)
+            node.get_logger().error(text + " [logged once per subscription]")
+    return on_event
+
+
+#: The QoS of each `lf_nav.param_table.POSE_QOS_CHOICES` (the parameter ``pose_qos``).
+POSE_QOS_PROFILES = {"reliable": DATA_QOS, "sensor_data": qos_profile_sensor_data}
+
+
+def make_pose_subscription(node: Node, topic: str, pose_qos: str,
+                           callback: Callable[[Any], None]) -> Any:
+    """Subscribe a mocap pose input (geometry_msgs/PoseStamped) with the QoS its parameter
+    ``pose_qos`` names (`POSE_QOS_PROFILES`); an incompatible publisher's log line says which
+    value to set."""
+    from geometry_msgs.msg import PoseStamped
+    hint = ("; a best-effort source (vrpn_mocap by default) needs the parameter pose_qos: "
+            "sensor_data" if pose_qos == "reliable" else "")
+    return make_subscription(node, PoseStamped, topic, callback, POSE_QOS_PROFILES[pose_qos],
+                             hint=hint)
 
 
 def descriptor(spec: Spec) -> ParameterDescriptor:

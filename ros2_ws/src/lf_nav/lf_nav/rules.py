@@ -9,13 +9,15 @@ node's ROS parameters refuse the same values with the same words: the world load
 from __future__ import annotations
 
 import math
-from typing import Any
+import re
+from typing import Any, Iterable
 
 import numpy as np
 from numpy.typing import NDArray
 
 __all__ = ["MIN_N_RAYS", "MAX_N_RAYS", "MIN_PATH_POINTS", "ZERO_LENGTH", "path_problems",
-           "is_number", "number_problem"]
+           "is_number", "number_problem", "ROBOT_PLACEHOLDER", "topic_name_problem",
+           "topic_template_problem", "robot_topic"]
 
 #: Fewest rays of the emulated range sensor (9)-(10): four rays, 90 deg apart, is the coarsest
 #: ring that sees an obstacle on every side.
@@ -64,4 +66,53 @@ def number_problem(v: Any, *, lo: float | None = None, hi: float | None = None,
         return f"must be {'>' if lo_open else '>='} {lo:g}"
     if hi is not None and v > hi:
         return f"must be <= {hi:g}"
+    return None
+
+
+#: The placeholder of a per-robot topic template (the `pose_topic` parameter): the robot's name.
+ROBOT_PLACEHOLDER = "{robot}"
+#: One token of a ROS 2 name: a letter or underscore, then letters, digits, underscores.
+_TOKEN = re.compile(r"[A-Za-z_][A-Za-z0-9_]*\Z")
+
+
+def topic_name_problem(name: str, *, absolute: bool = False) -> str | None:
+    """The ROS 2 topic-name rule ``name`` breaks, or None.
+
+    The rules of rcl's topic-name validation without substitutions: tokens separated by single
+    ``/``, each a letter or ``_`` then letters, digits or ``_``; no trailing ``/``; a relative
+    name (no leading ``/``) resolves in the node's namespace, and ``absolute`` refuses it.
+    """
+    if not isinstance(name, str) or not name:
+        return "must be a non-empty topic name"
+    if absolute and not name.startswith("/"):
+        return "must be an absolute topic name (starting with '/')"
+    body = name[1:] if name.startswith("/") else name
+    for token in body.split("/"):
+        if not _TOKEN.match(token):
+            what = "an empty token ('//' or a trailing '/')" if not token else repr(token)
+            return (f"is not a valid ROS 2 topic name: {what} (each '/'-separated token is a "
+                    f"letter or '_' followed by letters, digits or '_')")
+    return None
+
+
+def robot_topic(template: str, robot: str) -> str:
+    """The topic of ``robot`` in a per-robot topic template (`ROBOT_PLACEHOLDER` replaced)."""
+    return template.replace(ROBOT_PLACEHOLDER, robot)
+
+
+def topic_template_problem(template: str, robots: Iterable[str]) -> str | None:
+    """The rule a per-robot topic template breaks, or None.
+
+    It must contain `ROBOT_PLACEHOLDER` and give, with each name of ``robots`` in its place, an
+    absolute topic name (`topic_name_problem`): absolute, so that a node without a namespace
+    (the sensor) and one in ``/<robot>`` (the leader's controller) resolve it to the same topic.
+    """
+    if not isinstance(template, str) or ROBOT_PLACEHOLDER not in template:
+        return (f"must contain {ROBOT_PLACEHOLDER} (replaced by each robot's name), got "
+                f"{template!r}")
+    for robot in robots:
+        topic = robot_topic(template, robot)
+        problem = topic_name_problem(topic, absolute=True)
+        if problem is not None:
+            return f"gives {topic!r} for robot {robot!r}, which {problem} (got {template!r})"
     return None

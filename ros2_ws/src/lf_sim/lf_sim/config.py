@@ -10,14 +10,15 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from lf_nav.param_table import (KOBUKI_SPECS, LOCKSTEP, WORLD_DESCRIPTION, WORLD_FILE,
-                                NodeConfigError, Spec, config_class)
+from lf_nav.param_table import (KOBUKI_SPECS, LOCKSTEP, POSE_QOS, POSE_TOPIC,
+                                WORLD_DESCRIPTION, WORLD_FILE, NodeConfigError, Spec,
+                                config_class, pose_input_problems)
 from lf_nav.rules import MAX_N_RAYS, MIN_N_RAYS
 from lf_sim.kinematics import KOBUKI_DIAMETER
 
 __all__ = ["NS", "SIMULATOR_PARAMETERS", "SimulatorConfig", "MOCAP_PARAMETERS", "MocapConfig",
            "SENSOR_PARAMETERS", "SensorConfig", "RECORDER_PARAMETERS", "Timing", "timing",
-           "validate_mocap"]
+           "validate_mocap", "validate_sensor"]
 
 NS = 1_000_000_000
 
@@ -113,6 +114,8 @@ SENSOR_PARAMETERS = (
          "incomplete frame", "s; sim time", 0.0, 1e3),
     Spec("frame_timeout", "double", 0.1, "free-running: publish an incomplete frame once a "
          "pose this much newer arrives", "s; sim time", 0.0, 1e3),
+    POSE_TOPIC,
+    POSE_QOS,
 )
 SensorConfig = config_class("SensorConfig", SENSOR_PARAMETERS,
                             "The sensor node's parameters (`SENSOR_PARAMETERS`).")
@@ -134,6 +137,12 @@ def validate_mocap(cfg: "MocapConfig") -> list[str]:
         problems.append("parameter 'dropout' must be 0 in lockstep (a dropped pose would stall "
                         "the lockstep)")
     return problems
+
+
+def validate_sensor(cfg: "SensorConfig", robots: list[str]) -> list[str]:
+    """Every broken rule of a sensor config for the world's ``robots``: the pose input
+    (`lf_nav.param_table.pose_input_problems`)."""
+    return pose_input_problems(cfg.pose_topic, cfg.pose_qos, robots)
 
 
 @dataclass(frozen=True)

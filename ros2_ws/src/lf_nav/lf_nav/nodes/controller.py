@@ -17,7 +17,7 @@ from typing import Deque
 
 import numpy as np
 from builtin_interfaces.msg import Time
-from geometry_msgs.msg import PoseStamped, Twist
+from geometry_msgs.msg import PoseStamped, Twist, TwistStamped
 from lf_msgs.msg import ControlState
 from lf_msgs.msg import LocalObservation as LocalObservationMsg
 from nav_msgs.msg import Odometry
@@ -35,8 +35,9 @@ from lf_nav.config import (DEFAULT_DT, ControllerConfig, drive_limits, leader_pa
                            validate)
 from lf_nav.core.params import PRESETS
 from lf_nav.param_table import NodeConfigError, require
-from lf_nav.ros_toolkit import (declare_all, declare_core, make_publisher, make_subscription,
-                                run_node)
+from lf_nav.ros_toolkit import (declare_all, declare_core, make_pose_subscription,
+                                make_publisher, make_subscription, run_node)
+from lf_nav.rules import robot_topic
 
 __all__ = ["Controller", "main"]
 
@@ -80,7 +81,10 @@ class Controller(Node):
         self.plans = 0
         self.rejected: dict[str, int] = {}          # malformed inputs, per kind
 
-        self._cmd_pub = make_publisher(self, Twist, "cmd_vel")
+        # Remappable (Kobuki: -r cmd_vel:=commands/velocity); TwistStamped for
+        # diff_drive_controller (parameter twist_stamped, docs/HARDWARE.md).
+        self._stamped = self.config.twist_stamped
+        self._cmd_pub = make_publisher(self, TwistStamped if self._stamped else Twist, "cmd_vel")
         self._state_pub = make_publisher(self, ControlState, "control_state")
         self._marker_pub = make_publisher(self, MarkerArray, "markers")
         self._done_pub = make_publisher(self, Header, "tick_done") if self._lockstep else None
@@ -89,7 +93,7 @@ class Controller(Node):
         self.mocap_topic = ""
         if self._leader:
             self.mocap_topic = self._mocap_topic()
-            make_subscription(self, PoseStamped, self.mocap_topic, self._on_mocap)
+            make_pose_subscription(self, self.mocap_topic, self.config.pose_qos, self._on_mocap)
         if self._observation_timeout < self._params.T:
             self.get_logger().warning(
                 f"observation_timeout {self._observation_timeout:g} s < T "
@@ -141,14 +145,15 @@ class Controller(Node):
         self._limits = drive_limits(cfg)
 
     def _mocap_topic(self) -> str:
-        """``mocap_pose`` if remapped, else the architecture's ``/mocap/<robot>/pose``."""
+        """``mocap_pose`` if remapped, else ``pose_topic`` for this robot (default the
+        architecture's ``/mocap/<robot>/pose``)."""
         remapped = self.resolve_topic_name("mocap_pose")
         if remapped != self.resolve_topic_name("mocap_pose", only_expand=True):
             return "mocap_pose"
         if not self._robot:
-            raise NodeConfigError("the leader needs a namespace /<robot> (for /mocap/<robot>/"
-                                 "pose) or a remap of mocap_pose")
-        return f"/mocap/{self._robot}/pose"
+            raise NodeConfigError("the leader needs a namespace /<robot> (for its pose_topic "
+                                  f"{self.config.pose_topic}) or a remap of mocap_pose")
+        return robot_topic(self.config.pose_topic, self._robot)
 
     # ---------------------------------------------------------------- callbacks
     def _on_observation(self, msg: LocalObservationMsg) -> None:
@@ -181,7 +186,7 @@ class Controller(Node):
         moving = self._tracker is not None and self._tracker.phase != drive.DONE
         self._stop(reason)
         if moving:                            # zero now, not at the next odometry
-            self._cmd_pub.publish(conv.twist_msg())
+            self._publish_cmd(0.0, 0.0, self._last_odom_ns)
 
     def _on_odom(self, msg: Odometry) -> None:
         pose = conv.pose_from_odometry(msg)
@@ -347,14 +352,24 @@ class Controller(Node):
     def _act(self, pose: conv.Pose2D) -> None:
         """Publish cmd_vel for [t, t + dt): the tracker's command, or zero without a plan."""
         if self._tracker is None:
-            self._cmd_pub.publish(conv.twist_msg())
+            self._publish_cmd(0.0, 0.0, pose.stamp_ns)
             return
         lag = drive.lockstep_lag(self._dt, min(self._physics_tick, self._dt)) \
             if self._lockstep else None
         self._tracker, cmd = drive.step(self._tracker, pose.xy, pose.yaw, pose.v, pose.w,
                                         pose.stamp_ns * 1e-9, self._dt, self._limits,
                                         self._latency, lag=lag)
-        self._cmd_pub.publish(conv.twist_msg(cmd.v, cmd.w))
+        self._publish_cmd(cmd.v, cmd.w, pose.stamp_ns)
+
+    def _publish_cmd(self, v: float, w: float, stamp_ns: int | None) -> None:
+        """cmd_vel (v [m/s], w [rad/s]): a Twist, or with ``twist_stamped`` a TwistStamped in
+        the body frame stamped ``stamp_ns`` (the odometry's; None: the node's clock)."""
+        if not self._stamped:
+            self._cmd_pub.publish(conv.twist_msg(v, w))
+            return
+        if stamp_ns is None:
+            stamp_ns = self.get_clock().now().nanoseconds
+        self._cmd_pub.publish(conv.twist_stamped_msg(v, w, stamp_ns, self._frame))
 
     def _stop(self, reason: str) -> None:
         """Drop the plan (`_act` then commands zero twist); warn, throttled per kind.

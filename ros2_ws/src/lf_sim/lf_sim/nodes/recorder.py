@@ -33,7 +33,7 @@ from rclpy.qos import (DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSPro
                        ReliabilityPolicy)
 
 from lf_nav.errors import InputError, check_output_dir, cli_main
-from lf_nav.ros_toolkit import declare_core, init_cli
+from lf_nav.ros_toolkit import declare_core, init_cli, make_subscription
 from lf_sim.bag import checks, loss
 from lf_sim.bag.msgdefs import MessageDefinitions, UnknownTypeError
 from lf_sim.bag.run_record import RECORD, custom_data, run_record
@@ -199,8 +199,10 @@ class Recorder(Node):
             self._write(name, data, info)
             self._drain(name, cls)
 
-        self._recording[name] = self.create_subscription(
-            cls, name, on_message, subscription_qos(offered, self.depth), raw=True)
+        # QoS chosen to match every publisher seen now; one that comes later and cannot match
+        # is logged (make_subscription).
+        self._recording[name] = make_subscription(
+            self, cls, name, on_message, subscription_qos(offered, self.depth), raw=True)
         self.get_logger().info(f"recording {name} [{msgtype}]")
 
     def _drain(self, name: str, cls: Any, limit: int = 256) -> None:

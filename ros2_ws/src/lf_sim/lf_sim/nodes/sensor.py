@@ -1,5 +1,8 @@
 """``lf_sim sensor``: emulation of each robot's on-board sensing, from the mocap poses.
 
+The poses come from ``pose_topic`` (``/mocap/{robot}/pose``; vrpn_mocap's
+``/vrpn_mocap/{robot}/pose`` on hardware) with the QoS ``pose_qos`` names.
+
 For a pose stamp t it publishes every robot's ``/<robot>/observation`` (stamp t, frame
 ``<robot>/base_link``) computed by ``lf_nav.core.sensing.observe``, (7)-(10), once the frame
 holds every robot's pose (free-running: an incomplete frame is published after
@@ -19,9 +22,11 @@ from rclpy.node import Node
 
 from lf_nav.core.sensing import observe
 from lf_nav import conversions as conv
-from lf_nav.ros_toolkit import (DATA_QOS, declare_all, declare_core, make_publisher,
-                                make_subscription, run_node)
-from lf_sim.config import NS, SensorConfig
+from lf_nav.param_table import require
+from lf_nav.ros_toolkit import (DATA_QOS, declare_all, declare_core, make_pose_subscription,
+                                make_publisher, run_node)
+from lf_nav.rules import robot_topic
+from lf_sim.config import NS, SensorConfig, validate_sensor
 from lf_sim.nodes.world_param import declare_world
 
 
@@ -38,6 +43,7 @@ class Sensor(Node):
         cfg = self.config = declare_all(self, SensorConfig, defaults={
             'n_rays': int(world.n_rays), 'circles': bool(world.circles_mode)})
         self.names = world.names
+        require(validate_sensor(cfg, self.names))
         self.n = len(self.names)
         self.obstacles = world.obstacles
         self.n_rays, self.circles, self.lockstep = cfg.n_rays, cfg.circles, cfg.lockstep
@@ -53,22 +59,23 @@ class Sensor(Node):
         self.rejected = [0] * self.n
         self.pubs = [make_publisher(self, LocalObservationMsg, f'/{r}/observation', DATA_QOS)
                      for r in self.names]
-        for i, r in enumerate(self.names):
-            make_subscription(self, PoseStamped, f'/mocap/{r}/pose',
-                                     lambda m, i=i: self._on_pose(i, m), DATA_QOS)
+        self.pose_topics = [robot_topic(cfg.pose_topic, r) for r in self.names]
+        for i, topic in enumerate(self.pose_topics):
+            make_pose_subscription(self, topic, cfg.pose_qos, lambda m, i=i: self._on_pose(i, m))
         # Warm up the compiled core (numba loads or compiles on first call) before t = 0.
         observe(world.positions, world.yaws, 0, self.obstacles, self.params, self.n_rays,
                 circles=self.circles)
         self.get_logger().info(f'{self.n} robots, {len(self.obstacles.segments)} obstacle '
                                f'edges + {len(self.obstacles.circles)} circles, {self.n_rays} '
                                f'rays, circles mode {self.circles}, d_s = {self.params.d_s:g} m,'
-                               f' d_l = {self.params.d_l:g} m')
+                               f' d_l = {self.params.d_l:g} m; poses from {cfg.pose_topic} '
+                               f'({cfg.pose_qos})')
 
     def _on_pose(self, i: int, msg: PoseStamped) -> None:
         problem = conv.pose_problem(msg)
         if problem is not None:        # not sensed: robot i's frame stays incomplete
             self.rejected[i] += 1
-            self.get_logger().warning(f'/mocap/{self.names[i]}/pose rejected: {problem} '
+            self.get_logger().warning(f'{self.pose_topics[i]} rejected: {problem} '
                                       f'({self.rejected[i]} so far)', throttle_duration_sec=5.0)
             return
         ns, x, y, yaw = conv.stamped_xy_yaw(msg)
