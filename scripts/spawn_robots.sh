@@ -52,16 +52,12 @@
 # the bag finalized); 130 SIGINT; 143 SIGTERM.
 set -euo pipefail
 ROOT=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
+PROG=spawn_robots
+# shellcheck source=run_lib.sh
+source "$ROOT/scripts/run_lib.sh"   # usage, die, value, signals, run folder, start/stop, finish
 
-usage() { sed -n '2,/^set -euo/p' "${BASH_SOURCE[0]}" | sed '$d' | sed 's/^# \{0,1\}//'; }
-die() { echo "spawn_robots: error: $*" >&2; exit 2; }
-value() {  # value FLAG "$@": the flag's value, refused when missing or another option
-  [ $# -ge 2 ] && [[ "$2" != --* ]] || die "$1 needs a value (see --help)"
-  printf '%s' "$2"
-}
-
-[ $# -ge 1 ] || { usage >&2; exit 2; }
-case "$1" in -h|--help) usage; exit 0 ;; esac
+[ $# -ge 1 ] || { usage "${BASH_SOURCE[0]}" >&2; exit 2; }
+case "$1" in -h|--help) usage "${BASH_SOURCE[0]}"; exit 0 ;; esac
 N=$1; shift
 [[ "$N" =~ ^[1-9][0-9]*$ ]] || die "N must be an integer >= 1, got '$N'"
 WORLD="$ROOT/worlds/sec6_l_corridor.yaml"; USER_PARAMS=""; BAG=""; NO_BAG=""; DURATION=0
@@ -86,16 +82,10 @@ while [ $# -gt 0 ]; do
     --method) METHOD=$(value "$@"); shift 2 ;;
     --cmd-vel-timeout) CMD_VEL_TIMEOUT=$(value "$@"); shift 2 ;;
     --check) CHECK_ONLY=1; shift ;;
-    -h|--help) usage; exit 0 ;;
+    -h|--help) usage "${BASH_SOURCE[0]}"; exit 0 ;;
     *) die "unknown option '$1' (see --help)" ;;
   esac
 done
-
-# Interrupted before the nodes start: remove what this run created, then exit 130 / 143.
-INTERRUPTED=""
-trap 'INTERRUPTED=SIGINT' INT
-trap 'INTERRUPTED=SIGTERM' TERM
-interrupted_exit() { [ "$INTERRUPTED" = SIGTERM ] && exit 143; exit 130; }
 
 # shellcheck disable=SC1091
 source "$ROOT/scripts/env.sh"
@@ -111,9 +101,7 @@ CHECK=(--world "$WORLD" --n "$N" --out "$RUN" --rtf "$RTF" --physics-rate "$PHYS
 [ -n "$CMD_VEL_TIMEOUT" ] && CHECK+=(--cmd-vel-timeout "$CMD_VEL_TIMEOUT")
 [ -n "$USER_PARAMS" ] && CHECK+=(--params "$USER_PARAMS")
 [ -n "$BAG" ] && CHECK+=(--bag "$BAG")
-python -m lf_sim.launch_tools prepare --check "${CHECK[@]}" \
-  || { [ -z "$INTERRUPTED" ] || interrupted_exit; exit 2; }
-[ -z "$INTERRUPTED" ] || interrupted_exit
+prepare_check "${CHECK[@]}"
 [ -z "$CHECK_ONLY" ] || { echo "spawn_robots: every input accepted (--check: nothing started)"; exit 0; }
 [ -z "$USER_PARAMS" ] || USER_PARAMS=$(realpath "$USER_PARAMS")
 
@@ -128,78 +116,12 @@ if [ -z "${ROS_DOMAIN_ID:-}" ]; then
   [ -n "${ROS_DOMAIN_ID:-}" ] || die "no free ROS domain in 100..232"
 fi
 
-# Only now is anything written. A run refused from here on removes what it created: the run
-# folder when it made it, else only its own files (never a user's other files).
-CREATED_RUN=""; [ -e "$RUN" ] || CREATED_RUN=1
-mkdir -p "$RUN"
-RUN=$(realpath "$RUN")
-undo() {
-  if [ -n "$CREATED_RUN" ]; then rm -rf -- "$RUN"
-  else rm -f -- "$RUN/robots.txt" "$RUN/params.yaml" "$RUN/world.yaml"; fi
-}
-if [ -z "$NO_BAG" ]; then
-  mkdir -p "$(dirname "$BAG")"
-  BAG=$(realpath -m "$BAG")
-  [ ! -e "$BAG" ] || { undo; die "--bag $BAG exists already (a bag is never overwritten)"; }
-fi
-
-python -m lf_sim.launch_tools prepare "${CHECK[@]}" --out "$RUN" >"$RUN/robots.txt" \
-  || { undo; [ -z "$INTERRUPTED" ] || interrupted_exit; exit 2; }
-[ -z "$INTERRUPTED" ] || { undo; interrupted_exit; }
+create_run                           # only now is anything written
+prepare_run "${CHECK[@]}"
 
 PARAMS=(--params-file "$RUN/params.yaml")
 [ -n "$USER_PARAMS" ] && PARAMS+=(--params-file "$USER_PARAMS")
 
-declare -A PIDS=()
-ORDER=()
-start() {  # start NAME CMD...: own session/process group, log to RUN/NAME.log
-  local name=$1; shift
-  setsid "$@" >"$RUN/$name.log" 2>&1 </dev/null &
-  PIDS[$name]=$!
-  ORDER+=("$name")
-  echo "$name $!" >>"$RUN/pids.txt"
-}
-
-stop_group() {  # stop_group SIGNAL NAME...
-  local sig=$1; shift
-  for name in "$@"; do
-    kill "-$sig" -- "-${PIDS[$name]}" 2>/dev/null || true
-  done
-}
-
-alive() { kill -0 "$1" 2>/dev/null; }
-
-wait_gone() {  # wait_gone SECONDS NAME...: true when every group has exited in time
-  local until=$((SECONDS + $1)); shift
-  while [ $SECONDS -le $until ]; do
-    local any=""
-    for name in "$@"; do
-      if kill -0 -- "-${PIDS[$name]}" 2>/dev/null; then any=1; fi
-    done
-    [ -z "$any" ] && return 0
-    sleep 0.1 || true       # a Ctrl-C from the terminal also ends the sleep: go on stopping
-  done
-  return 1
-}
-
-CLEANED=""
-cleanup() {
-  [ -n "$CLEANED" ] && return
-  CLEANED=1
-  local others=() name
-  for name in "${ORDER[@]}"; do [ "$name" != recorder ] && others+=("$name"); done
-  if [ ${#others[@]} -gt 0 ]; then
-    stop_group INT "${others[@]}"
-    wait_gone 5 "${others[@]}" || { stop_group TERM "${others[@]}"; wait_gone 2 "${others[@]}" \
-      || stop_group KILL "${others[@]}"; }
-  fi
-  if [ -n "${PIDS[recorder]:-}" ]; then     # last, so it has everything; it closes the bag
-    stop_group INT recorder
-    wait_gone 15 recorder || { stop_group TERM recorder; wait_gone 5 recorder \
-      || stop_group KILL recorder; }
-  fi
-  wait 2>/dev/null || true
-}
 trap cleanup EXIT
 
 echo "spawn_robots: $N robots, world $WORLD, $([ -n "$LOCKSTEP" ] && echo lockstep \
@@ -234,36 +156,8 @@ else
   start simulator ros2 run lf_sim simulator --ros-args "${PARAMS[@]}" "${SIM_ARGS[@]}"
 fi
 
-SIM=${PIDS[simulator]}
-START=$SECONDS
 # Whole seconds, rounded up (0: no limit); the value was checked by launch_tools prepare.
 TIMEOUT_S=$(awk -v t="$TIMEOUT" 'BEGIN { s = int(t); if (s < t) s++; print s }')
-FAILED=""
-while alive "$SIM" && [ -z "$INTERRUPTED" ]; do
-  for name in "${ORDER[@]}"; do
-    if [ "$name" != simulator ] && ! alive "${PIDS[$name]}"; then
-      FAILED=$name; break 2
-    fi
-  done
-  if [ "$TIMEOUT_S" != 0 ] && [ $((SECONDS - START)) -ge "$TIMEOUT_S" ]; then
-    echo "spawn_robots: wall-clock timeout of $TIMEOUT s" >&2; break
-  fi
-  sleep 0.2 || true         # a Ctrl-C from the terminal ends the sleep too; the trap has run
-done
-if [ -n "$FAILED" ]; then
-  echo "spawn_robots: $FAILED exited early, stopping the others; its log ($RUN/$FAILED.log)" \
-    "ends with:" >&2
-  tail -n 5 "$RUN/$FAILED.log" >&2
-fi
-[ -z "$INTERRUPTED" ] || echo "spawn_robots: $INTERRUPTED received, stopping the run" >&2
-cleanup
-trap - EXIT
-set +e
-echo "spawn_robots: logs in $RUN"
-[ -n "$BAG" ] && echo "spawn_robots: bag in $BAG"
-python -m lf_sim.launch_tools summary "$RUN/status.json" --bag "${BAG:-}" \
-  --signal "$INTERRUPTED" --failed "$FAILED" | tee "$RUN/outcome.txt"
-rc=${PIPESTATUS[0]}
-[ -n "$INTERRUPTED" ] && interrupted_exit
-[ -n "$FAILED" ] && exit 2
-exit "$rc"
+watch_nodes simulator "$TIMEOUT_S" "$TIMEOUT"
+finish_run python -m lf_sim.launch_tools summary "$RUN/status.json" --bag "${BAG:-}" \
+  --signal "$INTERRUPTED" --failed "$FAILED"

@@ -26,7 +26,8 @@ from lf_nav.core.leader import arc_length_of
 from lf_nav.core.params import Params
 from lf_nav.core.sensing import neighbor_graph, point_obstacle_distance, sensing_graph
 from lf_sim.config import NS, SimulatorConfig, Timing, timing
-from lf_sim.kinematics import KobukiLimits, UnicycleState, points_inside_obstacles, step
+from lf_sim.kinematics import (KobukiLimits, UnicycleState, commands_in_effect,
+                               points_inside_obstacles, step)
 from lf_sim.model.metrics import below, check_step, pair_indices, violated
 from lf_sim.model.stuck import SUCCESS, RunEnd, StuckRule
 from lf_sim.model.world import World
@@ -389,8 +390,7 @@ class SimEngine:
         dt = tm.dt_ns / NS
         events: list = []
         for _ in range(tm.substeps):
-            stale = (self.cmd_ns < 0) | (self.t_ns - self.cmd_ns > self.cmd_timeout_ns)
-            cmd = np.where(stale[:, None], 0.0, self.cmd)
+            cmd = commands_in_effect(self.cmd, self.cmd_ns, self.t_ns, self.cmd_timeout_ns)
             self.state = step(self.state, cmd[:, 0], cmd[:, 1], dt, self.limits)
             self.k += 1
             self.check_tick(events)

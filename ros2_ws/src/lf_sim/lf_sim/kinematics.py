@@ -29,7 +29,7 @@ from lf_nav.drive import KOBUKI
 
 __all__ = [
     "KobukiLimits", "UnicycleState", "step", "pairwise_distances", "robot_contacts",
-    "points_inside_obstacles", "obstacle_contacts", "world_to_odom",
+    "points_inside_obstacles", "obstacle_contacts", "world_to_odom", "commands_in_effect",
     "KOBUKI_DIAMETER",
 ]
 
@@ -177,6 +177,30 @@ def step(state: UnicycleState, cmd_v: NDArray[np.float64], cmd_w: NDArray[np.flo
                   -v / safe_w * (np.cos(th0 + dth) - np.cos(th0)))
     return replace(state, x=state.x + dx, y=state.y + dy, yaw=_wrap(th0 + dth), v=v, w=w,
                    distance=state.distance + np.abs(v) * dt)
+
+
+def commands_in_effect(cmd: NDArray[np.float64], cmd_ns: NDArray[np.int64], t_ns: int,
+                       timeout_ns: int) -> NDArray[np.float64]:
+    """The commands the bases apply at t: the base's cmd_vel watchdog t_w (Kobuki 0.6 s).
+
+    Parameters
+    ----------
+    cmd : NDArray[np.float64], shape (N, 2)
+        Each robot's last command [v m/s, w rad/s; body frame].
+    cmd_ns : NDArray[np.int64], shape (N,)
+        When it arrived [ns; the caller's clock]; negative: no command yet.
+    t_ns : int
+        Now [ns; the same clock].
+    timeout_ns : int
+        t_w [ns]: a command older than this is zero (the base then brakes through `step`).
+
+    Returns
+    -------
+    NDArray[np.float64], shape (N, 2)
+        ``cmd``, with zero rows for the robots without a command or with a stale one.
+    """
+    stale = (cmd_ns < 0) | (t_ns - cmd_ns > timeout_ns)
+    return np.where(stale[:, None], 0.0, cmd)
 
 
 def world_to_odom(state: UnicycleState, origin: NDArray[np.float64]

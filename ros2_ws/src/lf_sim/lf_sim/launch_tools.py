@@ -1,4 +1,5 @@
-"""Pure helpers of scripts/spawn_robots.sh: resolve the world, write the run's ROS params file.
+"""Pure helpers of scripts/spawn_robots.sh and scripts/run_hardware.sh: resolve the world,
+write the run's ROS params file.
 
 No rclpy. ``python -m lf_sim.launch_tools prepare ...`` is what the script calls: it reads the
 world file (the only reader of it in a run; a generated group is written to the run folder as
@@ -11,6 +12,11 @@ The params file has one section per node (``simulator``, ``mocap``, ``sensor``, 
 world's, ``lf_nav.core.params``) as numbers to the simulator, the sensor, the recorder and every
 controller, so all of them use the same values. The leader gets ``role:=leader`` and its path as
 a flat ``[x0, y0, x1, y1, ...]`` array on its command line.
+
+``prepare --hardware`` (scripts/run_hardware.sh, docs/HARDWARE.md) writes the sections of the
+sensor, the controllers and the recorder only (`hardware_parameters`): wall-clock time
+(``use_sim_time`` false), the pose input of the sensor and the leader (``pose_topic``,
+``pose_qos``) and the controllers' ``twist_stamped``; no simulator, no mocap.
 """
 
 from __future__ import annotations
@@ -27,8 +33,9 @@ from pathlib import Path
 from typing import Any, Iterator, Sequence
 
 __all__ = ["resolve_world", "mocap_rate_for", "exchange_rate_for", "ground_truth_rate_for",
-           "node_parameters", "leader_arguments", "write_params", "flag_specs", "flag_value",
-           "prepare", "main", "leased_domain", "LOCK_DIR", "DOMAIN_RANGE"]
+           "node_parameters", "hardware_parameters", "leader_arguments", "write_params",
+           "flag_specs", "flag_value", "prepare", "main", "leased_domain", "LOCK_DIR",
+           "DOMAIN_RANGE", "KOBUKI_WATCHDOG_CHECK", "HARDWARE_ODOM_RATE", "hardware_summary"]
 
 
 #: The lock files of ROS domain leases (`leased_domain`; spawn_robots.sh takes the same ones).
@@ -211,6 +218,38 @@ def node_parameters(world: Any, *, lockstep: bool, physics_rate: float,
             "recorder": {"ros__parameters": recorder}}
 
 
+#: kobuki_node checks its cmd_vel watchdog on a 10 Hz timer, so a command can act up to
+#: ``cmd_vel_timeout`` + 0.1 s [s]: the controllers' ``physics_tick`` on hardware (they plan
+#: for a watchdog of cmd_vel_timeout + physics_tick, `lf_nav.config.drive_limits`).
+KOBUKI_WATCHDOG_CHECK = 0.1
+#: kobuki_node publishes odometry with every sensor packet, 50 Hz [Hz].
+HARDWARE_ODOM_RATE = 50.0
+
+
+def hardware_parameters(world: Any, *, pose_topic: str, pose_qos: str, twist_stamped: bool,
+                        run_dir: str, cmd_vel_timeout: float | None = None) -> dict[str, dict]:
+    """Return the params-file mapping of a run on real robots (scripts/run_hardware.sh).
+
+    The sections of `node_parameters` for the sensor, the controllers and the recorder (the
+    world, the control law's parameters), with wall-clock time (``use_sim_time`` false: the
+    nodes use the stamps of kobuki_node's odometry and of the mocap), the pose input
+    ``pose_topic`` / ``pose_qos`` for the sensor and the leader, ``twist_stamped`` for the
+    controllers, the Kobuki's odometry interval and its watchdog check
+    (`KOBUKI_WATCHDOG_CHECK`, as ``physics_tick``). No simulator, no mocap section.
+    """
+    sim = node_parameters(world, lockstep=False, physics_rate=HARDWARE_ODOM_RATE,
+                          real_time_factor=1.0, mocap_rate=None, run_dir=run_dir,
+                          cmd_vel_timeout=cmd_vel_timeout)
+    pose = {"pose_topic": pose_topic, "pose_qos": pose_qos}
+    out = {name: sim[name] for name in ("sensor", "/**/controller", "recorder")}
+    for section in out.values():
+        section["ros__parameters"]["use_sim_time"] = False
+    out["sensor"]["ros__parameters"].update(pose)
+    out["/**/controller"]["ros__parameters"].update(
+        pose, twist_stamped=bool(twist_stamped), physics_tick=KOBUKI_WATCHDOG_CHECK)
+    return out
+
+
 def leader_arguments(world: Any) -> list[str]:
     """Return the ``-p`` arguments that make a controller the world's leader."""
     flat = ",".join(repr(float(v)) for p in world.path for v in p)
@@ -274,8 +313,6 @@ def prepare(args: argparse.Namespace, *, write: bool) -> list[str]:
     """
     from lf_nav.core.extended import METHODS
     from lf_nav.errors import InputError, check_input_file, check_output_dir
-    from lf_nav.param_table import config_defaults
-    from lf_sim.config import SimulatorConfig, timing
     check_output_dir(args.out, "--out")
     if args.bag:
         if Path(args.bag).exists():
@@ -301,6 +338,50 @@ def prepare(args: argparse.Namespace, *, write: bool) -> list[str]:
     _, world = resolve_world(args.world, args.n, args.out, write=False)
     if args.method:
         world = world.with_method(args.method)
+    if args.hardware:
+        mapping = _hardware_mapping(args, world, numbers)
+    else:
+        mapping = _simulation_mapping(args, world, numbers, T_override)
+    if write:
+        from lf_sim.model.world_description import describe_world
+        Path(args.out).mkdir(parents=True, exist_ok=True)
+        if world.generate is not None:      # the drawn group, as an explicit world
+            (Path(args.out) / "world.yaml").write_text(describe_world(world))
+        write_params(mapping, str(Path(args.out) / "params.yaml"))
+    return [" ".join([name, "leader" if i == world.leader else "follower",
+                      " ".join(leader_arguments(world)) if i == world.leader else ""]).rstrip()
+            for i, name in enumerate(world.names)]
+
+
+def _hardware_mapping(args: argparse.Namespace, world: Any,
+                      numbers: dict[str, float | None]) -> dict[str, dict]:
+    """The checks of run_hardware.sh's own flags, then `hardware_parameters`."""
+    from lf_nav.errors import InputError
+    from lf_nav.param_table import POSE_QOS_CHOICES
+    from lf_nav.rules import topic_name_problem, topic_template_problem
+    problem = topic_template_problem(args.pose_topic, world.names)
+    if problem is not None:
+        raise InputError(f"--pose-topic {problem}")
+    if args.pose_qos not in POSE_QOS_CHOICES:
+        raise InputError(f"--pose-qos must be one of {', '.join(POSE_QOS_CHOICES)} (got "
+                         f"{args.pose_qos!r})")
+    if args.cmd_vel_topic is not None:
+        problem = topic_name_problem(args.cmd_vel_topic)
+        if problem is not None:
+            raise InputError(f"--cmd-vel-topic {problem} (got {args.cmd_vel_topic!r}; "
+                             f"relative names resolve in /<robot>)")
+    return hardware_parameters(world, pose_topic=args.pose_topic, pose_qos=args.pose_qos,
+                               twist_stamped=args.twist_stamped, run_dir=args.out,
+                               cmd_vel_timeout=numbers["--cmd-vel-timeout"])
+
+
+def _simulation_mapping(args: argparse.Namespace, world: Any,
+                        numbers: dict[str, float | None],
+                        T_override: float | None) -> dict[str, dict]:
+    """`node_parameters` of a simulated run, checked against the simulator's timing rules."""
+    from lf_nav.errors import InputError
+    from lf_nav.param_table import config_defaults
+    from lf_sim.config import SimulatorConfig, timing
     physics = numbers["--physics-rate"] or 50.0
     try:
         mapping = node_parameters(world, lockstep=args.lockstep, physics_rate=physics,
@@ -319,15 +400,7 @@ def prepare(args: argparse.Namespace, *, write: bool) -> list[str]:
     except ValueError as e:                 # NodeConfigError, or a rate that does not fit T
         raise InputError(f"--physics-rate {physics:g} / --exchange-rate / --mocap-rate: "
                          f"{e}") from None
-    if write:
-        from lf_sim.model.world_description import describe_world
-        Path(args.out).mkdir(parents=True, exist_ok=True)
-        if world.generate is not None:      # the drawn group, as an explicit world
-            (Path(args.out) / "world.yaml").write_text(describe_world(world))
-        write_params(mapping, str(Path(args.out) / "params.yaml"))
-    return [" ".join([name, "leader" if i == world.leader else "follower",
-                      " ".join(leader_arguments(world)) if i == world.leader else ""]).rstrip()
-            for i, name in enumerate(world.names)]
+    return mapping
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -350,13 +423,28 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--method", help=f"override the world's method: one of "
                    f"{', '.join(METHODS)} (docs/BEYOND.md)")
     p.add_argument("--check", action="store_true", help="check every input, write nothing")
+    from lf_nav.param_table import DEFAULT_POSE_TOPIC, POSE_QOS_CHOICES
+    p.add_argument("--hardware", action="store_true",
+                   help="real robots (run_hardware.sh): sensor, controllers, recorder only")
+    p.add_argument("--pose-topic", default=DEFAULT_POSE_TOPIC, help="--hardware: the pose "
+                   "topic template ({robot}: each robot's name)")
+    p.add_argument("--pose-qos", default=POSE_QOS_CHOICES[0],
+                   help=f"--hardware: one of {', '.join(POSE_QOS_CHOICES)}")
+    p.add_argument("--cmd-vel-topic", help="--hardware: the bases' velocity topic (checked)")
+    p.add_argument("--twist-stamped", action="store_true",
+                   help="--hardware: the controllers publish TwistStamped")
     s = sub.add_parser("summary", help="one-line outcome from DIR/status.json")
-    s.add_argument("status")
+    s.add_argument("status", nargs="?", default="", help="DIR/status.json (not --hardware)")
     s.add_argument("--bag", default="")
     s.add_argument("--signal", default="", help="the run was interrupted by this signal")
     s.add_argument("--failed", default="", help="this node exited early and ended the run")
+    s.add_argument("--hardware", action="store_true", help="a run_hardware.sh run (no "
+                   "simulator, no status): the outcome from --signal / --failed and --wall")
+    s.add_argument("--wall", type=float, default=0.0, help="--hardware: the run's wall time [s]")
     args = ap.parse_args(argv)
     if args.cmd == "summary":
+        if args.hardware:
+            return hardware_summary(args.bag, args.signal, args.failed, args.wall)
         return _summary(args.status, args.bag, args.signal, args.failed)
 
     def body() -> int:
@@ -364,7 +452,19 @@ def main(argv: Sequence[str] | None = None) -> int:
         if not args.check:
             print("\n".join(lines))
         return 0
-    return cli_main("spawn_robots", body)
+    return cli_main("run_hardware" if args.hardware else "spawn_robots", body)
+
+
+def hardware_summary(bag: str, signal: str = "", failed: str = "", wall: float = 0.0) -> int:
+    """Print the one outcome line of a run_hardware.sh run: ``outcome=interrupted
+    signal=SIGINT`` (the normal end: Ctrl-C), or ``outcome=node_failed node=NAME`` (a node
+    exited early); then its wall time and bag. Returns 0 for an interrupted run, else 1."""
+    if failed:
+        outcome = f"outcome=node_failed node={failed}" + (f" signal={signal}" if signal else "")
+    else:
+        outcome = f"outcome=interrupted signal={signal or '-'}"
+    print(f"{outcome} wall_time={wall:.1f}s bag={bag or '-'}")
+    return 1 if failed else 0
 
 
 def _summary(status_path: str, bag: str, signal: str = "", failed: str = "") -> int:
