@@ -1,7 +1,7 @@
 """The hardware-facing inputs and outputs of the nodes, in-process over DDS (docs/HARDWARE.md).
 
 - an incompatible-QoS publisher on any lf input is logged once, naming topic and policies
-  (`lf_nav.ros_toolkit.make_subscription`);
+  (`lf_nav.ros_toolkit.make_subscription`, `QosWatch`);
 - the sensor's and the leader's ``pose_topic`` template and ``pose_qos`` (vrpn_mocap publishes
   best effort on ``/vrpn_mocap/<robot>/pose``), refused with the parameter named when bad;
 - the controller's ``cmd_vel`` remapped to the Kobuki's ``commands/velocity``, and

@@ -5,8 +5,8 @@
   config; `declare_core` does the same for the control law's `PARAMETER_TABLE` and runs the
   core `check` once. Every refusal is a `NodeConfigError` naming the parameter or rule.
 - `DATA_QOS`, `CLOCK_QOS`, `STATUS_QOS`, `POSE_QOS_PROFILES`; `make_publisher` without
-  rclpy's default QoS-event handlers; `make_subscription` with one handler only, which logs
-  the first incompatible-QoS publisher of the subscription (`incompatible_qos_logger`).
+  rclpy's default QoS-event handlers; `make_subscription` too, watched by the node's
+  `QosWatch`, which logs the first incompatible-QoS publisher of each subscription once.
 - `run_node` (the Jazzy main: refusal -> exit status 2), `spin_nodes` (one executor for many
   nodes, composed mode) and `init_cli` (recorder, replay).
 """
@@ -28,15 +28,15 @@ from rclpy.exceptions import (InvalidParameterTypeException, InvalidParameterVal
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSPolicyKind, QoSProfile,
-                       ReliabilityPolicy, qos_profile_sensor_data)
+from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy,
+                       qos_profile_sensor_data)
 
 from lf_nav.core.params import ParameterError, Params, check, params_from_mapping
 from lf_nav.param_table import REQUIRED, NodeConfigError, Spec, core_specs
 
 __all__ = ["NodeConfigError", "DATA_QOS", "CLOCK_QOS", "STATUS_QOS", "POSE_QOS_PROFILES",
            "make_publisher", "make_subscription", "make_pose_subscription",
-           "incompatible_qos_logger", "descriptor", "declare", "declare_all", "declare_core",
+           "QosWatch", "descriptor", "declare", "declare_all", "declare_core",
            "run_node", "spin_nodes", "init_cli", "init_ros", "stop_on_signals"]
 
 #: Data topics: reliable, keep last 10 (the architecture's QoS).
@@ -64,23 +64,22 @@ def make_publisher(node: Node, msg_type: Any, topic: str, qos: QoSProfile = DATA
 
 def make_subscription(node: Node, msg_type: Any, topic: str, callback: Callable[[Any], None],
                       qos: QoSProfile = DATA_QOS, *, hint: str = "", raw: bool = False) -> Any:
-    """Create a subscription whose only QoS-event handler is `incompatible_qos_logger`.
-
-    No other rclpy default handler (see make_publisher): one waitable per subscription, and a
-    publisher that cannot match is never silent. ``hint`` ends that log line (what to change).
-    """
-    resolved = node.resolve_topic_name(topic)
-    return node.create_subscription(
-        msg_type, topic, callback, qos, raw=raw, event_callbacks=SubscriptionEventCallbacks(
-            incompatible_qos=incompatible_qos_logger(node, resolved, qos, hint),
-            use_default_callbacks=False))
+    """Create a subscription without rclpy's default QoS-event handlers, watched by its node's
+    `QosWatch`: a publisher whose QoS cannot match it is logged once (``hint`` ends that log
+    line: what to change)."""
+    sub = node.create_subscription(msg_type, topic, callback, qos, raw=raw,
+                                   event_callbacks=SubscriptionEventCallbacks(
+                                       use_default_callbacks=False))
+    QosWatch.of(node).add(sub.topic_name, qos, hint)
+    return sub
 
 
-#: A QoS policy kind -> the `QoSProfile` attribute that holds it (for the log line).
-_POLICY_FIELD = {QoSPolicyKind.RELIABILITY: "reliability",
-                 QoSPolicyKind.DURABILITY: "durability", QoSPolicyKind.DEADLINE: "deadline",
-                 QoSPolicyKind.LIVELINESS: "liveliness",
-                 QoSPolicyKind.LIVELINESS_LEASE_DURATION: "liveliness_lease_duration"}
+#: How often a node compares its subscriptions' QoS with the publishers' [s; wall time].
+QOS_CHECK_PERIOD = 1.0
+#: The policies that can make a publisher and a subscription incompatible, as `QoSProfile`
+#: attributes (named in the log line with the offered and the requested value).
+_POLICIES = ("reliability", "durability", "deadline", "liveliness",
+             "liveliness_lease_duration")
 
 
 def _policy_value(profile: QoSProfile, field: str) -> str:
@@ -91,43 +90,78 @@ def _policy_value(profile: QoSProfile, field: str) -> str:
     return f"{value.nanoseconds * 1e-9:g} s"
 
 
-def incompatible_qos_logger(node: Node, topic: str, requested: QoSProfile,
-                            hint: str = "") -> Callable[[Any], None]:
-    """The ``incompatible_qos`` event callback of one subscription of ``node`` on ``topic``.
+class QosWatch:
+    """The incompatible-QoS check of one node's subscriptions (every `make_subscription`).
 
-    The first event is logged at ERROR, once per subscription: the topic, the policy, what the
-    publishers on the topic offer (from the graph) and what the subscription requests, e.g.
+    Every `QOS_CHECK_PERIOD` (a steady timer, so also in sim time) each subscription's QoS is
+    compared with that of every publisher on its topic (`rclpy.qos.qos_check_compatible`).
+    The first incompatible publisher of a subscription is logged once, at ERROR, with the
+    topic, each policy that differs as offered vs requested, and the hint, e.g.
     ``incompatible QoS on /vrpn_mocap/robot_1/pose: the publisher offers reliability
-    best_effort, this subscription requests reliable; nothing it publishes arrives here``.
-    Later events (more such publishers) go to the debug level.
-    """
-    logged = []
+    best_effort, this subscription requests reliable; nothing it publishes arrives here``;
+    a later one on the same subscription at debug level.
 
-    def on_event(info: Any) -> None:
-        try:
-            kind = QoSPolicyKind(info.last_policy_kind)
-            policy = kind.name.lower()
-        except ValueError:
-            kind, policy = None, f"policy {info.last_policy_kind}"
-        field = _POLICY_FIELD.get(kind) if kind is not None else None
-        wanted, offered = "(unknown)", "(unknown)"
-        if field is not None:
-            wanted = _policy_value(requested, field)
+    Why not rclpy's ``SubscriptionEventCallbacks(incompatible_qos=...)``: each such handler is
+    a waitable that every executor wake-up rebuilds into its wait set, the cost this toolkit
+    removed (docs/ROS_STACK.md "Performance"). Measured here: +15 us per subscription per
+    wake-up, and a composed N = 7 lockstep run at RTF 1.8 instead of 6.2. This costs one
+    timer per node and a graph query per subscription and second.
+    """
+
+    def __init__(self, node: Node) -> None:
+        from rclpy.clock import Clock, ClockType
+        self.node = node
+        self.entries: list[tuple[str, QoSProfile, str]] = []
+        self.logged: set[int] = set()            # entries already reported at ERROR
+        self.seen: set[tuple[int, bytes]] = set()   # (entry, publisher gid) reported
+        self.timer = node.create_timer(QOS_CHECK_PERIOD, self.check,
+                                       clock=Clock(clock_type=ClockType.STEADY_TIME))
+
+    @classmethod
+    def of(cls, node: Node) -> "QosWatch":
+        """The node's watch (made with its first watched subscription)."""
+        watch = getattr(node, "_lf_qos_watch", None)
+        if watch is None:
+            watch = cls(node)
+            node._lf_qos_watch = watch
+        return watch
+
+    def add(self, topic: str, qos: QoSProfile, hint: str = "") -> None:
+        """Watch a subscription on ``topic`` (resolved) that requests ``qos``."""
+        self.entries.append((topic, qos, hint))
+
+    def check(self) -> None:
+        """Compare every watched subscription with the publishers on its topic now."""
+        from rclpy.qos import QoSCompatibility, qos_check_compatible
+        for k, (topic, requested, hint) in enumerate(self.entries):
             try:
-                peers = node.get_publishers_info_by_topic(topic)
-            except (RCLError, RuntimeError):
-                peers = []
-            values = sorted({_policy_value(p.qos_profile, field) for p in peers} - {wanted})
-            offered = " / ".join(values) or offered
-        text = (f"incompatible QoS on {topic}: the publisher offers {policy} {offered}, this "
-                f"subscription requests {wanted}; nothing it publishes arrives here "
-                f"({info.total_count} such publisher(s) so far){hint}")
-        if logged:
-            node.get_logger().debug(text)
+                peers = self.node.get_publishers_info_by_topic(topic)
+            except (RCLError, RuntimeError):       # shutting down
+                return
+            for peer in peers:
+                key = (k, bytes(peer.endpoint_gid))
+                if key in self.seen:
+                    continue
+                compatible, reason = qos_check_compatible(peer.qos_profile, requested)
+                if compatible != QoSCompatibility.ERROR:
+                    continue
+                self.seen.add(key)
+                self._log(k, topic, peer, requested, reason, hint)
+
+    def _log(self, k: int, topic: str, peer: Any, requested: QoSProfile, reason: str,
+             hint: str) -> None:
+        offered = peer.qos_profile
+        differ = [f"{f} {_policy_value(offered, f)}, this subscription requests "
+                  f"{_policy_value(requested, f)}" for f in _POLICIES
+                  if _policy_value(offered, f) != _policy_value(requested, f)]
+        who = f"{peer.node_namespace.rstrip('/')}/{peer.node_name}"
+        text = (f"incompatible QoS on {topic}: the publisher (node {who}) offers "
+                f"{'; '.join(differ) or reason}; nothing it publishes arrives here{hint}")
+        if k in self.logged:
+            self.node.get_logger().debug(text)
         else:
-            logged.append(True)
-            node.get_logger().error(text + " [logged once per subscription]")
-    return on_event
+            self.logged.add(k)
+            self.node.get_logger().error(text + " [logged once per subscription]")
 
 
 #: The QoS of each `lf_nav.param_table.POSE_QOS_CHOICES` (the parameter ``pose_qos``).
