@@ -31,7 +31,7 @@ from lf_nav import conversions as conv  # noqa: E402
 from lf_nav.core import LocalObservation  # noqa: E402
 from lf_nav.core.params import ParameterError  # noqa: E402
 from lf_nav.nodes.controller import Controller  # noqa: E402
-from lf_nav.ros_toolkit import DATA_QOS, make_subscription  # noqa: E402
+from lf_nav.ros_toolkit import DATA_QOS, make_publisher, make_subscription  # noqa: E402
 from lf_sim.model.world import dump_world  # noqa: E402
 from lf_sim.nodes.sensor import Sensor  # noqa: E402
 from ros_helpers import spin_until  # noqa: E402
@@ -83,6 +83,28 @@ def test_best_effort_publisher_on_a_reliable_input_is_logged_once(ros_context, e
         in text, text
     assert lines()[1].level == Log.DEBUG
     assert first and second
+
+
+def test_a_reliable_subscriber_of_a_best_effort_lf_publisher_is_logged_once(ros_context,
+                                                                          executor):
+    talker = rclpy.create_node("talker", context=ros_context)
+    make_publisher(talker, String, "/probe_pub", qos_profile_sensor_data)
+    peer = rclpy.create_node("peer", context=ros_context)
+    logs = _rosout(peer)
+    executor.add_node(talker)
+    executor.add_node(peer)
+    assert spin_until(executor, lambda: talker.count_subscribers("/rosout") >= 1, 10.0)
+    peer.create_subscription(String, "/probe_pub", lambda m: None, DATA_QOS)
+    peer.create_subscription(String, "/probe_pub", lambda m: None, DATA_QOS)
+
+    def lines():
+        return [m for m in logs if m.name == "talker" and "incompatible QoS" in m.msg]
+    assert spin_until(executor, lambda: lines(), 10.0), "the incompatible subscriber was silent"
+    spin_until(executor, lambda: len(lines()) > 1, 2.5)      # two watch periods
+    assert len(lines()) == 1, [m.msg for m in lines()]
+    text = lines()[0].msg
+    assert ("this publisher offers reliability best_effort" in text
+            and "the subscriber (node /peer) requests reliable" in text), text
 
 
 # ------------------------------------------------------------------ sensor

@@ -5,8 +5,8 @@
   config; `declare_core` does the same for the control law's `PARAMETER_TABLE` and runs the
   core `check` once. Every refusal is a `NodeConfigError` naming the parameter or rule.
 - `DATA_QOS`, `CLOCK_QOS`, `STATUS_QOS`, `POSE_QOS_PROFILES`; `make_publisher` without
-  rclpy's default QoS-event handlers; `make_subscription` too, watched by the node's
-  `QosWatch`, which logs the first incompatible-QoS publisher of each subscription once.
+  rclpy's default QoS-event handlers; `make_subscription` too; both watched by the node's
+  `QosWatch`, which logs the first incompatible-QoS peer of each endpoint once.
 - `run_node` (the Jazzy main: refusal -> exit status 2), `spin_nodes` (one executor for many
   nodes, composed mode) and `init_cli` (recorder, replay).
 """
@@ -53,13 +53,16 @@ _TYPE = {"double": Parameter.Type.DOUBLE, "integer": Parameter.Type.INTEGER,
 
 
 def make_publisher(node: Node, msg_type: Any, topic: str, qos: QoSProfile = DATA_QOS) -> Any:
-    """Create a publisher without rclpy's default QoS-event handlers.
+    """Create a publisher without rclpy's default QoS-event handlers, watched by its node's
+    `QosWatch` (a subscriber whose QoS cannot match it is logged once).
 
     Each default handler is a waitable that rclpy's executors rebuild into the wait set at every
     spin; with 2 N per-robot topics they dominated the simulator's tick time (docs/ROS_STACK.md).
     """
-    return node.create_publisher(msg_type, topic, qos, event_callbacks=PublisherEventCallbacks(
+    pub = node.create_publisher(msg_type, topic, qos, event_callbacks=PublisherEventCallbacks(
         use_default_callbacks=False))
+    QosWatch.of(node).add(pub.topic_name, qos, publisher=True)
+    return pub
 
 
 def make_subscription(node: Node, msg_type: Any, topic: str, callback: Callable[[Any], None],
@@ -82,86 +85,132 @@ _POLICIES = ("reliability", "durability", "deadline", "liveliness",
              "liveliness_lease_duration")
 
 
+#: The graph reports an unset duration as rmw's "infinite" (about 9.2e18 ns); an endpoint made
+#: here has 0 ("unspecified") for the same thing.
+_INFINITE_NS = 9_000_000_000 * 1_000_000_000
+
+
 def _policy_value(profile: QoSProfile, field: str) -> str:
     value = getattr(profile, field)
     name = getattr(value, "name", None)
     if name is not None:
         return name.lower()
-    return f"{value.nanoseconds * 1e-9:g} s"
+    ns = value.nanoseconds
+    return "unset" if ns == 0 or ns >= _INFINITE_NS else f"{ns * 1e-9:g} s"
+
+
+def _as_graph_reports(profile: QoSProfile) -> QoSProfile:
+    """``profile`` with rmw's defaults spelled out as the graph reports them (an unset
+    duration infinite, system-default liveliness automatic), so that an endpoint made here and
+    one read from the graph compare as rmw matches them."""
+    from rclpy.duration import Duration
+    from rclpy.qos import LivelinessPolicy
+    infinite = Duration(nanoseconds=2 ** 63 - 1)
+
+    def duration(d: Any) -> Any:
+        return infinite if d.nanoseconds == 0 or d.nanoseconds >= _INFINITE_NS else d
+    liveliness = profile.liveliness
+    if liveliness == LivelinessPolicy.SYSTEM_DEFAULT:
+        liveliness = LivelinessPolicy.AUTOMATIC
+    return QoSProfile(history=profile.history, depth=profile.depth,
+                      reliability=profile.reliability, durability=profile.durability,
+                      deadline=duration(profile.deadline), lifespan=duration(profile.lifespan),
+                      liveliness=liveliness,
+                      liveliness_lease_duration=duration(profile.liveliness_lease_duration))
 
 
 class QosWatch:
-    """The incompatible-QoS check of one node's subscriptions (every `make_subscription`).
+    """The incompatible-QoS check of one node's endpoints (`make_subscription`,
+    `make_publisher`).
 
-    Every `QOS_CHECK_PERIOD` (a steady timer, so also in sim time) each subscription's QoS is
-    compared with that of every publisher on its topic (`rclpy.qos.qos_check_compatible`).
-    The first incompatible publisher of a subscription is logged once, at ERROR, with the
-    topic, each policy that differs as offered vs requested, and the hint, e.g.
-    ``incompatible QoS on /vrpn_mocap/robot_1/pose: the publisher offers reliability
-    best_effort, this subscription requests reliable; nothing it publishes arrives here``;
-    a later one on the same subscription at debug level.
+    Every `QOS_CHECK_PERIOD` (a steady timer, so also in sim time) each watched subscription's
+    QoS is compared with that of every publisher on its topic, and each publisher's with every
+    subscriber's (`rclpy.qos.qos_check_compatible`). The first incompatible peer of an
+    endpoint is logged once, at ERROR, with the topic, the peer's node, each policy that
+    differs as offered vs requested, and the hint, e.g. ``incompatible QoS on
+    /vrpn_mocap/robot_1/pose: the publisher (node ...) offers reliability best_effort, this
+    subscription requests reliable; nothing it publishes arrives here``; later peers of the
+    same endpoint at debug level.
 
-    Why not rclpy's ``SubscriptionEventCallbacks(incompatible_qos=...)``: each such handler is
-    a waitable that every executor wake-up rebuilds into its wait set, the cost this toolkit
-    removed (docs/ROS_STACK.md "Performance"). Measured here: +15 us per subscription per
-    wake-up, and a composed N = 7 lockstep run at RTF 1.8 instead of 6.2. This costs one
-    timer per node and a graph query per subscription and second.
+    Why not rclpy's ``SubscriptionEventCallbacks(incompatible_qos=...)`` (and the publishers'
+    ``incompatible_qos`` events): each such handler is a waitable that every executor wake-up
+    rebuilds into its wait set, the cost this toolkit removed (docs/ROS_STACK.md
+    "Performance"); measured here 14-16 us per subscription per wake-up. This costs one timer
+    per node, a peer count per endpoint and second (about 20 us each) and the peers' QoS only
+    when that count changed (a peer that replaces another between two checks is not seen).
     """
 
     def __init__(self, node: Node) -> None:
         from rclpy.clock import Clock, ClockType
         self.node = node
-        self.entries: list[tuple[str, QoSProfile, str]] = []
+        # (publisher?, resolved topic, its QoS, hint), one per watched endpoint
+        self.entries: list[tuple[bool, str, QoSProfile, str]] = []
         self.logged: set[int] = set()            # entries already reported at ERROR
-        self.seen: set[tuple[int, bytes]] = set()   # (entry, publisher gid) reported
+        self.seen: set[tuple[int, bytes]] = set()   # (entry, peer gid) reported
+        self.counts: dict[int, int] = {}         # entry -> its peer count at the last check
         self.timer = node.create_timer(QOS_CHECK_PERIOD, self.check,
                                        clock=Clock(clock_type=ClockType.STEADY_TIME))
 
     @classmethod
     def of(cls, node: Node) -> "QosWatch":
-        """The node's watch (made with its first watched subscription)."""
+        """The node's watch (made with its first watched endpoint)."""
         watch = getattr(node, "_lf_qos_watch", None)
         if watch is None:
             watch = cls(node)
             node._lf_qos_watch = watch
         return watch
 
-    def add(self, topic: str, qos: QoSProfile, hint: str = "") -> None:
-        """Watch a subscription on ``topic`` (resolved) that requests ``qos``."""
-        self.entries.append((topic, qos, hint))
+    def add(self, topic: str, qos: QoSProfile, hint: str = "", *,
+            publisher: bool = False) -> None:
+        """Watch a subscription (or ``publisher``) on ``topic`` (resolved) with ``qos``."""
+        self.entries.append((publisher, topic, qos, hint))
 
     def check(self) -> None:
-        """Compare every watched subscription with the publishers on its topic now."""
+        """Compare every watched endpoint with its peers on the graph now."""
         from rclpy.qos import QoSCompatibility, qos_check_compatible
-        for k, (topic, requested, hint) in enumerate(self.entries):
-            try:
-                peers = self.node.get_publishers_info_by_topic(topic)
+        node = self.node
+        for k, (publisher, topic, qos, hint) in enumerate(self.entries):
+            try:          # the peer count first: 20 us against 120-200 us for their QoS
+                count = (node.count_subscribers(topic) if publisher
+                         else node.count_publishers(topic))
+                if count == self.counts.get(k, 0):
+                    continue
+                self.counts[k] = count
+                peers = (node.get_subscriptions_info_by_topic(topic) if publisher
+                         else node.get_publishers_info_by_topic(topic))
             except (RCLError, RuntimeError):       # shutting down
                 return
             for peer in peers:
                 key = (k, bytes(peer.endpoint_gid))
                 if key in self.seen:
                     continue
-                compatible, reason = qos_check_compatible(peer.qos_profile, requested)
+                mine, theirs = _as_graph_reports(qos), _as_graph_reports(peer.qos_profile)
+                offered, requested = (mine, theirs) if publisher else (theirs, mine)
+                compatible, reason = qos_check_compatible(offered, requested)
                 if compatible != QoSCompatibility.ERROR:
                     continue
                 self.seen.add(key)
-                self._log(k, topic, peer, requested, reason, hint)
+                self._log(k, publisher, topic, peer, offered, requested, reason, hint)
 
-    def _log(self, k: int, topic: str, peer: Any, requested: QoSProfile, reason: str,
-             hint: str) -> None:
-        offered = peer.qos_profile
-        differ = [f"{f} {_policy_value(offered, f)}, this subscription requests "
-                  f"{_policy_value(requested, f)}" for f in _POLICIES
-                  if _policy_value(offered, f) != _policy_value(requested, f)]
+    def _log(self, k: int, publisher: bool, topic: str, peer: Any, offered: QoSProfile,
+             requested: QoSProfile, reason: str, hint: str) -> None:
         who = f"{peer.node_namespace.rstrip('/')}/{peer.node_name}"
-        text = (f"incompatible QoS on {topic}: the publisher (node {who}) offers "
-                f"{'; '.join(differ) or reason}; nothing it publishes arrives here{hint}")
+        if publisher:
+            offers, requests = "this publisher offers", f"the subscriber (node {who}) requests"
+            lost = "nothing published here reaches it"
+        else:
+            offers, requests = f"the publisher (node {who}) offers", "this subscription requests"
+            lost = "nothing it publishes arrives here"
+        differ = [f"{f} {_policy_value(offered, f)}, {requests} {_policy_value(requested, f)}"
+                  for f in _POLICIES
+                  if _policy_value(offered, f) != _policy_value(requested, f)]
+        text = (f"incompatible QoS on {topic}: {offers} {'; '.join(differ) or reason}; "
+                f"{lost}{hint}")
         if k in self.logged:
             self.node.get_logger().debug(text)
         else:
             self.logged.add(k)
-            self.node.get_logger().error(text + " [logged once per subscription]")
+            self.node.get_logger().error(text + " [logged once per endpoint]")
 
 
 #: The QoS of each `lf_nav.param_table.POSE_QOS_CHOICES` (the parameter ``pose_qos``).
