@@ -135,7 +135,8 @@ class QosWatch:
     Why not rclpy's ``SubscriptionEventCallbacks(incompatible_qos=...)`` (and the publishers'
     ``incompatible_qos`` events): each such handler is a waitable that every executor wake-up
     rebuilds into its wait set, the cost this toolkit removed (docs/ROS_STACK.md
-    "Performance"); measured here 14-16 us per subscription per wake-up. This costs one timer
+    "Performance"); measured 2.7 us per subscription and wake-up (40 subscriptions: 97-101 us
+    per ``spin_once`` without, 203-210 us with them, 97-100 us with this). This costs one timer
     per node, a peer count per endpoint and second (about 20 us each) and the peers' QoS only
     when that count changed (a peer that replaces another between two checks is not seen).
     """
