@@ -13,6 +13,7 @@ pytest.importorskip("rclpy")
 from geometry_msgs.msg import PoseStamped  # noqa: E402
 from lf_msgs.msg import LocalObservation as LocalObservationMsg  # noqa: E402
 from nav_msgs.msg import Odometry  # noqa: E402
+from rclpy.serialization import deserialize_message, serialize_message  # noqa: E402
 from std_msgs.msg import Header  # noqa: E402
 from visualization_msgs.msg import Marker  # noqa: E402
 
@@ -147,3 +148,53 @@ def test_stamped_xy_yaw_and_the_writers_agree() -> None:
     assert (ns, x, y) == (9, 2.0, 3.0) and yaw == pytest.approx(0.5)
     assert conv.seconds_from_time(conv.time_from_ns(2_500_000_000)) == 2.5
     assert conv.ns_from_time(conv.clock_msg(7_000_000_001).clock) == 7_000_000_001
+
+
+@pytest.mark.parametrize("names", [["robot_1"], [f"robot_{i}" for i in range(1, 8)],
+                                   [f"robot_{i}" for i in range(1, 51)],
+                                   ["a", "bb", "ccc", "dddd", "eeeee", "r\u00e9",
+                                    "\u00e9\u00e9\u00e9"]])
+def test_serialized_odometry_is_the_filled_message(names) -> None:
+    """Each robot's in-place Odometry bytes decode to exactly the message `fill_odometry`
+    makes (bit for bit, covariances included), for frame names of every length modulo the CDR
+    alignment (and non-ASCII ones), negative and large values and stamps."""
+    for frames in ([f"{r}/odom" for r in names], [conv.WORLD_FRAME] * len(names)):
+        children = [f"{r}/base_link" for r in names]
+        cdr = conv.SerializedOdometry(frames, children)
+        msgs = [conv.odometry_msg(0, f, c, 0, 0, 0, 0, 0) for f, c in zip(frames, children)]
+        n = len(names)
+        assert len(cdr) == n
+        rng = np.random.default_rng(n)
+        for ns in (0, 1, 999_999_999, 1_000_000_000, 86_400 * 10 ** 9 + 7):
+            x, y, yaw, v, w = rng.normal(0.0, 5.0, (5, n)) * np.array([[1.0], [1e3], [1.0],
+                                                                       [-1.0], [1e-9]])
+            cdr.fill(ns, x, y, yaw, v, w)
+            for i, msg in enumerate(msgs):
+                conv.fill_odometry(msg, conv.time_from_ns(ns), x[i], y[i], yaw[i], v[i], w[i])
+                data = cdr.serialized(i)
+                assert isinstance(data, bytes)            # Publisher.publish takes bytes
+                got = deserialize_message(data, Odometry)
+                assert got == msg, (ns, i)
+                q = got.pose.pose.orientation             # == on floats: the same bits
+                assert (q.z, q.w) == (msg.pose.pose.orientation.z,
+                                      msg.pose.pose.orientation.w)
+                assert len(data) == len(serialize_message(msg))
+        again = conv.SerializedOdometry(frames, children)
+        again.fill(ns, x, y, yaw, v, w)
+        assert [again.serialized(i) for i in range(n)] == \
+            [cdr.serialized(i) for i in range(n)], "padding zeroed: deterministic bytes"
+
+
+def test_serialized_odometry_refuses_an_unexpected_layout(monkeypatch) -> None:
+    """A size the layout does not predict, or offsets that do not decode back, raise."""
+    with pytest.raises(ValueError, match="2 frame ids, 1 child"):
+        conv.SerializedOdometry(["world", "world"], ["a/base_link"])
+    monkeypatch.setattr(conv.SerializedOdometry, "_V", 44)
+    with pytest.raises(RuntimeError, match="offsets do not match"):
+        conv.SerializedOdometry(["world"], ["a/base_link"])
+    monkeypatch.undo()
+    monkeypatch.setattr(conv, "serialize_message", lambda m: serialize_message(m) + b"\0")
+    with pytest.raises(RuntimeError, match="unexpected serialization of Odometry"):
+        conv.SerializedOdometry(["world"], ["a/base_link"])
+    with pytest.raises(RuntimeError, match="unexpected serialization of TFMessage"):
+        conv.SerializedTF(["world"], ["a/odom"], 0, [0.0], [0.0], [0.0])

@@ -38,6 +38,7 @@ __all__ = [
     "observation_msg", "control_state_msg", "markers_msg", "WORLD_FRAME", "RANGE_TOLERANCE",
     "stamp_problem", "pose_problem", "twist_problem", "world_markers_msg", "tf_message",
     "fill_tf_message", "transforms_from_tf_message", "PlanarTransform", "SerializedTF",
+    "SerializedOdometry",
 ]
 
 _NS = 1_000_000_000
@@ -475,24 +476,137 @@ def fill_tf_message(msg: TFMessage, stamp: Time, x: Sequence[float], y: Sequence
         q.w = qw
 
 
-class SerializedTF:
+class _SerializedStamped:
+    """Messages kept serialized and refilled in place through numpy views: the one mechanism
+    behind `SerializedTF` and `SerializedOdometry`.
+
+    rclpy's conversion of a message to C walks every nested field in Python-level calls
+    (about 6 us per TransformStamped, 25 us per Odometry), while publishing bytes costs a few
+    us. So each message is built once, serialized by the middleware
+    (`rclpy.serialization.serialize_message`), and the subclass's ``fill`` writes only stamps
+    and float64 fields into the bytes, for `Publisher.publish(bytes)`.
+
+    The messages handled are sequences of *stamped records*: a std_msgs/Header-like stamp
+    (int32 sec, uint32 nanosec), two strings (frame ids) and a run of float64 fields. The
+    offsets follow CDR (``XCDR1``, what ROS 2's middlewares use): after the 4-byte
+    encapsulation header, an optional uint32 sequence length, then per record the stamp
+    (4-byte aligned), each string as a uint32 length with the NUL, the UTF-8 bytes and the NUL
+    (4-byte aligned), and the doubles, 8-byte aligned. All messages live in one buffer, each
+    body 8-byte aligned in it, so one numpy write fills a field of every message. The
+    alignment padding, which the middleware leaves unset, is zeroed (deterministic bytes).
+
+    Parameters
+    ----------
+    kind : str
+        The subclass's name, for the error messages.
+    msgs : sequence of messages
+        One message per buffer, as built with the frames it keeps.
+    records : sequence of sequences of (str, str, int)
+        Per message, per record: frame_id, child_frame_id, number of float64 after them.
+    sequence : bool
+        The records follow a uint32 sequence length (a TFMessage's transforms).
+
+    Raises
+    ------
+    RuntimeError
+        A serialization of a size or encapsulation the layout does not predict.
+    """
+
+    def __init__(self, kind: str, msgs: Sequence[object],
+                 records: Sequence[Sequence[tuple[str, str, int]]], sequence: bool) -> None:
+        self._kind = kind
+        chunks, bodies, spans, stamps, doubles = [], [], [], [], []
+        pos = 0
+        for msg, recs in zip(msgs, records):
+            data = bytearray(serialize_message(msg))
+            size, rec_stamps, rec_doubles, pads = self._layout(recs, sequence)
+            if len(data) != 4 + size or data[1] != 1:
+                raise RuntimeError(
+                    f"{kind}: unexpected serialization of {type(msg).__name__} ({len(data)} "
+                    f"bytes, expected {4 + size}, encapsulation {bytes(data[:4]).hex()}); "
+                    f"publish the message instead")
+            for a, b in pads:
+                data[4 + a:4 + b] = bytes(b - a)
+            start = pos + (4 - pos) % 8                   # the body 8-byte aligned
+            chunks.append(bytes(start - pos))
+            chunks.append(bytes(data))
+            body = start + 4
+            bodies.append(body)
+            spans.append((start, start + len(data)))
+            stamps.extend(body + r for r in rec_stamps)
+            doubles.extend(body + r for r in rec_doubles)
+            pos = start + len(data)
+        chunks.append(bytes(-pos % 8))
+        self._data = bytearray(b"".join(chunks))
+        self._view = memoryview(self._data)
+        self._spans = spans
+        self._u32 = np.frombuffer(self._data, dtype="<u4")
+        self._f64 = np.frombuffer(self._data, dtype="<f8")
+        self._sec = np.asarray(stamps, dtype=np.intp) // 4
+        self._nanosec = self._sec + 1
+        self._doubles = np.asarray(doubles, dtype=np.intp) // 8
+
+    @staticmethod
+    def _layout(records: Sequence[tuple[str, str, int]], sequence: bool
+                ) -> tuple[int, list[int], list[int], list[tuple[int, int]]]:
+        """Return the body size [bytes], per record the stamp's and the first double's body
+        offsets, and the alignment padding [from, to)."""
+        pads: list[tuple[int, int]] = []
+
+        def align(r: int, to: int) -> int:
+            pads.append((r, -(-r // to) * to))
+            return pads[-1][1]
+
+        stamps, doubles, r = [], [], 4 if sequence else 0
+        for frame, child, count in records:
+            r = align(r, 4)
+            stamps.append(r)
+            r += 8
+            for name in (frame, child):
+                r = align(r, 4) + 4 + len(name.encode("utf-8")) + 1
+            r = align(r, 8)
+            doubles.append(r)
+            r += 8 * count
+        return r, stamps, doubles, pads
+
+    def _fill_stamps(self, ns: int) -> None:
+        """Write stamp ``ns`` [ns; sim time] into every record."""
+        sec, nanosec = divmod(int(ns), _NS)
+        self._u32[self._sec] = sec & 0xFFFFFFFF           # int32, two's complement
+        self._u32[self._nanosec] = nanosec
+
+    def _verify(self, msg_type: type, want: Sequence[object]) -> None:
+        """Check that every buffer, as filled last, decodes to the message in ``want``.
+
+        Raises
+        ------
+        RuntimeError
+            A buffer decodes to another message: the offsets are not the middleware's.
+        """
+        if any(deserialize_message(self.serialized(i), msg_type) != m
+               for i, m in enumerate(want)):
+            raise RuntimeError(f"{self._kind}: the CDR offsets do not match the middleware's "
+                               f"serialization of {msg_type.__name__}; publish the message "
+                               f"instead")
+
+    def __len__(self) -> int:
+        """The number of serialized messages."""
+        return len(self._spans)
+
+    def serialized(self, i: int) -> bytes:
+        """Message ``i`` as filled last (for ``Publisher.publish``)."""
+        a, b = self._spans[i]
+        return self._view[a:b].tobytes()
+
+
+class SerializedTF(_SerializedStamped):
     """A `tf_message` kept serialized, refilled in place: the simulator's /tf at every
     ground-truth stamp.
 
-    rclpy's conversion of a message to C walks every nested field in Python-level calls
-    (about 6 us per TransformStamped), while publishing bytes costs a few us whatever N is. So
-    the message is built once with `tf_message`, serialized by the middleware
-    (`rclpy.serialization.serialize_message`), and `fill` writes only the stamps, translations
-    and rotations into that buffer through numpy views, for `Publisher.publish(bytes)`. The
-    bytes decode to the message `fill_tf_message` would make (`tests/test_tf.py` compares
-    them); only the alignment padding, which the middleware leaves unset, is zeroed here.
-
-    The offsets follow CDR (``XCDR1``, what ROS 2's middlewares use): after the 4-byte
-    encapsulation header, a uint32 sequence length, then per transform the stamp (int32 sec,
-    uint32 nanosec), the two strings (uint32 length with the NUL, bytes, NUL), and the seven
-    float64 of translation and rotation, 8-byte aligned. The constructor checks the size, then
-    fills distinct values and decodes them back, and refuses (RuntimeError) a layout it does
-    not recognise.
+    One TFMessage, its transforms the records of `_SerializedStamped` (seven float64 each:
+    translation, rotation). The bytes decode to the message `fill_tf_message` would make
+    (`tests/test_tf.py` compares them). The constructor fills distinct values and decodes them
+    back, and refuses (RuntimeError) a layout it does not recognise.
 
     Parameters
     ----------
@@ -504,49 +618,15 @@ class SerializedTF:
     def __init__(self, parents: Sequence[str], children: Sequence[str], ns: int,
                  x: Sequence[float], y: Sequence[float], yaw: Sequence[float]) -> None:
         msg = tf_message(parents, children, ns, x, y, yaw)
-        self._data = bytearray(serialize_message(msg))
-        body = 4                                          # the encapsulation header
-        stamps, doubles, r = [], [], 4                    # r: offset in the body
-        pads: list[tuple[int, int]] = []                  # alignment padding [from, to)
-
-        def align(r: int, to: int) -> int:
-            pads.append((r, -(-r // to) * to))
-            return pads[-1][1]
-
-        for parent, child in zip(parents, children):
-            r = align(r, 4)
-            stamps.append(r)
-            r += 8
-            for frame in (parent, child):
-                r = align(r, 4) + 4 + len(frame.encode("utf-8")) + 1
-            r = align(r, 8)
-            doubles.append(r)
-            r += 56
-        if len(self._data) != body + r or self._data[1] != 1:
-            raise RuntimeError(f"SerializedTF: unexpected serialization of TFMessage "
-                               f"({len(self._data)} bytes, expected {body + r}, encapsulation "
-                               f"{bytes(self._data[:4]).hex()}); publish the message instead")
-        for a, b in pads:                                 # deterministic bytes
-            self._data[body + a:body + b] = bytes(b - a)
-        self._u32 = np.frombuffer(self._data, dtype="<u4", offset=body, count=r // 4)
-        self._f64 = np.frombuffer(self._data, dtype="<f8", offset=body, count=r // 8)
-        sec = np.asarray(stamps, dtype=np.intp) // 4
-        self._sec, self._nanosec = sec, sec + 1
-        d = np.asarray(doubles, dtype=np.intp) // 8
+        super().__init__("SerializedTF", [msg], [[(p, c, 7) for p, c in zip(parents, children)]],
+                         sequence=True)
+        d = self._doubles
         self._tx, self._ty, self._qz, self._qw = d, d + 1, d + 5, d + 6
         # the offsets, checked: distinct values written here must read back from the bytes
-        n = len(parents)
-        probe = np.arange(1.0, 1.0 + n) + 0.25
-        self.fill(ns + 1, probe, -probe, np.full(n, 0.5))
-        got = transforms_from_tf_message(deserialize_message(bytes(self._data), TFMessage))
-        want = [PlanarTransform(ns + 1, p, c, float(v), -float(v), 0.5)
-                for p, c, v in zip(parents, children, probe)]
-        if len(got) != n or any(
-                (g.stamp_ns, g.parent, g.child, g.x, g.y, g.z) !=
-                (w.stamp_ns, w.parent, w.child, w.x, w.y, w.z) or abs(g.yaw - w.yaw) > 1e-12
-                for g, w in zip(got, want)):
-            raise RuntimeError("SerializedTF: the CDR offsets do not match the middleware's "
-                               "serialization of TFMessage; publish the message instead")
+        probe = np.arange(1.0, 1.0 + len(parents)) + 0.25
+        half = np.full(len(parents), 0.5)
+        self.fill(ns + 1, probe, -probe, half)
+        self._verify(TFMessage, [tf_message(parents, children, ns + 1, probe, -probe, half)])
         self.fill(ns, x, y, yaw)
 
     def fill(self, ns: int, x: Sequence[float], y: Sequence[float],
@@ -554,9 +634,7 @@ class SerializedTF:
         """Write stamp ``ns`` [ns; sim time] into every transform, and transform k's
         translation (``x[k]``, ``y[k]``, 0) [m; parent frame] and rotation ``yaw[k]`` [rad]
         about z (as `fill_tf_message`)."""
-        sec, nanosec = divmod(int(ns), _NS)
-        self._u32[self._sec] = sec & 0xFFFFFFFF           # int32, two's complement
-        self._u32[self._nanosec] = nanosec
+        self._fill_stamps(ns)
         half = 0.5 * np.asarray(yaw, dtype=np.float64)
         f = self._f64
         f[self._tx] = x
@@ -567,7 +645,69 @@ class SerializedTF:
     @property
     def data(self) -> bytes:
         """The serialized TFMessage as filled last (for ``Publisher.publish``)."""
-        return bytes(self._data)
+        return self.serialized(0)
+
+
+class SerializedOdometry(_SerializedStamped):
+    """One `odometry_msg` per robot kept serialized, refilled in place: the simulator's
+    ``/<robot>/odom`` and ``/<robot>/ground_truth`` at every exchange.
+
+    Each Odometry is one record of `_SerializedStamped`: header, child_frame_id, then 85
+    float64 (pose: position 3, orientation 4, covariance 36; twist: linear 3, angular 3,
+    covariance 36). `fill` writes the fields `fill_odometry` writes, with the same arithmetic
+    (``math.sin``/``math.cos`` of half the yaw), so message k decodes to exactly the message
+    `fill_odometry` would make (`tests/test_conversions_nav.py` compares them); the
+    covariances stay zero. The constructor fills distinct values and decodes them back, and
+    refuses (RuntimeError) a layout it does not recognise.
+
+    Parameters
+    ----------
+    frame_ids, child_frame_ids : sequence of str
+        Per robot, the pose's frame and the twist's (body) frame.
+    ns : int
+        The first stamp [ns; sim time]; every pose and twist starts at 0 (identity rotation).
+    """
+
+    #: float64 indices in an Odometry's run: position x, y; orientation z, w; linear.x;
+    #: angular.z
+    _X, _Y, _QZ, _QW, _V, _W = 0, 1, 5, 6, 43, 48
+
+    def __init__(self, frame_ids: Sequence[str], child_frame_ids: Sequence[str],
+                 ns: int = 0) -> None:
+        if len(frame_ids) != len(child_frame_ids):
+            raise ValueError(f"SerializedOdometry: {len(frame_ids)} frame ids, "
+                             f"{len(child_frame_ids)} child frame ids")
+        pairs = list(zip(frame_ids, child_frame_ids))
+        super().__init__("SerializedOdometry",
+                         [odometry_msg(ns, f, c, 0.0, 0.0, 0.0, 0.0, 0.0) for f, c in pairs],
+                         [[(f, c, 85)] for f, c in pairs], sequence=False)
+        d = self._doubles
+        self._x, self._y, self._qz, self._qw, self._v, self._w = (
+            d + k for k in (self._X, self._Y, self._QZ, self._QW, self._V, self._W))
+        # the offsets, checked: distinct values written here must read back from the bytes
+        n = len(pairs)
+        probe = np.arange(1.0, 1.0 + n) + 0.25
+        self.fill(ns + 1, probe, -probe, probe / n, 2.0 * probe, -0.5 * probe)
+        self._verify(Odometry, [odometry_msg(ns + 1, f, c, p, -p, p / n, 2.0 * p, -0.5 * p)
+                                for (f, c), p in zip(pairs, probe.tolist())])
+        zeros = np.zeros(n)
+        self.fill(ns, zeros, zeros, zeros, zeros, zeros)
+
+    def fill(self, ns: int, x: Sequence[float], y: Sequence[float], yaw: Sequence[float],
+             v: Sequence[float], w: Sequence[float]) -> None:
+        """Write stamp ``ns`` [ns; sim time] into every message, and into message k the
+        position (``x[k]``, ``y[k]``, 0) [m; its frame_id], the rotation ``yaw[k]`` [rad] about
+        z and the twist: linear.x ``v[k]`` [m/s], angular.z ``w[k]`` [rad/s] (body frame), as
+        `fill_odometry`."""
+        self._fill_stamps(ns)
+        f = self._f64
+        f[self._x] = x
+        f[self._y] = y
+        half = (0.5 * np.asarray(yaw, dtype=np.float64)).tolist()
+        f[self._qz] = [math.sin(h) for h in half]       # math's, as fill_odometry: same bits
+        f[self._qw] = [math.cos(h) for h in half]
+        f[self._v] = v
+        f[self._w] = w
 
 
 def transforms_from_tf_message(msg: TFMessage) -> list[PlanarTransform]:
