@@ -75,14 +75,14 @@ class Simulator(Node):
             conv.time_from_ns(0)))
         self.odom_pubs = [make_publisher(self, Odometry, f'/{r}/odom', DATA_QOS)
                           for r in self.names]
-        # One message object per robot and topic, refilled at each exchange (publish()
-        # serializes at once, so reusing them is safe and saves building ~10 sub-messages).
-        self.odom_msgs = [conv.odometry_msg(0, f'{r}/odom', f'{r}/base_link', 0, 0, 0, 0, 0)
-                          for r in self.names]
-        self.gt_msgs = [conv.odometry_msg(0, 'world', f'{r}/base_link', 0, 0, 0, 0, 0)
-                        for r in self.names]
         self.gt_pubs = [make_publisher(self, Odometry, f'/{r}/ground_truth', DATA_QOS)
                         for r in self.names]
+        # Odometry and ground truth are refilled in their serialized form, one buffer per robot
+        # and topic: at N = 50 ~5x cheaper than publishing message objects
+        # (conv.SerializedOdometry, docs/ROS_STACK.md "Performance").
+        base_links = [f'{r}/base_link' for r in self.names]
+        self.odom_cdr = conv.SerializedOdometry([f'{r}/odom' for r in self.names], base_links)
+        self.gt_cdr = conv.SerializedOdometry([conv.WORLD_FRAME] * eng.n, base_links)
         # TF (REP-105): world -> <robot>/odom is each robot's initial pose, once, kept for late
         # subscribers; <robot>/odom -> <robot>/base_link is its odometry pose, with the ground
         # truth. One TFMessage for every robot per publication, built once and refilled.
@@ -282,19 +282,18 @@ class Simulator(Node):
 
     def _publish(self, ev: Publish) -> None:
         s = ev.state
-        stamp = conv.time_from_ns(ev.t_ns)
         if ev.clock_ns is not None:
             self.clock_pub.publish(conv.clock_msg(ev.clock_ns))
         if ev.odom or ev.ground_truth:
             ox, oy, oyaw = world_to_odom(s, self.engine.origin)
         if ev.odom:
-            for i, msg in enumerate(self.odom_msgs):
-                conv.fill_odometry(msg, stamp, ox[i], oy[i], oyaw[i], s.v[i], s.w[i])
-                self.odom_pubs[i].publish(msg)
+            self.odom_cdr.fill(ev.t_ns, ox, oy, oyaw, s.v, s.w)
+            for i, pub in enumerate(self.odom_pubs):
+                pub.publish(self.odom_cdr.serialized(i))
         if ev.ground_truth:
-            for i, msg in enumerate(self.gt_msgs):
-                conv.fill_odometry(msg, stamp, s.x[i], s.y[i], s.yaw[i], s.v[i], s.w[i])
-                self.gt_pubs[i].publish(msg)
+            self.gt_cdr.fill(ev.t_ns, s.x, s.y, s.yaw, s.v, s.w)
+            for i, pub in enumerate(self.gt_pubs):
+                pub.publish(self.gt_cdr.serialized(i))
             if ev.t_ns > self.tf_last_ns:   # tf2 drops a repeated stamp, with a warning
                 self.tf_cdr.fill(ev.t_ns, ox, oy, oyaw)
                 self.tf_pub.publish(self.tf_cdr.data)
