@@ -481,7 +481,7 @@ class _SerializedStamped:
     behind `SerializedTF` and `SerializedOdometry`.
 
     rclpy's conversion of a message to C walks every nested field in Python-level calls
-    (about 6 us per TransformStamped, 25 us per Odometry), while publishing bytes costs a few
+    (about 6 us per TransformStamped, 15 us per Odometry), while publishing bytes costs a few
     us. So each message is built once, serialized by the middleware
     (`rclpy.serialization.serialize_message`), and the subclass's ``fill`` writes only stamps
     and float64 fields into the bytes, for `Publisher.publish(bytes)`.
