@@ -20,9 +20,11 @@ if [ "${1:-}" = --separate ]; then MODE=(); shift; fi
 # The simulated bases' cmd_vel watchdog is 0.1 s, not the Kobuki's default 0.6 s: the braking
 # plan keeps a robot whose controller dies on its step for either (docs/CONTROLLER.md, "A
 # controller that dies"), but with 0.6 s each 0.5 s period covers less than half a step and the
-# run needs more than the world's 8,000 periods. A later --cmd-vel-timeout in SPAWN_ARGS wins.
+# run needs more than the world's 8,000 periods. Poses and ground truth at 10 Hz, not the
+# lockstep default of the period boundaries (2 Hz): the same run, but the bag then shows the
+# motion between boundaries, which the analysis checks and plots. Later SPAWN_ARGS win.
 SPAWN=("$ROOT/scripts/spawn_robots.sh" 7 --world "$ROOT/worlds/sec6_l_corridor.yaml" --lockstep
-       "${MODE[@]}" --cmd-vel-timeout 0.1 --out "$OUT" "$@")
+       "${MODE[@]}" --cmd-vel-timeout 0.1 --mocap-rate 10 --out "$OUT" "$@")
 # The old OUT (with its bag) goes only after the arguments are accepted; checked with --no-bag,
 # since OUT/bag of the previous demo is still there.
 "${SPAWN[@]}" --no-bag --check >/dev/null || exit 2

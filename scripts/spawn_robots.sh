@@ -109,7 +109,8 @@ fi
 # processes does not discover itself (N = 50 with one process per node gave up on 23 robots).
 # Keep 2 of the 32 for observers (a probe, ros2 topic).
 MAX_PROCESSES=30
-if [ "${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}" = LOCALHOST ]; then
+if [ "${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}" = LOCALHOST ] \
+    && [ "${RMW_IMPLEMENTATION:-rmw_fastrtps_cpp}" = rmw_fastrtps_cpp ]; then
   if [ -z "$COMPOSED" ] && [ -z "$PROCESSES" ] && [ $((N + 4)) -gt $MAX_PROCESSES ]; then
     PROCESSES=$((1 + (N + 24) / 25))
     echo "spawn_robots: $N robots: one process per node would be $((N + 4)) DDS participants," \

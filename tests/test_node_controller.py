@@ -236,6 +236,8 @@ def test_inputs_too_old_for_the_latency_budget_are_not_driven(make_peer, enforce
     assert cmd.angular.z != 0.0 or cmd.linear.x != 0.0, "the prompt plan drives"
     cmd = peer.odom(t0 + 6 * DT, base, delay=late)
     assert peer.controller.late_commands == int(over)
+    if over:     # the plan's control_state is re-sent with the new total, for the status
+        assert spin_until(peer.executor, lambda: peer.of("state")[-1].late_commands == 1, 5.0)
     stopped = (cmd.linear.x, cmd.angular.z) == (0.0, 0.0)
     assert stopped is (over and enforce), (cmd.linear.x, cmd.angular.z)
 

@@ -27,8 +27,9 @@ bool[] preserved
 # this period's plan was not driven because its inputs were too old for the budget (the robot
 # held still). response: sim time from the publication of the plan's odometry or observation,
 # whichever is older, to the plan's first command [s; sim time; 0 in lockstep]. held_periods,
-# late_commands: this controller's totals so far, periods held and commands replaced by a stop
-# mid-drive because their odometry was too old.
+# late_commands: this controller's totals so far, plans over the budget (held when
+# enforce_response_budget) and mid-drive commands over it (replaced by a stop when enforced).
+# A plan's control_state is sent again, same stamp, when late_commands changes.
 bool driven
 float64 response
 uint32 held_periods

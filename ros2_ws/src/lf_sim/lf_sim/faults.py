@@ -199,10 +199,7 @@ class Monitor:
                                               lambda m, info, t=t: self._gt(t, m, info),
                                               DATA_QOS),
                 self.node.create_subscription(ControlState, f"/{n}/control_state",
-                                              lambda m, t=t: m.driven and t.plans.append(
-                                                  (m.header.stamp.sec
-                                                   + m.header.stamp.nanosec / NS,
-                                                   m.u.x, m.u.y)), DATA_QOS),
+                                              lambda m, t=t: self._plan(t, m), DATA_QOS),
                 self.node.create_subscription(Twist, f"/{n}/cmd_vel",
                                               lambda m, info, t=t: t.cmds.append(
                                                   (self.now, m.linear.x, m.angular.z,
@@ -211,6 +208,14 @@ class Monitor:
         self.node.create_subscription(String, "/sim/status",
                                       lambda m: self.status.update(json.loads(m.data)),
                                       STATUS_QOS)
+
+    @staticmethod
+    def _plan(track: Track, msg) -> None:
+        """A driven plan, once (a controller re-sends a plan's control_state when its latency
+        totals change)."""
+        stamp = msg.header.stamp.sec + msg.header.stamp.nanosec / NS
+        if msg.driven and not (track.plans and track.plans[-1][0] == stamp):
+            track.plans.append((stamp, msg.u.x, msg.u.y))
 
     def _gt(self, track: Track, msg, info) -> None:
         from lf_nav import conversions as conv
@@ -321,7 +326,6 @@ def kill_scenario(stack: Stack, mon: Monitor, target: str, *, rng: np.random.Gen
             break
     if target in ("follower", "leader") or target in robots:
         victim = target = watch
-    plans_at_kill = {n: len(mon.tracks[n].plans) for n in robots}
     w_kill = time.time_ns()
     stack.kill(target)
     affected = [victim] if victim else robots
@@ -336,6 +340,8 @@ def kill_scenario(stack: Stack, mon: Monitor, target: str, *, rng: np.random.Gen
         return max(gt + [abs(c[1]) for c in tr.cmds if c[3] <= w_kill][-3:] + [0.0])
     v_kill = {n: v_at_kill(mon.tracks[n]) for n in robots}
     budget = {n: stop_budget(stack.T, stack.cmd_vel_timeout, v_kill[n]) for n in robots}
+    end = t_kill + max(budget.values()) + 0.6         # the at-rest hold (0.5 s) read too
+    mon.spin_until(lambda: mon.now >= end, 60.0)
     stopped = 0
     notes = []
     for n in affected:
@@ -356,7 +362,7 @@ def kill_scenario(stack: Stack, mon: Monitor, target: str, *, rng: np.random.Gen
         ok &= kept
     survivors = [n for n in robots if n != victim]
     if victim:
-        planned = all(len(mon.tracks[n].plans) > plans_at_kill[n] for n in survivors)
+        planned = all(any(p[0] > t_kill for p in mon.tracks[n].plans) for n in survivors)
         surv = "yes" if planned else "no"
         ok &= planned
     else:

@@ -60,9 +60,10 @@ class _Observed:
 
 
 def _source_ns(info) -> int:
-    """The DDS source timestamp of a message (its publication) [ns; wall clock]; the
-    reception time where the middleware gives none."""
-    return int(info.get("source_timestamp") or info.get("received_timestamp") or time.time_ns())
+    """The DDS source timestamp of a message (its publication) [ns; wall clock]; 0 where the
+    middleware gives none (Fast DDS always does; the controller then warns once and measures
+    from the reception)."""
+    return int(info.get("source_timestamp") or 0)
 
 
 class Controller(Node):
@@ -91,7 +92,9 @@ class Controller(Node):
         self.held_periods = 0                       # plans not driven: inputs too old
         self.late_commands = 0                      # mid-drive commands over the budget
         self._odom_source_ns = 0                    # newest odometry's publication [ns; wall]
-        self._planned_at_ns: int | None = None      # odom stamp of the newest plan (checked)
+        self._plan_record: tuple | None = None      # the newest plan's control_state inputs
+        self._outbox_due = False                    # its control_state/markers not yet sent
+        self._counted_ns: int | None = None         # odom stamp already counted over budget
 
         # Remappable (Kobuki: -r cmd_vel:=commands/velocity); TwistStamped for
         # diff_drive_controller (parameter twist_stamped, docs/HARDWARE.md).
@@ -178,7 +181,7 @@ class Controller(Node):
         except conv.ObservationError as exc:
             return self._reject("observation", exc.reason)
         seen = _Observed(conv.ns_from_time(msg.header.stamp), msg.header.stamp, obs,
-                         _source_ns(info))
+                         self._published_at(info))
         problem = conv.stamp_problem(seen.stamp_ns, self._last_odom_ns, self._max_skew)
         if problem is not None:
             return self._reject("observation", problem)
@@ -192,6 +195,18 @@ class Controller(Node):
             return self._reject("mocap pose", problem)
         self._mocap.append(conv.pose_from_pose_stamped(msg))
         self._try_pending()
+
+    def _published_at(self, info: dict) -> int:
+        """When an input was published [ns; wall]: its source timestamp, else (warned once:
+        the latency budget then misses the transport) when it was received."""
+        source = _source_ns(info)
+        if source:
+            return source
+        if not self._warned.get("no source timestamp"):
+            self._warned["no source timestamp"] = time.monotonic()
+            self.get_logger().warning("the middleware gives no source timestamps: the latency "
+                                      "budget measures from the reception of each input")
+        return int(info.get("received_timestamp") or time.time_ns())
 
     def _reject(self, what: str, problem: str) -> None:
         """Malformed input (docs/ROS_STACK.md "Input rules"): not kept, the robot stops (a
@@ -207,7 +222,7 @@ class Controller(Node):
 
     def _on_odom(self, msg: Odometry, info: dict) -> None:
         pose = conv.pose_from_odometry(msg)
-        self._odom_source_ns = _source_ns(info)
+        self._odom_source_ns = self._published_at(info)
         if not pose.is_finite():          # before it touches any state (dt, rest)
             if self._pending is not None:     # lockstep: release the waiting boundary once
                 return self._release(self._pending, "odom contains NaN/inf")
@@ -355,12 +370,12 @@ class Controller(Node):
         except (ValueError, FloatingPointError) as exc:
             return self._stop(f"compute_input refused the observation: {exc}")
         self._last_index = index
-        self._planned_at_ns = pose.stamp_ns
         response = self._response(min(self._odom_source_ns, seen.source_ns))
         late = self._over_budget(response)
         header = Header(stamp=seen.stamp, frame_id=self._frame)
         if late:
             self.held_periods += 1
+            self._counted_ns = pose.stamp_ns      # not again as a late command
         if late and self._enforce:
             self._stop(f"latency: the plan's inputs were published {response * 1e3:.0f} ms "
                        f"(sim) before its command > the budget dt + command_latency = "
@@ -371,11 +386,20 @@ class Controller(Node):
             self._tracker = drive.start(drive.plan_segment(pose.xy, pose.yaw, result.u, t_end),
                                         self._limits)
             self.plans += 1
+        # Sent by _act after the plan's first command, so they do not delay it.
+        self._plan_record = (result, obs, header, response, self._tracker is not None)
+        self._outbox_due = True
+
+    def _send_plan_record(self, markers: bool) -> None:
+        """The newest plan's control_state (with the latency totals as of now) and, for a
+        driven plan when someone listens (RViz, Foxglove, the recorder; ~5 ms), its markers."""
+        if self._plan_record is None:
+            return
+        result, obs, header, response, driven = self._plan_record
         self._state_pub.publish(conv.control_state_msg(
-            result, obs, header, driven=self._tracker is not None, response=response,
+            result, obs, header, driven=driven, response=response,
             held_periods=self.held_periods, late_commands=self.late_commands))
-        # Built only when someone listens (RViz, Foxglove, the recorder): ~5 ms per plan.
-        if self._tracker is not None and self._marker_pub.get_subscription_count() > 0:
+        if markers and driven and self._marker_pub.get_subscription_count() > 0:
             self._marker_pub.publish(conv.markers_msg(result, obs, self._params.d_s, header,
                                                       ns=self._robot or "lf"))
 
@@ -401,16 +425,24 @@ class Controller(Node):
 
     def _act(self, pose: conv.Pose2D) -> None:
         """Publish cmd_vel for [t, t + dt): the tracker's command, or zero without a plan."""
-        if self._tracker is not None and self._tracker.phase != drive.DONE and \
-                pose.stamp_ns != self._planned_at_ns:       # (the plan's own was checked)
+        late = False
+        if self._tracker is not None and self._tracker.phase != drive.DONE:
             response = self._response(self._odom_source_ns)
-            if self._over_budget(response):
+            late = self._over_budget(response) and pose.stamp_ns != self._counted_ns
+            if late:
                 self.late_commands += 1
                 if self._enforce:
                     self._stop(f"latency: odometry published {response * 1e3:.0f} ms (sim) "
                                f"before the command > the budget dt + command_latency = "
                                f"{self.response_budget:g} s; stopping ({self.late_commands} "
                                f"late)")
+        self._command(pose)
+        if self._outbox_due or late:       # the plan's record, or its totals updated
+            self._send_plan_record(markers=self._outbox_due)
+            self._outbox_due = False
+
+    def _command(self, pose: conv.Pose2D) -> None:
+        """Publish cmd_vel for [t, t + dt): the tracker's command, or zero without a plan."""
         if self._tracker is None:
             self._publish_cmd(0.0, 0.0, pose.stamp_ns)
             return
