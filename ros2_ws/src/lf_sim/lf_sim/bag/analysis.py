@@ -118,7 +118,6 @@ def ground_truth_tracks(bag: str | os.PathLike, *,
     """
     with BagReader(bag) as reader:
         robots = _ground_truth_robots(reader, bag)
-        from rosbags.serde import SerdeError
         store = typestore_from_msgdefs({ODOMETRY_TYPE: reader.msgdefs[ODOMETRY_TYPE]})
         by_topic = {t: r for r, t in robots.items()}
         rows: dict[str, list[tuple[float, float, float, float]]] = {r: [] for r in robots}
@@ -126,12 +125,7 @@ def ground_truth_tracks(bag: str | os.PathLike, *,
         if progress is not None:
             msgs = progress(msgs)
         for m in msgs:
-            try:
-                odom = store.deserialize_cdr(m.data, ODOMETRY_TYPE)
-            except (*DAMAGED, SerdeError) as e:
-                raise BagError(f"{reader.path}: a {m.topic} message (log time {m.log_time_ns} "
-                               f"ns) is not a valid {ODOMETRY_TYPE} ({type(e).__name__}: "
-                               f"{e})") from e
+            odom = _decode(reader, store, m, ODOMETRY_TYPE)
             p, q = odom.pose.pose.position, odom.pose.pose.orientation
             rows[by_topic[m.topic]].append((seconds_from_time(odom.header.stamp), p.x, p.y,
                                             yaw_from_quaternion(q)))
@@ -146,6 +140,17 @@ def ground_truth_tracks(bag: str | os.PathLike, *,
     return tracks
 
 
+def _decode(reader: BagReader, store: Any, m: Any, msgtype: str) -> Any:
+    """One raw bag message decoded as ``msgtype``; a damaged one is a BagError naming the
+    file, the topic and the log time."""
+    from rosbags.serde import SerdeError
+    try:
+        return store.deserialize_cdr(m.data, msgtype)
+    except (*DAMAGED, SerdeError) as e:
+        raise BagError(f"{reader.path}: a {m.topic} message (log time {m.log_time_ns} ns) is "
+                       f"not a valid {msgtype} ({type(e).__name__}: {e})") from e
+
+
 def latency_record(bag: str | os.PathLike) -> dict[str, Any] | None:
     """The controllers' latency budget in the bag: periods held and late commands per robot
     (the totals in each robot's last ``control_state``; docs/CONTROLLER.md "The latency
@@ -156,17 +161,11 @@ def latency_record(bag: str | os.PathLike) -> dict[str, Any] | None:
         msgdef = reader.msgdefs.get(CONTROL_STATE_TYPE, "")
         if not topics or "held_periods" not in msgdef:
             return None
-        from rosbags.serde import SerdeError
         store = typestore_from_msgdefs({CONTROL_STATE_TYPE: msgdef})
         last = {m.topic: m for m in reader.messages(list(topics))}
         by_robot = {}
         for topic, m in sorted(last.items()):
-            try:
-                state = store.deserialize_cdr(m.data, CONTROL_STATE_TYPE)
-            except (*DAMAGED, SerdeError) as e:
-                raise BagError(f"{reader.path}: a {topic} message (log time {m.log_time_ns} "
-                               f"ns) is not a valid {CONTROL_STATE_TYPE} "
-                               f"({type(e).__name__}: {e})") from e
+            state = _decode(reader, store, m, CONTROL_STATE_TYPE)
             by_robot[topic[1:-len(CONTROL_STATE_SUFFIX)]] = {
                 "held_periods": int(state.held_periods),
                 "late_commands": int(state.late_commands)}
