@@ -52,3 +52,13 @@ def executor(ros_context):
         yield ex
     finally:
         ex.shutdown()
+
+
+@pytest.fixture
+def destroy_nodes(executor):
+    """Destroy the test's nodes before its context goes (rosout keeps one entry per name);
+    a module takes it with ``pytestmark = pytest.mark.usefixtures("destroy_nodes")``."""
+    yield
+    for node in list(executor.get_nodes()):
+        executor.remove_node(node)
+        node.destroy_node()

@@ -42,13 +42,8 @@ FRAME = f"{NS}/base_link"
 VRPN = "/vrpn_mocap/{robot}/pose"
 
 
-@pytest.fixture(autouse=True)
-def _destroy_nodes(executor):
-    """Destroy the test's nodes before its context goes (rosout keeps one entry per name)."""
-    yield
-    for node in list(executor.get_nodes()):
-        executor.remove_node(node)
-        node.destroy_node()
+#: Destroy the test's nodes before its context goes (tests/conftest.py).
+pytestmark = pytest.mark.usefixtures("destroy_nodes")
 
 
 def _rosout(node) -> list:

@@ -21,13 +21,8 @@ from ros_helpers import spin_until  # noqa: E402
 NAMES = ['robot_1', 'robot_2', 'robot_3']
 
 
-@pytest.fixture(autouse=True)
-def _destroy_nodes(executor):
-    """Destroy the test's nodes before its context goes (rosout keeps one entry per name)."""
-    yield
-    for node in list(executor.get_nodes()):
-        executor.remove_node(node)
-        node.destroy_node()
+#: Destroy the test's nodes before its context goes (tests/conftest.py).
+pytestmark = pytest.mark.usefixtures("destroy_nodes")
 # A wall between robot_1 at the origin and robot_3; robot_2 sees robot_3 past the wall's end.
 WALL = [[-0.5, 0.45], [0.3, 0.45], [0.3, 0.55], [-0.5, 0.55]]
 POSES = {'robot_1': (0.0, 0.0, math.pi / 2), 'robot_2': (0.5, 0.0, 0.0),

@@ -30,13 +30,8 @@ from ros_helpers import spin_until  # noqa: E402
 DT = 0.02
 
 
-@pytest.fixture(autouse=True)
-def _destroy_nodes(executor):
-    """Destroy the test's nodes before its context goes (rosout keeps one entry per name)."""
-    yield
-    for node in list(executor.get_nodes()):
-        executor.remove_node(node)
-        node.destroy_node()
+#: Destroy the test's nodes before its context goes (tests/conftest.py).
+pytestmark = pytest.mark.usefixtures("destroy_nodes")
 
 
 def make_world(tmp_path, robots, path=((0.0, 0.0), (10.0, 0.0)), finish=9.0, obstacles=None):

@@ -33,13 +33,8 @@ JAZZY_TFMESSAGE_HASH = 'RIHS01_e369d0f05a23ae52508854b66f6aa0437f3449d652e8cbf22
 WORLD = 'world'
 
 
-@pytest.fixture(autouse=True)
-def _destroy_nodes(executor):
-    """Destroy the test's nodes before its context goes (rosout keeps one entry per name)."""
-    yield
-    for node in list(executor.get_nodes()):
-        executor.remove_node(node)
-        node.destroy_node()
+#: Destroy the test's nodes before its context goes (tests/conftest.py).
+pytestmark = pytest.mark.usefixtures("destroy_nodes")
 
 
 # ------------------------------------------------------------------ a small transform tree
