@@ -79,6 +79,12 @@ MUTATIONS = [
      "                wx += CLOSE_GAIN * s * ux", "                wx -= CLOSE_GAIN * s * ux"),
     ("extended: TURN takes a turned direction with the unturned bound", "controller.py",
      "                best, v, bounds = b_w[5], w, b_w", "                best, v = b_w[5], w"),
+    ("extended: DETOUR takes a turned direction with the unturned bound", "controller.py",
+     "                    best, v, bounds = b_d[5] * c, d, b_d",
+     "                    best, v = b_d[5] * c, d"),
+    ("extended: DETOUR heads for a taut link with the blocked direction's bound",
+     "controller.py", "                            v, bounds = d, b_d",
+     "                            v = d"),
     ("extended: WAIT without its floor", "extended.py",
      "return limit * min(max(f, WAIT_FLOOR), 1.0)", "return limit * min(max(f, 0.0), 1.0)"),
 ]

@@ -36,7 +36,7 @@ def _direction(robots, points, ext, sigma=None, p=SIM, v=None):
 def test_method_flags_and_errors() -> None:
     assert X.method_flags("paper") == X.PAPER == 0
     assert X.method_flags("extended") == X.EXTENDED == (X.SLIDE | X.CLOSE | X.COMPACT | X.MARGIN
-                                                         | X.TURN)
+                                                         | X.TURN | X.DETOUR)
     assert X.method_flags("extended", ["wait", "cohesion"]) == X.WAIT | X.COHESION
     with pytest.raises(ValueError, match="method must be one of paper, extended"):
         X.method_flags("fancy")
@@ -159,8 +159,8 @@ def test_fallback_takes_the_paper_step_where_the_extended_one_is_blocked() -> No
 
 @settings(max_examples=300, deadline=None)
 @given(seed=st.integers(0, 2**32 - 1), ext=st.sampled_from(
-    [X.PAPER, X.EXTENDED, X.SLIDE, X.CLOSE, X.COMPACT, X.COHESION, X.MARGIN, X.TURN,
-     X.SLIDE | X.CLOSE | X.COMPACT | X.COHESION | X.WAIT | X.MARGIN | X.TURN]),
+    [X.PAPER, X.EXTENDED, X.SLIDE, X.CLOSE, X.COMPACT, X.COHESION, X.MARGIN, X.TURN, X.DETOUR,
+     X.SLIDE | X.CLOSE | X.COMPACT | X.COHESION | X.WAIT | X.MARGIN | X.TURN | X.DETOUR]),
        leader=st.booleans())
 def test_the_applied_step_is_bounded_for_the_applied_direction(seed, ext, leader) -> None:
     """The invariant Theorem 2's argument needs (docs/CONTROL_LAW.md, "The extended method"):
@@ -205,3 +205,49 @@ def test_turn_frees_a_leader_blocked_by_a_neighbour_beside_it() -> None:
     free = compute_input(LocalObservation(robots=np.array([[0.0, -0.5]])), SIM, path_body=path,
                          ext=X.TURN)                           # not blocked: no turn
     np.testing.assert_allclose(free.v / np.linalg.norm(free.v), [0.0, 1.0], atol=1e-12)
+
+
+def test_detour_frees_a_follower_pinned_to_an_inner_corner() -> None:
+    """The view of Fig. 9, M = 2, 2 eta = 0.40 m, seed 0 at the second corner: the follower
+    is pulled onto the inner corner by the leader (at d_n, ahead on the new leg) and by the
+    robot behind; (28) pushes it off the corner in a direction that makes the leader a
+    neighbour behind at d_n, so (36) gives ~0 and the paper (and extended without DETOUR)
+    stays. DETOUR turns the direction by at most 75 deg and gets the full step."""
+    lead = np.array([0.983, 0.183])
+    lead *= (SIM.d_n - 1e-4) / np.linalg.norm(lead)
+    corner = np.array([0.85, -0.52])
+    corner *= (SIM.d_o + 0.0027) / np.linalg.norm(corner)
+    obs = LocalObservation(robots=np.array([lead, [-0.069, -0.737]]),
+                           obstacle_points=np.array([corner]))
+    a = compute_input(obs, SIM)
+    b = compute_input(obs, SIM, ext=X.EXTENDED & ~X.DETOUR)
+    c = compute_input(obs, SIM, ext=X.EXTENDED)
+    assert a.bounds["u_bar"] < 1e-4 and b.bounds["u_bar"] < 1e-4
+    assert c.bounds["u_bar"] == pytest.approx(SIM.u_max)
+    cos = (b.v @ c.v) / (np.linalg.norm(b.v) * np.linalg.norm(c.v))
+    assert cos >= math.cos(math.radians(75.0)) - 1e-12       # a turn of at most 75 deg
+    assert c.u @ lead > 0.0                                   # it closes up on the leader
+    free = compute_input(LocalObservation(robots=np.array([[0.8, 0.0]])), SIM, ext=X.DETOUR)
+    plain = compute_input(LocalObservation(robots=np.array([[0.8, 0.0]])), SIM)
+    np.testing.assert_array_equal(free.u, plain.u)            # not blocked: no detour
+
+
+def test_detour_heads_for_a_taut_link_when_every_turn_is_blocked() -> None:
+    """A follower whose preserved neighbour is at d_n and whose own direction and all its
+    DETOUR_ANGLES turns are blocked (each bound below 1 % of u_max, recomputed here) moves
+    towards that neighbour: the link it keeps taut is the one it can release."""
+    robots = np.array([[0.4255, -0.9048]])
+    pts = np.array([[0.03503, -0.09955], [0.07079, -0.08285]])
+    obs = LocalObservation(robots=robots, obstacle_points=pts)
+    base = compute_input(obs, SIM, ext=X.EXTENDED & ~X.DETOUR)
+    res = compute_input(obs, SIM, ext=X.EXTENDED)
+    margin = X.MARGIN_FRACTION * SIM.d_o
+    for a in (0.0,) + X.DETOUR_ANGLES:
+        c, s = math.cos(a), math.sin(a)
+        d = np.array([c * base.v[0] - s * base.v[1], s * base.v[0] + c * base.v[1]])
+        b = input_bounds(robots, robots, pts, pts, np.zeros((0, 3)), False, d, SIM.u_max,
+                         margin, SIM.kernel)
+        assert b[5] < 0.01 * SIM.u_max
+    assert res.bounds["u_bar"] > 0.5 * SIM.u_max
+    np.testing.assert_allclose(res.v / np.linalg.norm(res.v), robots[0] / np.linalg.norm(
+        robots[0]), atol=1e-12)

@@ -3,6 +3,9 @@
 One regression world where the paper's method gets stuck at a corner and the extended method
 passes: the Fig. 8 world with phi_1 = 90 deg, ell_0 = 1 m, 2 eta = 0.40 m, seed 0 (the paper
 passes 1 run of 30 there, docs/results/fig8.csv). Both runs are checked along every step.
+And the second corner of Fig. 9, M = 2, 2 eta = 0.40 m, seed 0, where the paper (0 of 30) and
+the extended method without DETOUR get stuck with a follower pinned to the inner corner and
+DETOUR passes.
 """
 
 from __future__ import annotations
@@ -28,6 +31,20 @@ def test_corner_where_the_paper_gets_stuck_and_extended_passes(sensing: str) -> 
     for m in (a, b):
         assert m["along_step"] and m["min_fiedler"] > 0.0
     assert b["violations"] == {"d_c": 0, "d_o": 0, "d_n": 0, "los": 0}
+
+
+def test_second_corner_where_only_detour_passes() -> None:
+    case = case_by_name("fig9", "M2")
+    runs = {m: simulate(world_from_mapping(case_world(case, 0.40, 0, method=m)),
+                        record=False).metrics
+            for m in ("paper", "extended:slide+close+compact+margin+turn", "extended")}
+    assert runs["paper"]["outcome"] == "stuck"
+    assert runs["extended:slide+close+compact+margin+turn"]["outcome"] == "stuck"
+    assert runs["extended"]["outcome"] == "success"
+    for m in runs.values():
+        assert m["along_step"] and m["min_fiedler"] > 0.0
+        assert m["violations"]["d_c"] == m["violations"]["d_n"] == m["violations"]["los"] == 0
+    assert runs["extended"]["violations"]["d_o"] == 0
 
 
 def test_method_labels_and_run_ids() -> None:

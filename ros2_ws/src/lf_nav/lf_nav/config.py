@@ -13,7 +13,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from lf_nav import drive
-from lf_nav.core.extended import method_flags
+from lf_nav.core.extended import DEFAULT_TERMS, TERMS, method_flags
 from lf_nav.core.params import PRESETS
 from lf_nav.param_table import (KOBUKI_SPECS, LOCKSTEP, POSE_QOS, POSE_TOPIC, Spec,
                                 config_class, pose_input_problems)
@@ -54,9 +54,8 @@ CONTROLLER_PARAMETERS = (
          "control law: 'paper' (Sec. IV exactly) or 'extended' (docs/BEYOND.md: another "
          "direction v_i, the same bounds (36)-(50))"),
     Spec("extended_terms", "string", "",
-         "method 'extended' only: comma-separated terms for ablations (slide, close, compact, "
-         "margin, turn, cohesion, wait); empty = the default set (slide, close, compact, "
-         "margin, turn)"),
+         f"method 'extended' only: comma-separated terms for ablations ({', '.join(TERMS)}); "
+         f"empty = the default set ({', '.join(DEFAULT_TERMS)})"),
     LOCKSTEP.with_default(False),
     Spec("observation_timeout", "double", 1.0, "an observation (or the leader's mocap pose) "
          "older than this stops the robot", "s; sim time", 1e-3, math.inf),

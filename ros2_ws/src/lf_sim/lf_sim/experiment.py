@@ -28,6 +28,7 @@ from typing import Callable, Iterable, Sequence
 for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
+from lf_nav.core.extended import DEFAULT_TERMS, TERMS  # noqa: E402
 from lf_nav.errors import (InputError, check_input_file, check_output_dir,  # noqa: E402
                            cli_main)
 from lf_nav.rules import number_problem  # noqa: E402
@@ -116,7 +117,8 @@ def build_parser() -> argparse.ArgumentParser:
                         "u_bar_obs of Appendix D (exact for the Fig. 6 worlds)")
     s.add_argument("--method", nargs="+", default=["paper"], metavar="METHOD",
                    help="control law(s): paper (default), extended, or an ablation "
-                   "extended:TERM+... (terms: slide, close, compact, cohesion, wait); "
+                   f"extended:TERM+... (terms: {', '.join(TERMS)}; extended = "
+                   f"{'+'.join(DEFAULT_TERMS)}); "
                    "'--method paper extended' runs both into one CSV (column 'method')")
     s.add_argument("--free-path", type=float, default=0.0, metavar="M",
                    help="metres of free path after the finish line, where the leader stops; "

@@ -22,8 +22,8 @@ from ._jit import kernel
 from .bounds import (input_from_bound_xy, u_bar_col, u_bar_con1, u_bar_con2, u_bar_los,
                      u_bar_obs_circles, u_bar_obs_points)
 from .deactivation import deactivated
-from .extended import (FALLBACK, MARGIN, MARGIN_FRACTION, PAPER, TURN, TURN_ANGLES,
-                       extended_direction, leader_limit)
+from .extended import (DETOUR, DETOUR_ANGLES, FALLBACK, MARGIN, MARGIN_FRACTION, PAPER, TURN,
+                       TURN_ANGLES, extended_direction, leader_limit)
 from .geometry import ROUNDOFF, as_points
 from .leader import (TIE, VERTEX_TOL, leader_direction_kernel, path_to_body_kernel,
                      project_on_polyline)
@@ -112,6 +112,26 @@ def control_step(robots: np.ndarray, points: np.ndarray, circles: np.ndarray,
         # the extended direction unless it is blocked where the paper's is not (FALLBACK)
         if b_w[5] >= FALLBACK * bounds[5] and math.hypot(w[0], w[1]) > 0.0:
             v, bounds = w, b_w
+        if ext & DETOUR and bounds[5] < FALLBACK * limit:            # extended: DETOUR
+            best = bounds[5]                       # progress along v: u_bar(d) cos(angle)
+            v0x, v0y = v[0], v[1]
+            for a in DETOUR_ANGLES:
+                c, s = math.cos(a), math.sin(a)
+                d = np.empty(2)
+                d[0], d[1] = c * v0x - s * v0y, s * v0x + c * v0y
+                b_d = input_bounds(robots, kept, points, pts44, circles, use_circles, d, limit,
+                                   margin_o, prm)
+                if b_d[5] * c > best:
+                    best, v, bounds = b_d[5] * c, d, b_d
+            if bounds[5] < 0.01 * limit:            # still blocked: towards a taut link
+                for j in range(n):
+                    if sigma[j] and r[j] > p.d_n - limit:
+                        d = np.empty(2)
+                        d[0], d[1] = robots[j, 0], robots[j, 1]
+                        b_d = input_bounds(robots, kept, points, pts44, circles, use_circles,
+                                           d, limit, margin_o, prm)
+                        if b_d[5] > bounds[5]:
+                            v, bounds = d, b_d
     elif ext & TURN and bounds[5] < FALLBACK * limit:                 # extended: TURN
         best = bounds[5]
         v0x, v0y = v[0], v[1]

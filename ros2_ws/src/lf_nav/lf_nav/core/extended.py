@@ -6,7 +6,7 @@ the terms below change the direction of (25)-(31) (followers) or of the leader, 
 Why Theorems 1-3 still hold: docs/CONTROL_LAW.md, "The extended method".
 
 Terms (bit flags of ``ext``; ``EXTENDED``, the default of ``method: extended``, is SLIDE,
-CLOSE, COMPACT, TURN and MARGIN; COHESION and WAIT are for ablations and regrouping):
+CLOSE, COMPACT, TURN, DETOUR and MARGIN; COHESION and WAIT are for ablations and regrouping):
 
 - ``SLIDE``: the inward component removed for every obstacle point closer than d_o + m and
   every robot closer than d_c + m (m = `margin`, 2 u_max), kept only if the projection keeps
@@ -23,6 +23,14 @@ CLOSE, COMPACT, TURN and MARGIN; COHESION and WAIT are for ablations and regroup
   one with the largest bound (ties: the first, the smallest turn). At a 90 deg vertex the
   robot right behind is almost perpendicular to the new leg, and (40) for a neighbour a hair
   ahead gives ~0: the paper's leader then waits for it to drop back, which may never come.
+- ``DETOUR`` (followers): when the bound (49) along the chosen direction is below ``FALLBACK``
+  of u_max, the follower also evaluates that direction turned by ``DETOUR_ANGLES`` and takes
+  the one with the largest progress u_bar(d) cos(angle) along it (ties: the first, the
+  smallest turn). A follower pulled onto an inner corner by its two neighbours is pushed off
+  it by (28) in a direction that its neighbour at d_n forbids ((36) gives 0), while a
+  direction turned by 45-75 deg, still a descent direction of its potential, is free. If every
+  turn is still blocked (u_bar below 1 % of u_max), it heads for a preserved neighbour within
+  u_max of d_n, the taut link it can release, if that direction's bound is larger.
 - ``MARGIN``: the one change of a bound, and only downwards: (44) over the *detected points*
   with d_o (1 + ``MARGIN_FRACTION``). The points sample the boundary (rays), and a robot
   sliding along a wall at exactly d_o dips below it by the sampling residual (micrometres).
@@ -47,7 +55,8 @@ from ._jit import kernel
 from .potentials import dphi_col_z
 
 __all__ = ["SLIDE", "CLOSE", "COHESION", "WAIT", "COMPACT", "MARGIN", "PAPER", "EXTENDED",
-           "TERMS", "METHODS", "MARGIN_FRACTION", "TURN", "TURN_ANGLES",
+           "TERMS", "METHODS", "MARGIN_FRACTION", "TURN", "TURN_ANGLES", "DETOUR",
+           "DETOUR_ANGLES", "DEFAULT_TERMS",
            "FALLBACK", "method_flags", "extended_direction", "leader_limit", "margin"]
 
 PAPER = 0
@@ -58,13 +67,21 @@ WAIT = 8
 COMPACT = 16
 MARGIN = 32
 TURN = 64
-EXTENDED = SLIDE | CLOSE | COMPACT | MARGIN | TURN
+DETOUR = 128
+EXTENDED = SLIDE | CLOSE | COMPACT | MARGIN | TURN | DETOUR
 #: Sub-switch names (world-file ``extended_terms`` list, ``--extended-terms``) -> flag.
 TERMS = {"slide": SLIDE, "close": CLOSE, "cohesion": COHESION, "wait": WAIT,
-         "compact": COMPACT, "margin": MARGIN, "turn": TURN}
+         "compact": COMPACT, "margin": MARGIN, "turn": TURN, "detour": DETOUR}
+#: The terms of ``EXTENDED`` by name (the default of ``method: extended``).
+DEFAULT_TERMS = tuple(name for name, flag in TERMS.items() if EXTENDED & flag)
 #: TURN's candidate rotations of the leader's direction [rad], tried in this order.
 TURN_ANGLES = (math.radians(15.0), -math.radians(15.0), math.radians(30.0),
                -math.radians(30.0))
+#: DETOUR's candidate rotations of a follower's direction [rad], tried in this order (all
+#: below 90 deg: every candidate is a descent direction of the potential the direction came
+#: from).
+DETOUR_ANGLES = tuple(math.radians(s * a) for a in (15.0, 30.0, 45.0, 60.0, 75.0)
+                      for s in (1.0, -1.0))
 #: MARGIN's sampling margin of (44) for detected points, a fraction of d_o (100 um at d_o =
 #: 0.1 m: above the ray-sampling shortfall bound of docs/CONTROL_LAW.md "Sensing", 51 um for
 #: the smallest circles of Sec. V at 360 rays).
