@@ -78,3 +78,44 @@ def test_methods_table_puts_ablations_side_by_side() -> None:
     assert "| `paper` | 0/30 |" in table and "| `extended` | 27/30 |" in table
     assert "| `extended:slide` | 2/5 |" in table
     assert beyond.methods_table("fig8", _rows(0, 27), {}) == []      # two methods: no table
+
+
+def test_beyond_collect_relabels_the_earlier_default(tmp_path) -> None:
+    """scripts/beyond_collect.py: the new sweep's rows plus the earlier 'extended' rows under
+    the ablation label (method column and run id), nothing else changed or duplicated."""
+    import csv
+    import importlib.util
+    from pathlib import Path
+    spec = importlib.util.spec_from_file_location(
+        "beyond_collect", Path(__file__).parents[1] / "scripts" / "beyond_collect.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    new, old, out = tmp_path / "new", tmp_path / "old", tmp_path / "out"
+    new.mkdir()
+    old.mkdir()
+    label = "extended:slide+close"
+
+    def write(path, rows):
+        with path.open("w", newline="") as f:
+            w = csv.DictWriter(f, fieldnames=CSV_FIELDS)
+            w.writeheader()
+            w.writerows(rows)
+
+    def row(seed, method, ok):
+        r = _row("phi90_l0-1", 0.35, seed, ok, method)
+        r["run_id"] = f"fig8/phi90_l0-1/{method}/w0.350/s{seed}"
+        return r
+
+    write(new / "fig8.csv", [row(0, "paper", False), row(0, "extended", True),
+                             row(1, label, True)])
+    write(old / "fig8.csv", [row(0, "paper", False), row(0, "extended", False),
+                             row(1, "extended", False)])
+    assert mod.main(["--sweep", str(new), "--earlier", str(old), "--label", label,
+                     "--out", str(out)]) == 0
+    with (out / "fig8.csv").open(newline="") as f:
+        got = list(csv.DictReader(f))
+    assert [(r["run_id"], r["method"], r["outcome"]) for r in got] == [
+        ("fig8/phi90_l0-1/paper/w0.350/s0", "paper", "stuck"),
+        ("fig8/phi90_l0-1/extended/w0.350/s0", "extended", "success"),
+        (f"fig8/phi90_l0-1/{label}/w0.350/s1", label, "success"),      # the sweep's own kept
+        (f"fig8/phi90_l0-1/{label}/w0.350/s0", label, "stuck")]        # the earlier one added

@@ -1,0 +1,79 @@
+#!/usr/bin/env python3
+"""Collect the corner-study CSVs of docs/BEYOND.md: a new sweep plus an earlier method's rows.
+
+    python scripts/beyond_collect.py --sweep DIR --earlier OLD_DIR --label LABEL --out OUT_DIR
+
+For each of fig7.csv, fig8.csv, fig9.csv in DIR (a ``sweep --method paper extended`` folder),
+write OUT_DIR/<study>.csv with every row of DIR plus the rows of OLD_DIR/<study>.csv whose
+method is ``extended``, relabelled ``LABEL`` (method column and run id). This is how the rows of
+the previous default (``extended`` before DETOUR, the same code path as the label
+``extended:slide+close+compact+margin+turn`` today) sit beside the new default in one CSV, so
+that ``experiment plot --sweep OUT_DIR`` compares the three. Rows of LABEL already in DIR are
+kept and the earlier ones with the same run id are dropped. Nothing else is changed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import sys
+from pathlib import Path
+
+STUDIES = ("fig7", "fig8", "fig9")
+
+
+def relabel(row: dict[str, str], label: str) -> dict[str, str]:
+    """The row with method ``label``: the run id's ``/extended/`` component becomes ``/label/``."""
+    out = dict(row)
+    parts = row["run_id"].split("/")
+    if "extended" not in parts:
+        raise SystemExit(f"run id {row['run_id']!r} has no 'extended' component")
+    parts[parts.index("extended")] = label
+    out["run_id"] = "/".join(parts)
+    out["method"] = label
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--sweep", type=Path, required=True, help="the new sweep's folder")
+    ap.add_argument("--earlier", type=Path, required=True,
+                    help="the folder of the earlier CSVs (their 'extended' rows are taken)")
+    ap.add_argument("--label", required=True,
+                    help="the method label of the earlier rows, e.g. "
+                         "extended:slide+close+compact+margin+turn")
+    ap.add_argument("--out", type=Path, required=True, help="where to write the CSVs")
+    a = ap.parse_args(argv)
+    if not a.label.startswith("extended:"):
+        ap.error("--label must be an ablation label 'extended:TERM+...'")
+    a.out.mkdir(parents=True, exist_ok=True)
+    for st in STUDIES:
+        new, old = a.sweep / f"{st}.csv", a.earlier / f"{st}.csv"
+        if not new.is_file():
+            continue
+        with new.open(newline="") as f:
+            reader = csv.DictReader(f)
+            fields = list(reader.fieldnames or [])
+            rows = list(reader)
+        have = {r["run_id"] for r in rows}
+        added = 0
+        if old.is_file():
+            with old.open(newline="") as f:
+                for r in csv.DictReader(f):
+                    if r.get("method") == "extended":
+                        r = relabel(r, a.label)
+                        if r["run_id"] not in have:
+                            rows.append({k: r.get(k, "") for k in fields})
+                            added += 1
+        with (a.out / f"{st}.csv").open("w", newline="") as f:
+            w = csv.DictWriter(f, fieldnames=fields)
+            w.writeheader()
+            w.writerows(rows)
+        print(f"{a.out / f'{st}.csv'}: {len(rows) - added} rows of {new}, {added} earlier rows "
+              f"as {a.label}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
