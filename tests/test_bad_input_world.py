@@ -146,6 +146,18 @@ CASES: list[tuple[str, str | bytes, tuple[str, ...]]] = [
     ("regroup-not-bool", edit("finish: {arc_length: 2.6}",
                               "finish: {arc_length: 2.6, regroup: yes please}"),
      ("finish.regroup", "true or false")),
+    # names: ASCII only (rcl refuses the rest at run time), the rule of lf_nav.rules
+    ("robot-name-non-ascii", edit("{name: robot_1,", "{name: r\u00f6bot_\u00fc,")
+     .replace("leader: robot_3", "leader: robot_3"), ("robots[0].name", "ascii only",
+                                                     "[A-Za-z][A-Za-z0-9_]*")),
+    ("robot-name-digit-first", edit("{name: robot_1,", "{name: 1robot,"),
+     ("robots[0].name", "[A-Za-z][A-Za-z0-9_]*")),
+    ("robot-name-underscore-first", edit("{name: robot_1,", "{name: _robot,"),
+     ("robots[0].name", "[A-Za-z][A-Za-z0-9_]*")),
+    # a YAML alias bomb (8 levels of 9 aliases: 43 million strings): the echo is capped
+    ("name-alias-bomb", edit("name: short_corridor\n", "name: [" + ", ".join(
+        f"&l{k} [{', '.join([f'*l{k - 1}' if k else 'lol'] * 9)}]" for k in range(8)) + "]\n"),
+     ("name", "...")),
 ]
 
 

@@ -17,7 +17,7 @@ from numpy.typing import NDArray
 
 __all__ = ["MIN_N_RAYS", "MAX_N_RAYS", "MIN_PATH_POINTS", "ZERO_LENGTH", "path_problems",
            "is_number", "number_problem", "ROBOT_PLACEHOLDER", "topic_name_problem",
-           "topic_template_problem", "robot_topic"]
+           "robot_name_problem", "topic_template_problem", "robot_topic", "echo"]
 
 #: Fewest rays of the emulated range sensor (9)-(10): four rays, 90 deg apart, is the coarsest
 #: ring that sees an obstacle on every side.
@@ -73,6 +73,35 @@ def number_problem(v: Any, *, lo: float | None = None, hi: float | None = None,
 ROBOT_PLACEHOLDER = "{robot}"
 #: One token of a ROS 2 name: a letter or underscore, then letters, digits, underscores.
 _TOKEN = re.compile(r"[A-Za-z_][A-Za-z0-9_]*\Z")
+
+
+#: A robot's name is one token that starts with a letter (its namespace ``/<name>``).
+ROBOT_NAME_RULE = "must be a ROS-namespace-safe name ([A-Za-z][A-Za-z0-9_]*, ASCII only)"
+#: The most characters of a value an error message echoes (`echo`).
+ECHO_MAX = 200
+
+
+def echo(value: Any) -> str:
+    """``repr(value)`` for an error message, cut to `ECHO_MAX` characters with ``...``.
+
+    A value that came from the user can be huge (a YAML alias bomb expands to hundreds of MB);
+    every ``(got ...)`` of lf's messages goes through here. A long container is not even
+    formatted whole: `reprlib` shortens it first.
+    """
+    import reprlib
+    short = reprlib.Repr()
+    short.maxlevel, short.maxstring = 3, ECHO_MAX
+    short.maxlist = short.maxtuple = short.maxdict = short.maxset = short.maxfrozenset = 8
+    text = short.repr(value) if isinstance(value, (list, dict, tuple, set, frozenset)) \
+        else repr(value)
+    return text if len(text) <= ECHO_MAX else text[:ECHO_MAX - 3] + "..."
+
+
+def robot_name_problem(name: Any) -> str | None:
+    """`ROBOT_NAME_RULE` if ``name`` breaks it, else None (the same ASCII token as topics)."""
+    if not isinstance(name, str) or not _TOKEN.match(name) or not name[0].isalpha():
+        return ROBOT_NAME_RULE
+    return None
 
 
 def topic_name_problem(name: str, *, absolute: bool = False) -> str | None:

@@ -26,7 +26,8 @@ from lf_nav.yaml_io import DuplicateKeyError, load_yaml
 from lf_nav.core import params as core_params
 from lf_nav.params_file import ParamsFileError, core_params_of, read_params_file
 from lf_nav.core.sensing import Obstacles
-from lf_nav.rules import MAX_N_RAYS, MIN_N_RAYS, MIN_PATH_POINTS, ZERO_LENGTH, path_problems
+from lf_nav.rules import (MAX_N_RAYS, MIN_N_RAYS, MIN_PATH_POINTS, ZERO_LENGTH, echo,
+                           path_problems, robot_name_problem)
 from lf_sim.model.envgen import generate_group
 from lf_sim.model.initial_state import initial_state_problems
 from lf_sim.model.obstacles import (make_obstacles, path_length, sample_polygon_boundary,
@@ -245,7 +246,7 @@ def _plain(x: Any) -> Any:
 
 class _Problems(list):
     def add(self, key: str, rule: str, value: Any = ...) -> None:
-        self.append(f"{key}: {rule}" + ("" if value is ... else f" (got {value!r})"))
+        self.append(f"{key}: {rule}" + ("" if value is ... else f" (got {echo(value)})"))
 
 
 def _number(v: Any, key: str, probs: _Problems, *, positive: bool = False,
@@ -379,10 +380,9 @@ def _robots_list(v: list, probs: _Problems) -> list[RobotPose] | None:
             out = None
             continue
         name = m.get("name", f"robot_{i + 1}")
-        if not isinstance(name, str) or not name or not name.replace("_", "a").isalnum() \
-                or not name[0].isalpha():
-            probs.add(f"{key}.name", "must be a ROS-namespace-safe name ([A-Za-z][A-Za-z0-9_]*)",
-                      name)
+        problem = robot_name_problem(name)
+        if problem:
+            probs.add(f"{key}.name", problem, name)
             out = None
         vals = [_number(m.get(k), f"{key}.{k}", probs) if k in m else None
                 for k in ("x", "y", "yaw")]
