@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import os
 import sys
+import tempfile
 import traceback
 from pathlib import Path
 from typing import Callable
@@ -76,7 +77,10 @@ def check_output_dir(path: str | os.PathLike, what: str = "--out") -> Path:
     """Refuse an output folder that cannot be one, before any work is done.
 
     The folder may exist (it is written into) or not (it is created later); it must not be a
-    file, lie below a file, or sit in a folder this process cannot write.
+    file, lie below a file, or sit where this process cannot create or write it. Permission
+    bits are not trusted (``os.access`` says yes to root under ``/proc``): the folder is really
+    created, with a probe file in it, and whatever this check created is removed again, so a
+    refused run, or a check alone, leaves nothing behind.
 
     Raises
     ------
@@ -84,20 +88,54 @@ def check_output_dir(path: str | os.PathLike, what: str = "--out") -> Path:
         Naming ``what``, the path and the rule.
     """
     p = Path(path)
+    if not str(path).strip():
+        raise InputError(f"{what} must not be empty (got {str(path)!r})")
     if p.exists() and not p.is_dir():
         raise InputError(f"{what} {str(p)!r} is a file, not a folder")
     parent = p
-    while not parent.exists():
+    while not parent.exists() and parent != parent.parent:
         parent = parent.parent
     if not parent.is_dir():
         raise InputError(f"{what} {str(p)!r} lies below {str(parent)!r}, which is a file")
     if not os.access(parent, os.W_OK | os.X_OK):
-        raise InputError(f"{what} {str(p)!r}: no permission to write in {str(parent)!r}")
+        raise InputError(f"{what} {str(p)!r} cannot be created or written: no permission to "
+                         f"write in {str(parent)!r}")
+    _probe_writable(p, what)
     return p
 
 
+def _probe_writable(folder: Path, what: str) -> None:
+    """Create ``folder`` (with its missing parents) and a probe file in it, then remove all
+    that was created; an `InputError` naming ``what`` if the system refuses any of it."""
+    created: list[Path] = []
+    d = folder
+    while not d.exists():
+        created.append(d)
+        d = d.parent
+    try:
+        for d in reversed(created):
+            os.mkdir(d)
+        fd, probe = tempfile.mkstemp(prefix=".lf-write-probe-", dir=folder)
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as e:
+        reason = e.strerror or type(e).__name__
+        raise InputError(f"{what} {str(folder)!r} cannot be created or written: {reason} "
+                         f"(an output folder must be one this process can create and write "
+                         f"in)") from None
+    finally:
+        for d in created:                   # deepest first
+            try:
+                os.rmdir(d)
+            except OSError:
+                pass
+
+
 def check_input_file(path: str | os.PathLike, what: str) -> Path:
-    """Refuse an input file that does not exist, is a folder or cannot be read."""
+    """Refuse an input file that is empty (``""``), does not exist, is a folder or cannot be
+    read."""
+    if not str(path).strip():
+        raise InputError(f"{what} must not be empty (got {str(path)!r})")
     p = Path(path)
     if not p.exists():
         raise InputError(f"{what} {str(p)!r} does not exist")

@@ -161,11 +161,15 @@ def sweep(study: str, out: Path, *, seeds: int = 30, jobs: int = 2,
                 bar.update(1)
                 bar.set_postfix_str(f"last {row['case']} w={row['width']} {row['outcome']}")
         pool.close()
-    except KeyboardInterrupt:
+    except BaseException as e:
+        # any failure (Ctrl-C, an unwritable CSV, a worker's error) stops the workers first;
+        # join() after neither close() nor terminate() would hide ``e`` behind "Pool is
+        # still running"
         pool.terminate()
         bar.close()
-        print(f"\ninterrupted: {csv_path} holds every finished run; run the same command "
-              "again to resume", file=sys.stderr)
+        if isinstance(e, KeyboardInterrupt):
+            print(f"\ninterrupted: {csv_path} holds every finished run; run the same command "
+                  "again to resume", file=sys.stderr)
         raise
     finally:
         pool.join()
