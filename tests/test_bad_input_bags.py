@@ -17,6 +17,7 @@ from __future__ import annotations
 import contextlib
 import hashlib
 import io
+import re
 import shutil
 import subprocess
 from pathlib import Path
@@ -44,12 +45,13 @@ REPLAY = ("python", "-m", "lf_sim.nodes.replay")
 RECORDER = ("python", "-m", "lf_sim.nodes.recorder")
 
 
-def write_good_bag(path: Path, *, chunk_size: int = 1024, close: bool = True) -> BagWriter:
+def write_good_bag(path: Path, *, chunk_size: int = 1024, close: bool = True,
+                   compression: str = "zstd") -> BagWriter:
     """Three robots' ground truth (tests/test_bag_analysis.py) with the world stored in it;
     small chunks, so that a cut file still holds complete ones."""
     from lf_sim.model.world_description import describe_world, world_from_description
     defs = MessageDefinitions()
-    w = BagWriter(path, chunk_size=chunk_size)
+    w = BagWriter(path, chunk_size=chunk_size, compression=compression)
     w.add_metadata("lf_sim", {"world_description": describe_world(
         world_from_description(WORLD))})
     for k, (topic, msg) in enumerate(ground_truth_messages()):
@@ -108,6 +110,27 @@ def _overwrite(start: float, length: int) -> Callable:
         data = bytearray(mcap.read_bytes())
         at = int(len(data) * start) if start >= 0 else len(data) - 8 - length
         data[at:at + length] = bytes((k * 37 + 11) % 256 for k in range(length))
+        mcap.write_bytes(bytes(data))
+    return make
+
+
+def _invert_chunk(k: int, at: float, length: int, compression: str = "zstd") -> Callable:
+    """Bytes inverted in chunk ``k`` (from ``at``, a fraction of its length) of a good bag
+    written with ``compression``: the footer and summary intact, one chunk damaged."""
+    def make(good: Path, tmp: Path) -> None:
+        from mcap.reader import make_reader
+        if compression == "zstd":
+            mcap = _copy(good, tmp)
+        else:
+            write_good_bag(tmp / "bag", compression=compression)
+            mcap = next((tmp / "bag").glob("*.mcap"))
+        data = bytearray(mcap.read_bytes())
+        with open(mcap, "rb") as f:
+            chunks = sorted(make_reader(f).get_summary().chunk_indexes,
+                            key=lambda c: c.chunk_start_offset)
+        c = chunks[k % len(chunks)]
+        start = c.chunk_start_offset + 9 + int(at * (c.chunk_length - 9))
+        data[start:start + length] = bytes(255 - b for b in data[start:start + length])
         mcap.write_bytes(bytes(data))
     return make
 
@@ -201,6 +224,15 @@ ANALYZE_BAGS += [
     (_overwrite(0.35, 200), _analyze_case("analyze-garbage-in-a-chunk",
                                           ("bag_0.mcap", "damaged MCAP data"))),
 ]
+# one chunk damaged, footer intact (OverflowError, MemoryError, lz4's RuntimeError, CRC and
+# decoding failures before): refused before any work, naming the chunk and the recovery
+INVERTED_CHUNKS = [(f"{k}-{int(at * 100)}%-{n}b-{comp}", _invert_chunk(k, at, n, comp))
+                   for k, at, n, comp in ((3, 0.3, 16, "zstd"), (5, 0.5, 400, "zstd"),
+                                          (-1, 0.9, 1, "zstd"), (2, 0.2, 16, "lz4"),
+                                          (4, 0.6, 400, "lz4"), (3, 0.4, 16, "none"))]
+ANALYZE_BAGS += [(make, _analyze_case(f"analyze-inverted-chunk-{cid}", (
+    "bag_0.mcap", "damaged MCAP data", "chunks damaged", "lf_sim.bag.recover")))
+    for cid, make in INVERTED_CHUNKS]
 
 ANALYZE_FLAGS = [
     (_file("out", b"x"), Case("analyze-out-is-a-file", (
@@ -208,6 +240,11 @@ ANALYZE_FLAGS = [
     (_file("f", b"x"), Case("analyze-out-below-a-file", (
         "analyze", "{tmp}/bag", "--out", "{tmp}/f/out"), ("--out", "lies below", "is a file"),
         not_written=("{tmp}/f/out",))),
+    (_good, Case("analyze-out-cannot-be-created", (
+        "analyze", "{tmp}/bag", "--out", "/proc/x"),
+        ("--out", "'/proc/x'", "cannot be created"), not_written=("/proc/x",))),
+    (_good, Case("analyze-out-empty", ("analyze", "{tmp}/bag", "--out", ""),
+                 ("--out", "must not be empty"))),
     (_good, Case("analyze-snapshots-0", (
         "analyze", "{tmp}/bag", "--out", "{tmp}/out", "--snapshots", "0"),
         ("--snapshots", ">= 1", "got 0"), not_written=("{tmp}/out",))),
@@ -268,6 +305,9 @@ REPLAY_CASES = [(_good, Case(f"replay-{cid}", REPLAY + ("{tmp}/bag", "--delay", 
 REPLAY_CASES += [(make, Case(f"replay-{cid}", REPLAY + ("{tmp}/bag",), names))
                  for cid, make, names in DAMAGED_BAGS
                  if cid in ("mcap-0-bytes", "cut-at-30%", "metadata-not-yaml", "missing")]
+REPLAY_CASES += [(make, Case(f"replay-inverted-chunk-{cid}", REPLAY + ("{tmp}/bag",), (
+    "bag_0.mcap", "damaged MCAP data", "chunks damaged", "lf_sim.bag.recover")))
+    for cid, make in INVERTED_CHUNKS[:2]]
 
 RECORDER_FLAGS = [
     ("depth-negative", ("--depth", "-5"), ("--depth", ">= 1", "got -5")),
@@ -292,6 +332,11 @@ RECORDER_CASES += [
                               ("--out", "is a file"))),
     (_file("f", b"x"), Case("recorder-out-below-a-file", RECORDER + ("--out", "{tmp}/f/rec"),
                             ("--out", "lies below"), not_written=("{tmp}/f/rec",))),
+    (_nothing, Case("recorder-out-cannot-be-created", RECORDER + ("--out", "/proc/x/bag"),
+                    ("--out", "'/proc/x/bag'", "cannot be created"),
+                    not_written=("/proc/x",))),
+    (_nothing, Case("recorder-out-empty", RECORDER + ("--out", ""), ("--out", "must not be "
+                                                                     "empty"))),
 ]
 
 
@@ -306,7 +351,8 @@ IN_PROCESS = {"analyze": analyze_cli.main, "recover": recover_cli.main,
               "replay": _checks_of(replay_cli), "recorder": _checks_of(recorder_cli)}
 # run as the real command too: one of each kind of refusal
 SUBPROCESS_IDS = {"replay-rate-0", "replay-start-past-the-end", "replay-cut-at-30%",
-                  "recorder-depth-negative", "recorder-out-exists"}
+                  "recorder-depth-negative", "recorder-out-exists",
+                  "replay-inverted-chunk-3-30%-16b-zstd", "recorder-out-cannot-be-created"}
 
 
 def run_in_process(argv: tuple[str, ...], tmp: Path) -> subprocess.CompletedProcess:
@@ -386,6 +432,51 @@ def test_recover_repairs_a_torn_bag_and_leaves_a_complete_one_alone(torn_bag, tm
     again = run_in_process(("recover", "{tmp}/bag"), tmp_path)
     assert again.returncode == 0 and "nothing to do" in again.stdout, again.stdout
     assert _snapshot(tmp_path) == before
+
+
+@pytest.mark.parametrize("cid,make", INVERTED_CHUNKS[1:4],
+                         ids=[c for c, _ in INVERTED_CHUNKS[1:4]])
+def test_recover_rebuilds_a_bag_with_a_damaged_chunk_from_the_readable_ones(cid, make, good_bag,
+                                                                            tmp_path):
+    """Footer intact, one chunk damaged: recover keeps the other chunks, says what it lost,
+    keeps the damaged file; analyze then accepts the bag, and recover has nothing more to do."""
+    from lf_sim.bag.reader import BagReader
+    make(good_bag, tmp_path)
+    with BagReader(tmp_path / "bag") as r:
+        before = r.message_count
+    result = run_in_process(("recover", "{tmp}/bag"), tmp_path)
+    assert result.returncode == 0, result.stderr
+    assert re.search(r"recovered \d+ messages .*\d+ of \d+ chunks damaged", result.stdout), \
+        result.stdout
+    assert (tmp_path / (MCAP + ".torn")).is_file()
+    with BagReader(tmp_path / "bag") as r:
+        r.check_chunks()
+        assert 0 < r.message_count < before
+    analysed = run_in_process(("analyze", "{tmp}/bag", "--out", "{tmp}/out", "--no-progress"),
+                              tmp_path)
+    assert analysed.returncode == 0, analysed.stderr
+    again = run_in_process(("recover", "{tmp}/bag"), tmp_path)
+    assert again.returncode == 0 and "nothing to do" in again.stdout, again.stdout
+
+
+@pytest.mark.parametrize("compression", ["zstd", "lz4", "none"])
+def test_no_inverted_bytes_anywhere_make_a_traceback(compression, tmp_path):
+    """Bytes inverted at offsets spread over the whole file (chunks, indexes, summary, footer):
+    analyze's checks either accept the bag or refuse it cleanly, never a bug (exit 70)."""
+    from lf_sim.bag.analysis import check_inputs
+    write_good_bag(tmp_path / "good", compression=compression)
+    data = next((tmp_path / "good").glob("*.mcap")).read_bytes()
+    for k, at in enumerate(range(9, len(data) - 8, len(data) // 12)):
+        bag = tmp_path / f"b{k}"
+        shutil.copytree(tmp_path / "good", bag)
+        bad = bytearray(data)
+        bad[at:at + 16] = bytes(255 - b for b in bad[at:at + 16])
+        next(bag.glob("*.mcap")).write_bytes(bytes(bad))
+        err = io.StringIO()
+        with contextlib.redirect_stderr(err):
+            code = cli_main("analyze", lambda: check_inputs(bag, tmp_path / f"o{k}") and 0)
+        assert code in (0, 2), f"offset {at}: exit {code}\n{err.getvalue()}"
+        assert not (tmp_path / f"o{k}").exists()
 
 
 def test_recover_rebuilds_a_damaged_metadata_yaml_from_a_complete_mcap(good_bag, tmp_path):

@@ -376,6 +376,7 @@ def check_inputs(bag: str | os.PathLike, out_dir: str | os.PathLike, *,
     from lf_nav.errors import check_input_file
     out = check_output_dir(out_dir)
     with BagReader(bag) as reader:
+        reader.check_chunks()
         _ground_truth_robots(reader, bag)
     if world is not None:
         check_input_file(world, "--world")

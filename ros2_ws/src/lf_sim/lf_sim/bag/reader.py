@@ -36,8 +36,14 @@ MCAP_MAGIC = b"\x89MCAP0\r\n"
 
 def _damage_types() -> tuple[type[BaseException], ...]:
     """What the mcap library (and its decompressors) raise on damaged bytes."""
+    # ArithmeticError: a damaged length read as a huge size (OverflowError: "cannot fit 'int'
+    # into an index-sized integer"); MemoryError: such a size allocated; OSError: a damaged
+    # offset seeked to (EINVAL); RuntimeError: what the lz4 binding raises on damaged frames
+    # (it has no type of its own); the rest: damaged records, opcodes and compressed data.
+    # tests/test_bad_input_bags.py inverts bytes at offsets all over zstd, lz4 and plain bags.
     types: list[type[BaseException]] = [McapError, struct.error, EOFError, ValueError,
-                                         IndexError, KeyError]
+                                         IndexError, KeyError, ArithmeticError, MemoryError,
+                                         OSError, RuntimeError]
     try:
         import zstandard
         types.append(zstandard.ZstdError)
@@ -214,7 +220,8 @@ class BagReader:
         self.path = mcap_path(bag)
         check_mcap(self.path)
         self._file = open(self.path, "rb")
-        self._reader = make_reader(self._file)
+        # chunk CRCs checked: a damaged chunk is refused, never analysed as data
+        self._reader = make_reader(self._file, validate_crcs=True)
         try:
             self._summary = self._reader.get_summary()
         except DAMAGED as e:
@@ -275,6 +282,36 @@ class BagReader:
                     topics=wanted, starting_at=start_ns, log_time_order=True):
                 yield RawMessage(int(msg.log_time), int(msg.publish_time), channel.topic,
                                  schema.name if schema else "", bytes(msg.data))
+
+    def chunk_records(self) -> Iterator[tuple[int, list[Any] | None, str]]:
+        """Every chunk the summary indexes, in file order, read alone with its CRC checked:
+        ``(start offset, its records, "")``, or ``(start offset, None, why)`` for a damaged one
+        (`lf_sim.bag.recover` keeps the readable ones)."""
+        from mcap.data_stream import ReadDataStream
+        from mcap.records import Chunk
+        from mcap.stream_reader import breakup_chunk
+        assert self._summary is not None
+        for index in sorted(self._summary.chunk_indexes, key=lambda c: c.chunk_start_offset):
+            at = int(index.chunk_start_offset)
+            try:
+                self._file.seek(at + 1 + 8)                 # past the opcode and the length
+                records = breakup_chunk(Chunk.read(ReadDataStream(self._file)),
+                                        validate_crc=True)
+            except DAMAGED as e:
+                yield at, None, f"{type(e).__name__}: {e}"
+            else:
+                yield at, records, ""
+
+    def check_chunks(self) -> None:
+        """Refuse a bag with a damaged chunk before any work: a `BagError` naming the file, how
+        many chunks are damaged, the first one's offset and the recovery command."""
+        chunks = list(self.chunk_records())
+        bad = [(at, why) for at, records, why in chunks if records is None]
+        if bad:
+            raise BagError(f"{self.path}: damaged MCAP data: {len(bad)} of {len(chunks)} "
+                           f"chunks damaged (the first at byte {bad[0][0]}: {bad[0][1]}); the "
+                           f"readable chunks can be recovered with: "
+                           f"{recover_command(self.path)}")
 
     @contextlib.contextmanager
     def _damage_is_bag_error(self) -> Iterator[None]:

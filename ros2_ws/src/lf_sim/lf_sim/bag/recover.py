@@ -11,7 +11,11 @@ is kept as ``<name>.mcap.torn``) and rebuilds ``metadata.yaml`` from it; metadat
 as the run's world (``lf_sim``) are kept, and so are the ``custom_data`` entries of the last
 periodic ``metadata.yaml`` (the loss counters of `lf_sim.bag.loss` up to then). A bag whose
 MCAP is complete but whose ``metadata.yaml`` is missing or damaged gets ``metadata.yaml``
-rebuilt from the MCAP's own copy; a complete bag is left as it is.
+rebuilt from the MCAP's own copy. A complete MCAP with damaged chunks (changed bytes: a CRC
+or decoding failure; `lf_sim.bag.reader.BagReader.chunk_records`) is rewritten from its
+readable chunks, its summary's schemas and channels and its metadata records (the damaged file
+kept as ``<name>.mcap.torn`` too); the messages of a damaged chunk are lost, and said so. A
+complete, intact bag is left as it is.
 
 Checked before anything is written (exit status 2, one line, nothing changed): the bag exists,
 its MCAP starts like an MCAP, it holds at least one complete chunk with messages, and no
@@ -46,7 +50,8 @@ TORN_SUFFIX = ".torn"
 class Scan:
     """The complete records of a (torn) MCAP, read linearly, and why the reading stopped.
 
-    ``metadata`` holds every metadata record but ``rosbag2`` (rebuilt by `recover`).
+    ``metadata`` holds every metadata record but ``rosbag2`` (rebuilt by `recover`);
+    ``damaged``: the chunks skipped as damaged (`scan_chunks`).
     """
 
     schemas: dict[int, Schema]
@@ -54,6 +59,7 @@ class Scan:
     messages: list[Message]
     metadata: list[Metadata]
     stopped: str
+    damaged: int = 0
 
 
 def scan(path: str | os.PathLike) -> Scan:
@@ -72,6 +78,31 @@ def scan(path: str | os.PathLike) -> Scan:
                     found.metadata.append(rec)
         except DAMAGED as e:  # a torn tail: EndOfFile, CRC or length errors
             found.stopped = f"{type(e).__name__} {e}".strip()
+    return found
+
+
+def scan_chunks(path: Path) -> Scan | None:
+    """A complete MCAP with damaged chunks (bytes changed, CRC or decoding failed): the
+    records of its readable chunks, with the schemas, channels and metadata records of its
+    summary; None when every chunk reads (nothing to rebuild)."""
+    with BagReader(path) as reader:
+        chunks = list(reader.chunk_records())
+        bad = [at for at, records, _ in chunks if records is None]
+        if not bad:
+            return None
+        summary = reader._summary
+        found = Scan(dict(summary.schemas), dict(summary.channels), [], [],
+                     f"{len(bad)} of {len(chunks)} chunks damaged (at bytes "
+                     f"{', '.join(map(str, bad[:5]))}{' ...' if len(bad) > 5 else ''}), "
+                     f"skipped", damaged=len(bad))
+        for _, records, _ in chunks:
+            found.messages += [r for r in records or () if isinstance(r, Message)]
+        try:
+            records = reader.metadata_records()
+        except BagError:                            # damaged metadata records: not kept
+            records = {}
+    found.metadata = [Metadata(name, data) for name, data in records.items()
+                      if name != "rosbag2"]
     return found
 
 
@@ -106,8 +137,9 @@ def recover(bag_dir: str | os.PathLike) -> dict[str, Any]:
     Returns
     -------
     dict
-        ``messages`` recovered, ``topics``, ``stopped`` (why the linear scan ended) and
-        ``done``: ``recovered``, ``metadata rebuilt`` or ``nothing to do``.
+        ``messages`` recovered, ``topics``, ``stopped`` (why the linear scan ended, or
+        which chunks were damaged), ``damaged`` (chunks skipped) and ``done``:
+        ``recovered``, ``metadata rebuilt`` or ``nothing to do``.
 
     Raises
     ------
@@ -115,13 +147,16 @@ def recover(bag_dir: str | os.PathLike) -> dict[str, Any]:
         The input is no torn bag that can be recovered; nothing was changed.
     """
     bag_dir, path = _bag_files(bag_dir)
+    found = None
     if check_mcap(path, torn_ok=True):
-        return _complete(bag_dir, path)
+        found = scan_chunks(path)
+        if found is None:
+            return _complete(bag_dir, path)
     torn = path.with_name(path.name + TORN_SUFFIX)
     if torn.exists():
         raise BagError(f"{torn}: exists already (an earlier recovery?); move it away first, "
                        f"it would be overwritten")
-    found = scan(path)
+    found = found or scan(path)
     if not found.channels or not found.messages:
         raise BagError(f"{path}: no complete chunk with messages, nothing to recover "
                        f"(scan stopped at: {found.stopped})")
@@ -135,7 +170,7 @@ def recover(bag_dir: str | os.PathLike) -> dict[str, Any]:
         tmp.unlink(missing_ok=True)
     write_metadata_yaml(bag_dir, info)
     return {"messages": sum(counts.values()), "topics": len(found.channels),
-            "stopped": found.stopped, "done": "recovered"}
+            "stopped": found.stopped, "damaged": found.damaged, "done": "recovered"}
 
 
 def _complete(bag_dir: Path, path: Path) -> dict[str, Any]:
@@ -143,7 +178,7 @@ def _complete(bag_dir: Path, path: Path) -> dict[str, Any]:
     with BagReader(path) as reader:
         records = reader.metadata_records()
         result = {"messages": reader.message_count, "topics": len(reader.topics),
-                  "stopped": "complete MCAP (footer present)"}
+                  "stopped": "complete MCAP (footer present)", "damaged": 0}
     try:
         read_metadata(bag_dir)
         return {**result, "done": "nothing to do"}
@@ -207,8 +242,11 @@ def build_parser() -> argparse.ArgumentParser:
         prog="python -m lf_sim.bag.recover",
         description="Make a bag of a killed recorder readable again: keep every complete MCAP "
                     "chunk, rewrite the summary and metadata.yaml (the torn file is kept as "
-                    "*.mcap.torn). A complete MCAP with a missing or damaged metadata.yaml "
-                    "gets metadata.yaml rebuilt; a complete bag is left alone.",
+                    "*.mcap.torn). A complete MCAP with damaged chunks (CRC or decoding "
+                    "failure) is rewritten from its readable chunks (their messages lost, "
+                    "the damaged file kept as *.mcap.torn). A complete MCAP with a missing or "
+                    "damaged metadata.yaml gets metadata.yaml rebuilt; a complete, intact bag "
+                    "is left alone.",
         epilog="Refused (exit status 2, nothing changed): a path that does not exist; a file "
                "that does not start with the MCAP magic (0-byte, garbage, not an MCAP); a torn "
                "MCAP without one complete chunk of messages; an existing *.mcap.torn (an "
@@ -228,7 +266,7 @@ def _run(args: argparse.Namespace) -> int:
     result = recover(args.bag)
     if result["done"] == "recovered":
         print(f"recovered {result['messages']} messages on {result['topics']} topics "
-              f"(scan stopped at: {result['stopped']})")
+              f"({'' if result['damaged'] else 'scan stopped at: '}{result['stopped']})")
     else:
         print(f"recover: {args.bag}: {result['done']} ({result['messages']} messages on "
               f"{result['topics']} topics, {result['stopped']})")

@@ -217,11 +217,12 @@ def build_parser() -> argparse.ArgumentParser:
 
 def check_args(args: argparse.Namespace) -> None:
     """Refuse a command line the replay cannot run with: the numbers and names, then the bag
-    (readable, complete, holding ``--topics``, longer than ``--start``)."""
+    (readable, complete, every chunk intact, holding ``--topics``, longer than ``--start``)."""
     checks.refuse(schedule.validate_options(args.rate, args.start, args.timing,
                                             clock_hz=args.clock_hz, delay_s=args.delay)
                   + checks.topic_name_errors("--topics", args.topics))
     with BagReader(args.bag) as reader:
+        reader.check_chunks()
         schedule.check_bag_options(reader, args.topics, args.start)
 
 
