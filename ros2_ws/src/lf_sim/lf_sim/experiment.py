@@ -21,7 +21,7 @@ import math
 import os
 import sys
 from pathlib import Path
-from typing import Callable, Iterable, Sequence
+from typing import Any, Callable, Iterable, Mapping, Sequence
 
 # Small matrices only: BLAS threads would just fight the process pool for the cores. Takes
 # effect when this module is the first to import numpy (the CLI).
@@ -165,7 +165,48 @@ def build_parser() -> argparse.ArgumentParser:
     w.add_argument("--free-path", type=float, default=0.0, metavar="M",
                    help="metres of free path after the finish line (a regroup world)")
     w.add_argument("--out", required=True, metavar="FILE")
+    for name, sp in sub.choices.items():
+        _state_rules(sp, name)
     return p
+
+
+#: What each sub-command refuses before any work (its ``--help`` epilog; `check_arguments`).
+REFUSED = {
+    "run": "--out that is a file, lies below a file or cannot be created or written; "
+           "--world that does not exist, is a folder or is not a valid world file",
+    "sweep": "--out that is a file, lies below a file or cannot be created or written; "
+             "--sec6-world that does not exist or is a folder; an unknown --cases, --method "
+             "or term; --scheduler without --backend dask",
+    "plot": "--out that is a file, lies below a file or cannot be created or written; --run "
+            "without trajectory.npz and metrics.json; --sweep that is not a folder or has no "
+            "sweep CSV; --steps without --run",
+    "world": "--out that is a folder, or whose folder cannot be created or written; an "
+             "unknown --case",
+}
+
+
+def rule_text(rule: Mapping[str, Any]) -> str:
+    """The words of one `NUMERIC_FLAGS` rule: ``integer >= 1 and <= 256``, ``> 0``."""
+    parts = []
+    if "lo" in rule:
+        parts.append(f"{'>' if rule.get('lo_open') else '>='} {rule['lo']:g}")
+    if "hi" in rule:
+        parts.append(f"<= {rule['hi']:g}")
+    return ("integer " if rule.get("integer") else "finite ") + " and ".join(parts)
+
+
+def _state_rules(parser: argparse.ArgumentParser, command: str) -> None:
+    """Append each numeric flag's rule (from `NUMERIC_FLAGS`, the rules `check_arguments`
+    applies) to its help text, and the refusals of `REFUSED` as the epilog."""
+    rules = {flag: rule for _, flag, rule in NUMERIC_FLAGS[command]}
+    for action in parser._actions:
+        flag = next((f for f in action.option_strings if f in rules), None)
+        if flag is not None:
+            action.help = f"{action.help or flag[2:]} (must be {rule_text(rules[flag])})"
+    numbers = ", ".join(f"{flag} {rule_text(rule)}" for flag, rule in rules.items())
+    parser.epilog = ("Refused before any work (exit status 2, one line naming the flag and the "
+                     f"rule, nothing written): {REFUSED[command]}"
+                     + (f"; a number outside its rule ({numbers})." if numbers else "."))
 
 
 def main(argv: Sequence[str] | None = None) -> int:
