@@ -7,8 +7,8 @@
 #                           [--out DIR] [--method paper|extended] [--cmd-vel-timeout S]
 #                           [--check]
 #
-#   N             number of robots, an integer >= 1; must match the world's robots (their names
-#                 are the mocap rigid bodies and the robots' namespaces /<robot>)
+#   N             number of robots, an integer >= 1 and <= 1000; must match the world's robots
+#                 (their names are the mocap rigid bodies and the robots' namespaces /<robot>)
 #   --world FILE  world file, must exist and be valid (docs/WORLD_FILE.md): the obstacles and
 #                 the leader's path in the mocap's world frame; its start poses are not used
 #   --params FILE extra ROS params file given to every node after the generated one; must exist
@@ -51,7 +51,9 @@ source "$ROOT/scripts/run_lib.sh"   # usage, die, value, signals, run folder, st
 [ $# -ge 1 ] || { usage "${BASH_SOURCE[0]}" >&2; exit 2; }
 case "$1" in -h|--help) usage "${BASH_SOURCE[0]}"; exit 0 ;; esac
 N=$1; shift
-[[ "$N" =~ ^[1-9][0-9]*$ ]] || die "N must be an integer >= 1, got '$N'"
+MAX_N=1000                           # before anything else (bash arithmetic wraps at 2^63)
+[[ "$N" =~ ^[1-9][0-9]{0,3}$ ]] && [ "$N" -le $MAX_N ] \
+  || die "N must be an integer >= 1 and <= $MAX_N, got '$N'"
 WORLD=""; USER_PARAMS=""; BAG=""; NO_BAG=""; OUT=""; METHOD=""; CMD_VEL_TIMEOUT=""
 POSE_TOPIC="/mocap/{robot}/pose"; POSE_QOS=reliable; CMD_VEL_TOPIC=""; STAMPED=""
 CHECK_ONLY=""

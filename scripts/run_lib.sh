@@ -19,8 +19,9 @@
 
 usage() { sed -n '2,/^set -euo/p' "$1" | sed '$d' | sed 's/^# \{0,1\}//'; }
 die() { echo "$PROG: error: $*" >&2; exit 2; }
-value() {  # value FLAG "$@": the flag's value, refused when missing or another option
+value() {  # value FLAG "$@": the flag's value, refused when missing, empty or another option
   [ $# -ge 2 ] && [[ "$2" != --* ]] || die "$1 needs a value (see --help)"
+  [ -n "$2" ] || die "$1 must not be empty (got '')"
   printf '%s' "$2"
 }
 
@@ -41,10 +42,14 @@ prepare_check() {  # prepare_check ARGS...: every input checked, nothing written
 CREATED_RUN=""
 create_run() {
   [ -e "$RUN" ] || CREATED_RUN=1
-  mkdir -p "$RUN"
+  local why
+  why=$(mkdir -p -- "$RUN" 2>&1) \
+    || die "--out '$RUN' cannot be created (${why##*: }); an output folder must be one this" \
+      "process can create and write in"
   RUN=$(realpath "$RUN")
   if [ -n "$BAG" ]; then
-    mkdir -p "$(dirname "$BAG")"
+    why=$(mkdir -p -- "$(dirname "$BAG")" 2>&1) \
+      || { undo; die "--bag '$BAG': its folder cannot be created (${why##*: })"; }
     BAG=$(realpath -m "$BAG")
     [ ! -e "$BAG" ] || { undo; die "--bag $BAG exists already (a bag is never overwritten)"; }
   fi

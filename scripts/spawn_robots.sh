@@ -8,8 +8,8 @@
 #                             [--cmd-vel-timeout S] [--processes P]
 #                             [--check]
 #
-#   N             number of robots, an integer >= 1; must match the world's robots, or the world
-#                 uses robots: {generate} (then N replaces its count)
+#   N             number of robots, an integer >= 1 and <= 1000; must match the world's robots,
+#                 or the world uses robots: {generate} (then N replaces its count)
 #   --world FILE  world file, must exist and be valid (docs/WORLD_FILE.md; default
 #                 worlds/sec6_l_corridor.yaml)
 #   --params FILE extra ROS params file given to every node after the generated one; must exist
@@ -18,7 +18,8 @@
 #   --duration S  end after S seconds of sim time, a number in [0, 1e9] (default 0: the world's
 #                 max_steps * T)
 #   --rtf X       free-running at X times real time, a number in [0.001, 10000] (default 1)
-#   --lockstep    as fast as the controllers allow, deterministic
+#   --lockstep    as fast as the controllers allow, deterministic; refused with --rtf (the
+#                 simulator does not read real_time_factor in lockstep)
 #   --out DIR     run folder: params.yaml, status.json, outcome.txt, ground_truth.csv, one log
 #                 per process (default out/runs/<date>-<pid>); must not be a file or lie below
 #                 one; created only once every input is accepted
@@ -48,6 +49,7 @@
 #                 controller dies stops within its step (docs/CONTROLLER.md)
 #   --check       check every input as a run would, start nothing, write nothing
 #
+# A flag's value must not be empty (--out "", --bag "", --world "", --params "" are refused).
 # Every input is checked (the numbers against the rules of the node parameters they become,
 # the world as the nodes read it) before anything is written or started. Runs until the
 # simulator reports finish, stuck or duration, then stops every process (SIGINT, then SIGTERM,
@@ -67,9 +69,12 @@ source "$ROOT/scripts/run_lib.sh"   # usage, die, value, signals, run folder, st
 [ $# -ge 1 ] || { usage "${BASH_SOURCE[0]}" >&2; exit 2; }
 case "$1" in -h|--help) usage "${BASH_SOURCE[0]}"; exit 0 ;; esac
 N=$1; shift
-[[ "$N" =~ ^[1-9][0-9]*$ ]] || die "N must be an integer >= 1, got '$N'"
+# N's range before anything else (bash arithmetic wraps at 2^63): the most robots a world has.
+MAX_N=1000
+[[ "$N" =~ ^[1-9][0-9]{0,3}$ ]] && [ "$N" -le $MAX_N ] \
+  || die "N must be an integer >= 1 and <= $MAX_N, got '$N'"
 WORLD="$ROOT/worlds/sec6_l_corridor.yaml"; USER_PARAMS=""; BAG=""; NO_BAG=""; DURATION=0
-RTF=1.0; LOCKSTEP=""; OUT=""; PHYSICS=50.0; MOCAP_RATE=""; TIMEOUT=0; COMPOSED=""
+RTF=1.0; RTF_GIVEN=""; LOCKSTEP=""; OUT=""; PHYSICS=50.0; MOCAP_RATE=""; TIMEOUT=0; COMPOSED=""
 EXCHANGE_RATE=""; CMD_VEL_TIMEOUT=""; PROCESSES=""
 METHOD=""; CHECK_ONLY=""
 while [ $# -gt 0 ]; do
@@ -79,7 +84,7 @@ while [ $# -gt 0 ]; do
     --bag) BAG=$(value "$@"); shift 2 ;;
     --no-bag) NO_BAG=1; shift ;;
     --duration) DURATION=$(value "$@"); shift 2 ;;
-    --rtf) RTF=$(value "$@"); shift 2 ;;
+    --rtf) RTF=$(value "$@"); RTF_GIVEN=1; shift 2 ;;
     --lockstep) LOCKSTEP=1; shift ;;
     --out) OUT=$(value "$@"); shift 2 ;;
     --physics-rate) PHYSICS=$(value "$@"); shift 2 ;;
@@ -96,6 +101,10 @@ while [ $# -gt 0 ]; do
   esac
 done
 
+# lockstep runs as fast as the controllers allow: the simulator does not read real_time_factor
+[ -z "$LOCKSTEP" ] || [ -z "$RTF_GIVEN" ] \
+  || die "--rtf is free-running only; it cannot be combined with --lockstep (which runs as" \
+    "fast as the controllers allow)"
 if [ -n "$PROCESSES" ]; then
   [[ "$PROCESSES" =~ ^[1-9][0-9]*$ ]] && [ "$PROCESSES" -le $((N + 1)) ] \
     || die "--processes must be an integer in [1, N + 1] = [1, $((N + 1))], got '$PROCESSES'"

@@ -102,6 +102,22 @@ EXPERIMENT_CASES = [
     Case("world-out-is-folder", (*WORLD_CMD, "--out", "{tmp}/adir"), ("--out", "is a folder")),
     Case("world-out-below-file", (*WORLD_CMD, "--out", "{tmp}/afile/w.yaml"),
          ("--out", "is a file"), not_written=("{tmp}/afile/w.yaml",)),
+    # a folder os.access calls writable that cannot be created (root under /proc): refused
+    # before the run, not after it with a FileNotFoundError
+    Case("run-out-cannot-be-created", (*RUN, "--out", "/proc/x"),
+         ("--out", "'/proc/x'", "cannot be created"), not_written=("/proc/x",)),
+    Case("run-out-deep-cannot-be-created", (*RUN, "--out", "/proc/x/y/z"),
+         ("--out", "cannot be created"), not_written=("/proc/x",)),
+    Case("sweep-out-cannot-be-created", (*SWEEP, "--out", "/proc/x"),
+         ("--out", "'/proc/x'", "cannot be created"), not_written=("/proc/x",)),
+    Case("plot-out-cannot-be-created", ("plot", "--run", "{tmp}/adir", "--out", "/proc/x"),
+         ("--out", "cannot be created"), not_written=("/proc/x",)),
+    Case("world-out-cannot-be-created", (*WORLD_CMD, "--out", "/proc/x/w.yaml"),
+         ("--out", "'/proc/x'", "cannot be created"), not_written=("/proc/x",)),
+    Case("run-out-empty", (*RUN, "--out", ""), ("--out", "must not be empty")),
+    Case("sweep-out-empty", (*SWEEP, "--out", ""), ("--out", "must not be empty")),
+    Case("run-world-empty", ("run", "--world", "", "--out", "{tmp}/o"),
+         ("--world", "must not be empty"), not_written=("{tmp}/o",)),
 ]
 
 
@@ -122,6 +138,41 @@ def test_experiment_refuses(case: Case, tmp: Path, capsys) -> None:
                    [Path(p.replace("{tmp}", str(tmp))) for p in case.not_written])
     assert sorted(p.name for p in tmp.iterdir()) == ["adir", "afile"], "nothing written"
     assert not any((tmp / "adir").iterdir())
+
+
+def test_sweep_error_is_not_hidden_by_the_pool(monkeypatch, tmp, capsys) -> None:
+    """A failure while the pool runs is the one reported (not "Pool is still running")."""
+    from lf_sim import sweep
+
+    def unwritable(*a, **k):
+        raise PermissionError("the CSV cannot be written")
+    monkeypatch.setattr(sweep.csv, "DictWriter", unwritable)
+    code = experiment.main(["sweep", "--study", "fig7", "--out", str(tmp / "o"), "--seeds", "1",
+                            "--jobs", "2", "--widths", "0.6", "--cases", "deact", "--count",
+                            "3", "--max-steps", "5", "--quiet"])
+    err = capsys.readouterr().err
+    assert code == 70 and "PermissionError: the CSV cannot be written" in err, err
+    assert "Pool is still running" not in err, err
+
+
+@pytest.mark.parametrize("command", ["run", "sweep", "plot", "world"])
+def test_experiment_help_lists_the_rules(command, capsys) -> None:
+    """Each numeric flag's help says its rule, from the rules `check_arguments` applies, and
+    an epilog lists what is refused before any work."""
+    with pytest.raises(SystemExit):
+        experiment.main([command, "--help"])
+    flat = " ".join(capsys.readouterr().out.split())
+    assert "Refused before any work" in flat and "cannot be created" in flat
+    for _, flag, rule in experiment.NUMERIC_FLAGS[command]:
+        assert f"(must be {experiment.rule_text(rule)})" in flat, (flag, flat)
+    expected = {"run": ("--max-steps N override the world's max_steps (must be integer >= 1)",
+                        "(must be integer >= 0)"),
+                "sweep": ("(must be integer >= 1 and <= 256)", "--stuck-window",
+                          "(must be finite >= 0)"),
+                "plot": ("--steps without --run",),
+                "world": ("2 eta [m] (must be finite > 0)", "--count")}[command]
+    for words in expected:
+        assert words in flat, (words, flat)
 
 
 def test_experiment_a_bug_is_not_bad_input(monkeypatch, tmp, capsys) -> None:
@@ -189,6 +240,15 @@ PREPARE_CASES = [
          ("--bag", "exists already")),
     Case("bag-below-file", (*PREPARE, "--bag", "{tmp}/afile/bag", "--out", "{tmp}/o"),
          ("--bag", "lies below")),
+    Case("out-cannot-be-created", (*PREPARE, "--out", "/proc/x"),
+         ("--out", "'/proc/x'", "cannot be created")),
+    Case("bag-cannot-be-created", (*PREPARE, "--bag", "/proc/x/bag", "--out", "{tmp}/o"),
+         ("--bag", "'/proc/x/bag'", "cannot be created")),
+    Case("out-empty", (*PREPARE, "--out", ""), ("--out", "must not be empty")),
+    Case("world-empty", ("prepare", "--check", "--n", "3", "--world", "", "--out", "{tmp}/o"),
+         ("--world", "must not be empty")),
+    Case("params-empty", (*PREPARE, "--params", "", "--out", "{tmp}/o"),
+         ("--params", "must not be empty")),
 ]
 
 
@@ -229,6 +289,25 @@ SPAWN_CASES = [
     Case("script-n-not-matching-world", ("scripts/spawn_robots.sh", "4", "--world", WORLD,
                                          "--out", "{tmp}/o"), ("3 robots, 4 requested",),
          not_written=("{tmp}/o",)),
+    Case("n-huge", ("scripts/spawn_robots.sh", "99999999999999999999", "--world", WORLD),
+         ("n must be an integer >= 1 and <= 1000", "got '99999999999999999999'")),
+    Case("n-1001", ("scripts/spawn_robots.sh", "1001", "--world", WORLD),
+         ("n must be an integer >= 1 and <= 1000", "got '1001'")),
+    Case("script-out-cannot-be-created", (*SPAWN, "--out", "/proc/x"),
+         ("--out", "'/proc/x'", "cannot be created"), not_written=("/proc/x",)),
+    Case("script-out-cannot-be-created-check", (*SPAWN, "--out", "/proc/x", "--check"),
+         ("--out", "'/proc/x'", "cannot be created"), not_written=("/proc/x",)),
+    Case("script-bag-cannot-be-created", (*SPAWN, "--bag", "/proc/x/bag", "--out", "{tmp}/o"),
+         ("--bag", "cannot be created"), not_written=("{tmp}/o", "/proc/x")),
+    Case("rtf-with-lockstep", (*SPAWN, "--rtf", "2", "--out", "{tmp}/o"),
+         ("--rtf", "--lockstep", "cannot be combined"), not_written=("{tmp}/o",)),
+    Case("lockstep-after-rtf", ("scripts/spawn_robots.sh", "3", "--world", WORLD, "--rtf", "2",
+                                "--lockstep", "--check"), ("--rtf", "--lockstep")),
+    Case("script-out-empty", (*SPAWN, "--out", ""), ("--out", "must not be empty")),
+    Case("script-bag-empty", (*SPAWN, "--bag", ""), ("--bag", "must not be empty")),
+    Case("script-world-empty", ("scripts/spawn_robots.sh", "3", "--world", ""),
+         ("--world", "must not be empty")),
+    Case("script-params-empty", (*SPAWN, "--params", ""), ("--params", "must not be empty")),
 ]
 
 
@@ -241,9 +320,45 @@ def test_spawn_refuses_before_anything_starts(case: Case, tmp: Path) -> None:
     assert "run folder" not in result.stdout, "no run was started"
 
 
+def test_spawn_huge_n_is_refused_before_any_arithmetic(tmp: Path) -> None:
+    """No wrapped numbers, no --processes the user never gave."""
+    out = run_cli(("scripts/spawn_robots.sh", "99999999999999999999", "--world", WORLD), tmp)
+    text = out.stdout + out.stderr
+    assert out.returncode == 2 and "participants" not in text and "--processes" not in text
+
+
+HARDWARE = ("scripts/run_hardware.sh", "3", "--world", WORLD)
+
+
+@pytest.mark.parametrize("argv,names", [
+    ((*HARDWARE, "--out", "/proc/x", "--check"), ("--out", "'/proc/x'", "cannot be created")),
+    ((*HARDWARE, "--out", "", "--check"), ("--out", "must not be empty")),
+    (("scripts/run_hardware.sh", "99999999999999999999"), ("n must be an integer >= 1 and "
+                                                          "<= 1000",)),
+], ids=["out-cannot-be-created", "out-empty", "n-huge"])
+def test_run_hardware_refuses(argv, names, tmp: Path) -> None:
+    result = run_cli(argv, tmp, timeout=60)
+    assert_refused(result, ("run_hardware: error", *names), not_written=[Path("/proc/x")])
+    assert sorted(p.name for p in tmp.iterdir()) == ["adir", "afile"], "nothing written"
+
+
+def test_run_lib_create_run_fails_cleanly(tmp: Path) -> None:
+    """The run folder's mkdir, should it fail after the checks: one line, exit 2, and a bag
+    folder that cannot be made removes the run folder it created."""
+    lib = REPO / "scripts" / "run_lib.sh"
+    for run, bag, names in (("/proc/x", "", ("--out", "'/proc/x'", "cannot be created")),
+                            ("{tmp}/run", "/proc/x/bag", ("--bag", "cannot be created"))):
+        script = (f"set -euo pipefail; PROG=spawn_robots; source {lib}; RUN={run}; "
+                  f"BAG={bag!r}; create_run; echo created")
+        result = run_cli(("bash", "-c", script), tmp, timeout=30)
+        assert_refused(result, ("spawn_robots: error", *names),
+                       not_written=[Path("/proc/x"), tmp / "run"])
+        assert "created" not in result.stdout
+
+
 def test_spawn_refusal_leaves_a_users_folder_as_it_was(tmp: Path) -> None:
     """An existing --out keeps its contents and gets no robots.txt from a refused run."""
-    result = run_cli((*SPAWN, "--rtf", "0", "--out", "{tmp}/adir"), tmp)
+    result = run_cli((*SPAWN[:4], "--rtf", "0", "--out", "{tmp}/adir"), tmp)  # free-running
     assert_refused(result, ("--rtf", "real_time_factor"))
     assert not any((tmp / "adir").iterdir())
     assert sorted(p.name for p in tmp.iterdir()) == ["adir", "afile"]
@@ -252,7 +367,7 @@ def test_spawn_refusal_leaves_a_users_folder_as_it_was(tmp: Path) -> None:
 def test_spawn_help_lists_the_rules(tmp: Path) -> None:
     out = run_cli(("scripts/spawn_robots.sh", "--help"), tmp).stdout
     for rule in ("integer >= 1", "[0, 1e9]", "[0.001, 10000]", "[1, 10000]", "must not exist",
-                 "130", "143", "--check"):
+                 "130", "143", "--check", "<= 1000", "refused with --rtf", "must not be empty"):
         assert rule in out, rule
 
 

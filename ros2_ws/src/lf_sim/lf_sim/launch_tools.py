@@ -326,14 +326,14 @@ def prepare(args: argparse.Namespace, *, write: bool) -> list[str]:
     from lf_nav.core.extended import METHODS
     from lf_nav.errors import InputError, check_input_file, check_output_dir
     check_output_dir(args.out, "--out")
-    if args.bag:
-        if Path(args.bag).exists():
+    if args.bag is not None:                 # given: "" is refused, not taken for "no bag"
+        if args.bag and Path(args.bag).exists():
             raise InputError(f"--bag {args.bag!r} exists already (a bag is never overwritten)")
         check_output_dir(args.bag, "--bag")
     numbers = {flag: flag_value(flag, getattr(args, flag[2:].replace("-", "_")))
                for flag in flag_specs()}
     T_override = None
-    if args.params:
+    if args.params is not None:
         from lf_nav.params_file import read_params_file
         sections = read_params_file(check_input_file(args.params, "--params"))
         for name in ("/**", "simulator"):
