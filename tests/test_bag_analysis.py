@@ -269,3 +269,31 @@ def test_refuses_a_bag_without_ground_truth(ros_context, executor, tmp_path):
     assert not (tmp_path / "out" / "metrics.json").exists()
     rec.destroy_node()
     node.destroy_node()
+
+
+@pytest.mark.parametrize("simulator,expected", [("duration", "duration"), ("stuck", "stuck"),
+                                                ("running", "stuck"), (None, "stuck")])
+def test_outcome_of_a_run_the_simulator_ended_by_duration(simulator, expected, tmp_path):
+    """The ground truth alone says stuck; a bag whose last /sim/status says the run ended by
+    --duration is reported as ``duration`` (a run cut short is no verdict on the formation)."""
+    from rclpy.serialization import serialize_message
+    from std_msgs.msg import String
+    from test_bad_input_bags import write_good_bag
+
+    from lf_sim.bag.analysis import SIM_STATUS_TOPIC, run_outcome, simulator_outcome
+    from lf_sim.bag.msgdefs import MessageDefinitions
+    from lf_sim.bag.writer import QosProfileSpec, TopicSpec
+    w = write_good_bag(tmp_path / "bag", close=False)
+    if simulator is not None:
+        text, h = MessageDefinitions().get("std_msgs/msg/String")
+        w.add_topic(TopicSpec(SIM_STATUS_TOPIC, "std_msgs/msg/String", h,
+                              [QosProfileSpec(history="keep_last", depth=1)]), text)
+        for k, outcome in enumerate(("running", simulator)):
+            data = serialize_message(String(data=json.dumps({"outcome": outcome})))
+            w.write(SIM_STATUS_TOPIC, data, 10**9 * (k + 1), 10**9 * (k + 1))
+    w.close()
+    assert simulator_outcome(tmp_path / "bag") == simulator
+    metrics = analyze_bag(tmp_path / "bag", tmp_path / "out")
+    assert metrics["outcome"] == expected
+    assert json.loads((tmp_path / "out" / "metrics.json").read_text())["outcome"] == expected
+    assert run_outcome("success", "duration") == "success"

@@ -48,6 +48,11 @@ GROUND_TRUTH_SUFFIX = "/ground_truth"
 ODOMETRY_TYPE = "nav_msgs/msg/Odometry"
 CONTROL_STATE_SUFFIX = "/control_state"
 CONTROL_STATE_TYPE = "lf_msgs/msg/ControlState"
+#: The simulator's JSON status (`lf_sim.engine`); its last message holds the run's outcome.
+SIM_STATUS_TOPIC = "/sim/status"
+SIM_STATUS_TYPE = "std_msgs/msg/String"
+#: Outcomes of the simulator that are no verdict on the formation: the run was cut short.
+CUT_SHORT = ("duration",)
 GRIDS = ("period", "stamps")
 #: The rules of the analysis' numbers (`lf_sim.bag.checks`).
 RULES = {"--snapshots": ">= 1"}
@@ -172,6 +177,38 @@ def latency_record(bag: str | os.PathLike) -> dict[str, Any] | None:
     return {"held_periods": sum(r["held_periods"] for r in by_robot.values()),
             "late_commands": sum(r["late_commands"] for r in by_robot.values()),
             "by_robot": by_robot}
+
+
+def simulator_outcome(bag: str | os.PathLike) -> str | None:
+    """The ``outcome`` of the last ``/sim/status`` the bag holds (``success``, ``stuck``,
+    ``duration``, ...); None when the bag has no such status (not recorded, not JSON)."""
+    with BagReader(bag) as reader:
+        spec = reader.topics.get(SIM_STATUS_TOPIC)
+        msgdef = reader.msgdefs.get(SIM_STATUS_TYPE)
+        if spec is None or spec.type != SIM_STATUS_TYPE or msgdef is None:
+            return None
+        last = None
+        for last in reader.messages([SIM_STATUS_TOPIC]):
+            pass
+        if last is None:
+            return None
+        store = typestore_from_msgdefs({SIM_STATUS_TYPE: msgdef})
+        text = _decode(reader, store, last, SIM_STATUS_TYPE).data
+    try:
+        status = json.loads(text)
+    except ValueError:
+        return None
+    outcome = status.get("outcome") if isinstance(status, dict) else None
+    return outcome if isinstance(outcome, str) else None
+
+
+def run_outcome(derived: str, simulator: str | None) -> str:
+    """The outcome analyze reports: the one derived from the ground truth (``success`` or
+    ``stuck``, the batch simulator's rule), except that a run the simulator ended by its
+    ``--duration`` (`CUT_SHORT`) before success is ``duration``, not ``stuck``."""
+    if derived != "success" and simulator in CUT_SHORT:
+        return simulator
+    return derived
 
 
 def resample(tracks: dict[str, Track], names: Sequence[str], *, period: float,
@@ -404,6 +441,7 @@ def analyze_bag(bag: str | os.PathLike, out_dir: str | os.PathLike, *,
     traj = resample(tracks, w.names, period=w.params.T, grid=grid)
     metrics, sigma, series = analyze_arrays(
         traj, w, progress=(lambda it: bar(it, desc="G_sigma", unit="step")) if bar else None)
+    metrics["outcome"] = run_outcome(metrics["outcome"], simulator_outcome(bag))
     created = not out_dir.exists()
     out_dir.mkdir(parents=True, exist_ok=True)
     try:
