@@ -293,3 +293,18 @@ def test_corpus_size():
     assert len(CASES) >= 45
     assert len({c[0] for c in CASES}) == len(CASES)
     assert all(isinstance(c[1], (str, bytes)) for c in CASES)
+
+
+def test_every_echoed_value_is_capped():
+    """`lf_nav.rules.echo`, the one writer of ``(got ...)``: repr up to 200 characters, then
+    ``...``; a huge shared structure (an alias bomb) is never written whole."""
+    from lf_nav.rules import ECHO_MAX, echo
+    for value in ([1.0, 2.0], (1,), {"a": [1, (2,)]}, "robot_1", -3):
+        assert echo(value) == repr(value)
+    level = ["lol"] * 9
+    for _ in range(8):
+        level = [level] * 9
+    for value, start in (("x" * 10**6, "'xxx"), (level, "[[[[[[[[['lol', "),
+                         ({"k": level}, "{'k': [[[[")):
+        text = echo(value)
+        assert len(text) == ECHO_MAX and text.endswith("...") and text.startswith(start), text

@@ -17,7 +17,7 @@ from lf_nav.core.extended import method_flags
 from lf_nav.core.params import PRESETS
 from lf_nav.param_table import (KOBUKI_SPECS, LOCKSTEP, POSE_QOS, POSE_TOPIC, Spec,
                                 config_class, pose_input_problems)
-from lf_nav.rules import MIN_PATH_POINTS, path_problems
+from lf_nav.rules import MIN_PATH_POINTS, echo, path_problems
 
 __all__ = ["ROLES", "DEFAULT_DT", "CONTROLLER_PARAMETERS", "ControllerConfig", "validate",
            "leader_path", "drive_limits"]
@@ -102,7 +102,7 @@ def leader_path(flat: object) -> tuple[NDArray[np.float64] | None, str]:
     """The leader's path (K, 2) [m; world frame] of a flat array parameter, or a problem
     (the world file's rules, `lf_nav.rules.path_problems`)."""
     bad = (None, f"parameter 'path' must be a finite [x0, y0, x1, y1, ...] array with at "
-                 f"least {MIN_PATH_POINTS} points for role 'leader', got {flat!r}")
+                 f"least {MIN_PATH_POINTS} points for role 'leader', got {echo(flat)}")
     if flat is None or isinstance(flat, (str, bytes, bool)) or not hasattr(flat, "__len__"):
         return bad
     try:
@@ -114,7 +114,7 @@ def leader_path(flat: object) -> tuple[NDArray[np.float64] | None, str]:
     problems = path_problems(values.reshape(-1, 2))
     if problems:
         where, rule = problems[0]
-        return None, f"parameter 'path'{where} {rule} (role 'leader', got {flat!r})"
+        return None, f"parameter 'path'{where} {rule} (role 'leader', got {echo(flat)})"
     return values.reshape(-1, 2), ""
 
 
@@ -135,9 +135,9 @@ def validate(cfg: "ControllerConfig") -> list[str]:
                         f"{', '.join(sorted(PRESETS))}")
     if cfg.path is not None and (isinstance(cfg.path, (str, bytes, bool))
                                  or not hasattr(cfg.path, "__len__")):
-        problems.append(f"parameter 'path' must be an array of numbers, got {cfg.path!r}")
+        problems.append(f"parameter 'path' must be an array of numbers, got {echo(cfg.path)}")
     if cfg.role not in ROLES:
-        problems.append(f"parameter 'role' must be one of {ROLES}, got {cfg.role!r}")
+        problems.append(f"parameter 'role' must be one of {ROLES}, got {echo(cfg.role)}")
     elif cfg.role == "leader":
         problems.extend(p for p in leader_path(cfg.path)[1:] if p)
     # The namespace gives the robot's name; any valid name checks the template.

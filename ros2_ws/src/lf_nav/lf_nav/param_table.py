@@ -16,7 +16,7 @@ from typing import Any, Iterable, Mapping, Sequence
 
 from lf_nav.core.params import PARAMETER_TABLE, PRESETS, ParameterError, Params
 from lf_nav.drive import KOBUKI
-from lf_nav.rules import ROBOT_PLACEHOLDER, number_problem, topic_template_problem
+from lf_nav.rules import ROBOT_PLACEHOLDER, echo, number_problem, topic_template_problem
 
 __all__ = ["NodeConfigError", "Spec", "REQUIRED", "config_class", "config_defaults", "core_specs",
            "require", "spec_problem", "markdown_table", "core_markdown_table", "LOCKSTEP",
@@ -191,7 +191,7 @@ def pose_input_problems(pose_topic: str, pose_qos: str, robots: Iterable[str]) -
         problems.append(f"parameter 'pose_topic' {topic_problem}")
     if pose_qos not in POSE_QOS_CHOICES:
         problems.append(f"parameter 'pose_qos' must be one of {', '.join(POSE_QOS_CHOICES)}, "
-                        f"got {pose_qos!r}")
+                        f"got {echo(pose_qos)}")
     return problems
 
 

@@ -77,23 +77,48 @@ _TOKEN = re.compile(r"[A-Za-z_][A-Za-z0-9_]*\Z")
 
 #: A robot's name is one token that starts with a letter (its namespace ``/<name>``).
 ROBOT_NAME_RULE = "must be a ROS-namespace-safe name ([A-Za-z][A-Za-z0-9_]*, ASCII only)"
-#: The most characters of a value an error message echoes (`echo`).
+#: The most characters of a value an error message echoes (`echo`) [characters].
 ECHO_MAX = 200
 
 
 def echo(value: Any) -> str:
     """``repr(value)`` for an error message, cut to `ECHO_MAX` characters with ``...``.
 
-    A value that came from the user can be huge (a YAML alias bomb expands to hundreds of MB);
-    every ``(got ...)`` of lf's messages goes through here. A long container is not even
-    formatted whole: `reprlib` shortens it first.
+    A value that came from the user can be huge (a YAML alias bomb expands to hundreds of MB of
+    text); every ``(got ...)`` of lf's messages goes through here. Lists, tuples and dicts are
+    written only as far as the limit (the same text as ``repr`` up to there), never whole.
     """
-    import reprlib
-    short = reprlib.Repr()
-    short.maxlevel, short.maxstring = 3, ECHO_MAX
-    short.maxlist = short.maxtuple = short.maxdict = short.maxset = short.maxfrozenset = 8
-    text = short.repr(value) if isinstance(value, (list, dict, tuple, set, frozenset)) \
-        else repr(value)
+    parts: list[str] = []
+    room = [ECHO_MAX + 1]
+
+    def emit(text: str) -> None:
+        parts.append(text)
+        room[0] -= len(text)
+
+    def walk(v: Any) -> None:
+        if isinstance(v, (list, tuple, dict)):
+            items = list(v.items()) if isinstance(v, dict) else v
+            opening, closing = ("{", "}") if isinstance(v, dict) else \
+                ("[", "]") if isinstance(v, list) else ("(", ")")
+            emit(opening)
+            for i, item in enumerate(items):
+                if room[0] <= 0:
+                    return
+                if i:
+                    emit(", ")
+                if isinstance(v, dict):
+                    walk(item[0])
+                    emit(": ")
+                    walk(item[1])
+                else:
+                    walk(item)
+            emit("," if isinstance(v, tuple) and len(v) == 1 else "")
+            emit(closing)
+        else:
+            emit(repr(v)[:max(room[0], 0)])
+
+    walk(value)
+    text = "".join(parts)
     return text if len(text) <= ECHO_MAX else text[:ECHO_MAX - 3] + "..."
 
 
@@ -143,5 +168,5 @@ def topic_template_problem(template: str, robots: Iterable[str]) -> str | None:
         topic = robot_topic(template, robot)
         problem = topic_name_problem(topic, absolute=True)
         if problem is not None:
-            return f"gives {topic!r} for robot {robot!r}, which {problem} (got {template!r})"
+            return f"gives {topic!r} for robot {robot!r}, which {problem} (got {echo(template)})"
     return None

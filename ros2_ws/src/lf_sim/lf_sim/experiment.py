@@ -30,7 +30,7 @@ for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
 
 from lf_nav.errors import (InputError, check_input_file, check_output_dir,  # noqa: E402
                            cli_main)
-from lf_nav.rules import number_problem  # noqa: E402
+from lf_nav.rules import echo, number_problem  # noqa: E402
 from lf_sim.backends import BACKENDS, check_backend  # noqa: E402
 from lf_sim.figures import plot_run_dir, plot_sweep_dir  # noqa: E402
 from lf_sim.studies import (FIG_WIDTHS, METHODS, SENSING_MODES, STUDIES,  # noqa: E402
@@ -303,7 +303,7 @@ def check_arguments(args: argparse.Namespace) -> None:
         value = getattr(args, attr)
         problem = None if value is None else number_problem(value, **rule)
         if problem:
-            raise InputError(f"{flag} {problem} (got {value!r})")
+            raise InputError(f"{flag} {problem} (got {echo(value)})")
     _check_choices(args)
 
 

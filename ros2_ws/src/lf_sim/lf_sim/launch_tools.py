@@ -299,6 +299,7 @@ def flag_value(flag: str, text: str | None) -> float | None:
     """
     from lf_nav.errors import InputError
     from lf_nav.param_table import spec_problem
+    from lf_nav.rules import echo
     if text is None:
         return None
     spec = flag_specs()[flag]
@@ -310,7 +311,7 @@ def flag_value(flag: str, text: str | None) -> float | None:
     if problem:
         unit = f" [{spec.unit}]" if spec.unit else ""
         node = "" if flag == "--timeout" else f"; the nodes' parameter {spec.name!r}"
-        raise InputError(f"{flag} {problem}{unit} (got {text!r}{node})")
+        raise InputError(f"{flag} {problem}{unit} (got {echo(text)}{node})")
     return value
 
 
@@ -325,6 +326,7 @@ def prepare(args: argparse.Namespace, *, write: bool) -> list[str]:
     """
     from lf_nav.core.extended import METHODS
     from lf_nav.errors import InputError, check_input_file, check_output_dir
+    from lf_nav.rules import echo
     check_output_dir(args.out, "--out")
     if args.bag is not None:                 # given: "" is refused, not taken for "no bag"
         if args.bag and Path(args.bag).exists():
@@ -345,7 +347,7 @@ def prepare(args: argparse.Namespace, *, write: bool) -> list[str]:
                 raise InputError(f"--params {args.params!r}: T {problem} [s] "
                                  f"(got {T_override!r})")
     if args.method is not None and args.method not in METHODS:
-        raise InputError(f"--method must be one of {', '.join(METHODS)} (got {args.method!r})")
+        raise InputError(f"--method must be one of {', '.join(METHODS)} (got {echo(args.method)})")
     check_input_file(args.world, "--world")
     _, world = resolve_world(args.world, args.n, args.out, write=False)
     if args.method:
@@ -370,7 +372,7 @@ def _hardware_mapping(args: argparse.Namespace, world: Any,
     """The checks of run_hardware.sh's own flags, then `hardware_parameters`."""
     from lf_nav.errors import InputError
     from lf_nav.param_table import POSE_QOS_CHOICES
-    from lf_nav.rules import topic_name_problem, topic_template_problem
+    from lf_nav.rules import echo, topic_name_problem, topic_template_problem
     problem = topic_template_problem(args.pose_topic, world.names)
     if problem is not None:
         raise InputError(f"--pose-topic {problem}")
@@ -380,7 +382,7 @@ def _hardware_mapping(args: argparse.Namespace, world: Any,
     if args.cmd_vel_topic is not None:
         problem = topic_name_problem(args.cmd_vel_topic)
         if problem is not None:
-            raise InputError(f"--cmd-vel-topic {problem} (got {args.cmd_vel_topic!r}; "
+            raise InputError(f"--cmd-vel-topic {problem} (got {echo(args.cmd_vel_topic)}; "
                              f"relative names resolve in /<robot>)")
     return hardware_parameters(world, pose_topic=args.pose_topic, pose_qos=args.pose_qos,
                                twist_stamped=args.twist_stamped, run_dir=args.out,

@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import Any
 
 from lf_nav.errors import InputError
+from lf_nav.rules import echo
 from lf_nav.core.extended import METHODS  # the control laws of a run: paper | extended
 
 FIG_WIDTHS = (0.21, 0.23, 0.25, 0.30, 0.35, 0.40, 0.45, 0.50, 0.55, 0.60)
@@ -74,7 +75,7 @@ STUDIES: dict[str, tuple[Case, ...]] = {
 def check_sensing(sensing: str) -> None:
     """InputError naming the choices unless ``sensing`` is one of ``SENSING_MODES``."""
     if sensing not in SENSING_MODES:
-        raise InputError(f"sensing must be one of {', '.join(SENSING_MODES)}, got {sensing!r}")
+        raise InputError(f"sensing must be one of {', '.join(SENSING_MODES)}, got {echo(sensing)}")
 
 
 def parse_method(label: str) -> tuple[str, list[str] | None]:
@@ -86,7 +87,7 @@ def parse_method(label: str) -> tuple[str, list[str] | None]:
     terms = rest.split("+") if rest else None
     if method not in METHODS or (rest and method != "extended"):
         raise InputError(f"method must be one of {', '.join(METHODS)} or "
-                         f"extended:TERM+... (terms: {', '.join(TERMS)}), got {label!r}")
+                         f"extended:TERM+... (terms: {', '.join(TERMS)}), got {echo(label)}")
     try:
         method_flags(method, terms)
     except ValueError as e:

@@ -14,6 +14,7 @@ from dataclasses import fields
 from typing import Any, Mapping
 
 from lf_nav.core.params import PRESETS, Params
+from lf_nav.rules import echo
 from lf_sim.model.world import (TOP_LEVEL_KEYS, World, WorldError, parse_world_yaml,
                                 world_from_mapping, world_text)
 
@@ -64,5 +65,5 @@ def world_from_description(text: str, source: str = DESCRIPTION_SOURCE) -> World
             raise WorldError(source, [
                 f"params: must be a preset name ({', '.join(PRESETS)}) or an absolute path in "
                 f"a description, which has no folder to resolve a relative path against "
-                f"(got {src!r})"])
+                f"(got {echo(src)})"])
     return world_from_mapping(mapping, base_dir=None, source=source)
