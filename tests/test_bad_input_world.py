@@ -146,6 +146,18 @@ CASES: list[tuple[str, str | bytes, tuple[str, ...]]] = [
     ("regroup-not-bool", edit("finish: {arc_length: 2.6}",
                               "finish: {arc_length: 2.6, regroup: yes please}"),
      ("finish.regroup", "true or false")),
+    # names: ASCII only (rcl refuses the rest at run time), the rule of lf_nav.rules
+    ("robot-name-non-ascii", edit("{name: robot_1,", "{name: r\u00f6bot_\u00fc,")
+     .replace("leader: robot_3", "leader: robot_3"), ("robots[0].name", "ascii only",
+                                                     "[A-Za-z][A-Za-z0-9_]*")),
+    ("robot-name-digit-first", edit("{name: robot_1,", "{name: 1robot,"),
+     ("robots[0].name", "[A-Za-z][A-Za-z0-9_]*")),
+    ("robot-name-underscore-first", edit("{name: robot_1,", "{name: _robot,"),
+     ("robots[0].name", "[A-Za-z][A-Za-z0-9_]*")),
+    # a YAML alias bomb (8 levels of 9 aliases: 43 million strings): the echo is capped
+    ("name-alias-bomb", edit("name: short_corridor\n", "name: [" + ", ".join(
+        f"&l{k} [{', '.join([f'*l{k - 1}' if k else 'lol'] * 9)}]" for k in range(8)) + "]\n"),
+     ("name", "...")),
 ]
 
 
@@ -281,3 +293,18 @@ def test_corpus_size():
     assert len(CASES) >= 45
     assert len({c[0] for c in CASES}) == len(CASES)
     assert all(isinstance(c[1], (str, bytes)) for c in CASES)
+
+
+def test_every_echoed_value_is_capped():
+    """`lf_nav.rules.echo`, the one writer of ``(got ...)``: repr up to 200 characters, then
+    ``...``; a huge shared structure (an alias bomb) is never written whole."""
+    from lf_nav.rules import ECHO_MAX, echo
+    for value in ([1.0, 2.0], (1,), {"a": [1, (2,)]}, "robot_1", -3):
+        assert echo(value) == repr(value)
+    level = ["lol"] * 9
+    for _ in range(8):
+        level = [level] * 9
+    for value, start in (("x" * 10**6, "'xxx"), (level, "[[[[[[[[['lol', "),
+                         ({"k": level}, "{'k': [[[[")):
+        text = echo(value)
+        assert len(text) == ECHO_MAX and text.endswith("...") and text.startswith(start), text

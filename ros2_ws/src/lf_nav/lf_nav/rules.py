@@ -17,7 +17,7 @@ from numpy.typing import NDArray
 
 __all__ = ["MIN_N_RAYS", "MAX_N_RAYS", "MIN_PATH_POINTS", "ZERO_LENGTH", "path_problems",
            "is_number", "number_problem", "ROBOT_PLACEHOLDER", "topic_name_problem",
-           "topic_template_problem", "robot_topic"]
+           "robot_name_problem", "topic_template_problem", "robot_topic", "echo"]
 
 #: Fewest rays of the emulated range sensor (9)-(10): four rays, 90 deg apart, is the coarsest
 #: ring that sees an obstacle on every side.
@@ -75,6 +75,60 @@ ROBOT_PLACEHOLDER = "{robot}"
 _TOKEN = re.compile(r"[A-Za-z_][A-Za-z0-9_]*\Z")
 
 
+#: A robot's name is one token that starts with a letter (its namespace ``/<name>``).
+ROBOT_NAME_RULE = "must be a ROS-namespace-safe name ([A-Za-z][A-Za-z0-9_]*, ASCII only)"
+#: The most characters of a value an error message echoes (`echo`) [characters].
+ECHO_MAX = 200
+
+
+def echo(value: Any) -> str:
+    """``repr(value)`` for an error message, cut to `ECHO_MAX` characters with ``...``.
+
+    A value that came from the user can be huge (a YAML alias bomb expands to hundreds of MB of
+    text); every ``(got ...)`` of lf's messages goes through here. Lists, tuples and dicts are
+    written only as far as the limit (the same text as ``repr`` up to there), never whole.
+    """
+    parts: list[str] = []
+    room = [ECHO_MAX + 1]
+
+    def emit(text: str) -> None:
+        parts.append(text)
+        room[0] -= len(text)
+
+    def walk(v: Any) -> None:
+        if isinstance(v, (list, tuple, dict)):
+            items = list(v.items()) if isinstance(v, dict) else v
+            opening, closing = ("{", "}") if isinstance(v, dict) else \
+                ("[", "]") if isinstance(v, list) else ("(", ")")
+            emit(opening)
+            for i, item in enumerate(items):
+                if room[0] <= 0:
+                    return
+                if i:
+                    emit(", ")
+                if isinstance(v, dict):
+                    walk(item[0])
+                    emit(": ")
+                    walk(item[1])
+                else:
+                    walk(item)
+            emit("," if isinstance(v, tuple) and len(v) == 1 else "")
+            emit(closing)
+        else:
+            emit(repr(v)[:max(room[0], 0)])
+
+    walk(value)
+    text = "".join(parts)
+    return text if len(text) <= ECHO_MAX else text[:ECHO_MAX - 3] + "..."
+
+
+def robot_name_problem(name: Any) -> str | None:
+    """`ROBOT_NAME_RULE` if ``name`` breaks it, else None (the same ASCII token as topics)."""
+    if not isinstance(name, str) or not _TOKEN.match(name) or not name[0].isalpha():
+        return ROBOT_NAME_RULE
+    return None
+
+
 def topic_name_problem(name: str, *, absolute: bool = False) -> str | None:
     """The ROS 2 topic-name rule ``name`` breaks, or None.
 
@@ -114,5 +168,5 @@ def topic_template_problem(template: str, robots: Iterable[str]) -> str | None:
         topic = robot_topic(template, robot)
         problem = topic_name_problem(topic, absolute=True)
         if problem is not None:
-            return f"gives {topic!r} for robot {robot!r}, which {problem} (got {template!r})"
+            return f"gives {topic!r} for robot {robot!r}, which {problem} (got {echo(template)})"
     return None
