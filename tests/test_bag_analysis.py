@@ -172,8 +172,9 @@ def test_recorded_bag_gives_the_hand_computed_metrics(recorded_bag, tmp_path):
     np.testing.assert_allclose(tracks["robot_2"].yaw, 0.3)
     out = tmp_path / "analysis"
     metrics = analyze_bag(recorded_bag, out)  # no world stored: at <bag>/../world.yaml
-    assert list(metrics) == list(METRIC_KEYS)
+    assert list(metrics) == [*METRIC_KEYS, "method"]
     assert json.loads((out / "metrics.json").read_text()) == metrics
+    assert metrics["method"] == "paper"                   # the world's, as in batch runs
     assert metrics["steps"] == 3
     assert metrics["outcome"] == "stuck"
     assert metrics["min_fiedler"] == pytest.approx(0.0, abs=1e-9)

@@ -127,7 +127,7 @@ def test_stack_bag_analyzes_into_the_metrics_and_figures(stack_run):
     assert res.returncode == 0, res.stderr
     metrics = json.loads((out / "metrics.json").read_text())
     status = json.loads((stack_run / "status.json").read_text())
-    assert list(metrics) == list(METRIC_KEYS)
+    assert list(metrics) == [*METRIC_KEYS, "method"] and metrics["method"] == "paper"
     # the simulator checks every physics tick, the analysis every control period (a subset)
     assert metrics["min_robot_distance"] >= status["min_robot_distance"] - 1e-5
     assert metrics["min_robot_distance"] == pytest.approx(status["min_robot_distance"],

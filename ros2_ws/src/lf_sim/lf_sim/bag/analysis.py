@@ -426,7 +426,8 @@ def analyze_bag(bag: str | os.PathLike, out_dir: str | os.PathLike, *,
                 snapshots: int = 6, progress: bool = False) -> dict[str, Any]:
     """The whole analysis: writes ``metrics.json``, ``analysis.json`` and the PNGs.
 
-    Returns the metrics dict (keys ``lf_sim.model.metrics.METRIC_KEYS``).
+    Returns the metrics dict (keys ``lf_sim.model.metrics.METRIC_KEYS`` and ``method``, the
+    control law of the run's world: ``paper`` or ``extended``).
     """
     bar = None
     if progress:
@@ -442,6 +443,7 @@ def analyze_bag(bag: str | os.PathLike, out_dir: str | os.PathLike, *,
     metrics, sigma, series = analyze_arrays(
         traj, w, progress=(lambda it: bar(it, desc="G_sigma", unit="step")) if bar else None)
     metrics["outcome"] = run_outcome(metrics["outcome"], simulator_outcome(bag))
+    metrics["method"] = w.method                    # as the batch metrics.json (lf_sim.sweep)
     created = not out_dir.exists()
     out_dir.mkdir(parents=True, exist_ok=True)
     try:
