@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Collect the corner-study CSVs of docs/BEYOND.md: a new sweep plus an earlier method's rows.
 
-    python scripts/beyond_collect.py --sweep DIR --earlier OLD_DIR --label LABEL --out OUT_DIR
+    python scripts/beyond_collect.py [--sweep DIR] --earlier OLD_DIR --label LABEL --out OUT_DIR
 
 For each of fig7.csv, fig8.csv, fig9.csv in DIR (a ``sweep --method paper extended`` folder),
 write OUT_DIR/<study>.csv with every row of DIR plus the rows of OLD_DIR/<study>.csv whose
@@ -9,7 +9,9 @@ method is ``extended``, relabelled ``LABEL`` (method column and run id). This is
 the previous default (``extended`` before DETOUR, the same code path as the label
 ``extended:slide+close+compact+margin+turn`` today) sit beside the new default in one CSV, so
 that ``experiment plot --sweep OUT_DIR`` compares the three. Rows of LABEL already in DIR are
-kept and the earlier ones with the same run id are dropped. Nothing else is changed.
+kept and the earlier ones with the same run id are dropped. Without --sweep, OUT_DIR gets the
+earlier CSVs themselves with their ``extended`` rows relabelled (an ablation screen of the
+earlier default, to resume with new labels). Nothing else is changed.
 """
 
 from __future__ import annotations
@@ -37,7 +39,8 @@ def relabel(row: dict[str, str], label: str) -> dict[str, str]:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--sweep", type=Path, required=True, help="the new sweep's folder")
+    ap.add_argument("--sweep", type=Path,
+                    help="the new sweep's folder (default: none, the earlier rows only)")
     ap.add_argument("--earlier", type=Path, required=True,
                     help="the folder of the earlier CSVs (their 'extended' rows are taken)")
     ap.add_argument("--label", required=True,
@@ -49,13 +52,14 @@ def main(argv: list[str] | None = None) -> int:
         ap.error("--label must be an ablation label 'extended:TERM+...'")
     a.out.mkdir(parents=True, exist_ok=True)
     for st in STUDIES:
-        new, old = a.sweep / f"{st}.csv", a.earlier / f"{st}.csv"
+        old = a.earlier / f"{st}.csv"
+        new = a.sweep / f"{st}.csv" if a.sweep else old
         if not new.is_file():
             continue
         with new.open(newline="") as f:
             reader = csv.DictReader(f)
             fields = list(reader.fieldnames or [])
-            rows = list(reader)
+            rows = [r for r in reader if a.sweep or r.get("method") != "extended"]
         have = {r["run_id"] for r in rows}
         added = 0
         if old.is_file():

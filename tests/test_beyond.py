@@ -119,3 +119,9 @@ def test_beyond_collect_relabels_the_earlier_default(tmp_path) -> None:
         ("fig8/phi90_l0-1/extended/w0.350/s0", "extended", "success"),
         (f"fig8/phi90_l0-1/{label}/w0.350/s1", label, "success"),      # the sweep's own kept
         (f"fig8/phi90_l0-1/{label}/w0.350/s0", label, "stuck")]        # the earlier one added
+    # without --sweep: the earlier CSV itself, its 'extended' rows relabelled, none kept as is
+    out2 = tmp_path / "out2"
+    assert mod.main(["--earlier", str(old), "--label", label, "--out", str(out2)]) == 0
+    with (out2 / "fig8.csv").open(newline="") as f:
+        assert [(r["method"], r["outcome"]) for r in csv.DictReader(f)] == [
+            ("paper", "stuck"), (label, "stuck"), (label, "stuck")]
