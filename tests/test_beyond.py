@@ -125,3 +125,39 @@ def test_beyond_collect_relabels_the_earlier_default(tmp_path) -> None:
     with (out2 / "fig8.csv").open(newline="") as f:
         assert [(r["method"], r["outcome"]) for r in csv.DictReader(f)] == [
             ("paper", "stuck"), (label, "stuck"), (label, "stuck")]
+
+
+def _script(name):
+    import importlib.util
+    from pathlib import Path
+    spec = importlib.util.spec_from_file_location(
+        name, Path(__file__).parents[1] / "scripts" / f"{name}.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_corner_stall_names_the_binding_line_of_sight(tmp_path, capsys) -> None:
+    """scripts/corner_stall.py on the 0.23 m corner of docs/BEYOND.md ("What limits it"): the
+    leader and its one preserved neighbour stop by step 400, their link's line of sight at d_l
+    from the inner corner and (47) zero for both, paper and extended alike."""
+    from lf_sim import experiment
+    world, run = tmp_path / "w.yaml", tmp_path / "run"
+    assert experiment.main(["world", "--study", "fig8", "--case", "phi30_l0-1", "--width",
+                            "0.23", "--seed", "0", "--method", "extended",
+                            "--out", str(world)]) == 0
+    assert experiment.main(["run", "--world", str(world), "--max-steps", "600", "--quiet",
+                            "--out", str(run)]) == 0
+    capsys.readouterr()
+    mod = _script("corner_stall")
+    assert mod.main([str(run)]) == 0
+    out = capsys.readouterr().out
+    lines = out.splitlines()
+    assert "link robot_9-robot_10: 0.901 m long, line of sight 0.0500 m" in out
+    last = [int(ln.rsplit(" ", 1)[1]) for ln in lines if "last moved at step" in ln]
+    assert len(last) == 2 and max(last) < 400, out
+    inputs = [ln for ln in lines if "|u|" in ln]
+    assert len(inputs) == 4 and all("u_bar_los 0.000, u_bar 0.000" in ln for ln in inputs), out
+    # a folder that is not a run: one line, exit 2
+    assert mod.main([str(tmp_path)]) == 2
+    assert "no such file" in capsys.readouterr().err
