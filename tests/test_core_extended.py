@@ -160,7 +160,9 @@ def test_fallback_takes_the_paper_step_where_the_extended_one_is_blocked() -> No
 @settings(max_examples=300, deadline=None)
 @given(seed=st.integers(0, 2**32 - 1), ext=st.sampled_from(
     [X.PAPER, X.EXTENDED, X.SLIDE, X.CLOSE, X.COMPACT, X.COHESION, X.MARGIN, X.TURN, X.DETOUR,
-     X.SLIDE | X.CLOSE | X.COMPACT | X.COHESION | X.WAIT | X.MARGIN | X.TURN | X.DETOUR]),
+     X.EXTENDED | X.ANYLINK,
+     X.SLIDE | X.CLOSE | X.COMPACT | X.COHESION | X.WAIT | X.MARGIN | X.TURN | X.DETOUR
+     | X.ANYLINK]),
        leader=st.booleans())
 def test_the_applied_step_is_bounded_for_the_applied_direction(seed, ext, leader) -> None:
     """The invariant Theorem 2's argument needs (docs/CONTROL_LAW.md, "The extended method"):
@@ -230,6 +232,34 @@ def test_detour_frees_a_follower_pinned_to_an_inner_corner() -> None:
     free = compute_input(LocalObservation(robots=np.array([[0.8, 0.0]])), SIM, ext=X.DETOUR)
     plain = compute_input(LocalObservation(robots=np.array([[0.8, 0.0]])), SIM)
     np.testing.assert_array_equal(free.u, plain.u)            # not blocked: no detour
+
+
+def test_anylink_heads_for_a_neighbour_whose_line_of_sight_binds() -> None:
+    """The corner stall of docs/BEYOND.md at 2 eta = 0.25 m (Fig. 8, phi1 = 90 deg, l0 = 10 m,
+    seed 0; robot_9's own view at the last sample, its wall points thinned): the leader, just
+    past the vertex, is 0.909 m away (not taut: below d_n - u_max) and their line of sight is
+    at d_l from the inner corner. The paper and the extended default stay (u_bar = 0); with
+    ANYLINK the follower moves the full u_max straight towards the leader, and that
+    direction's own bounds, recomputed here, allow it."""
+    wall = np.array([[-0.08566, -0.05526], [-0.07997, -0.06209], [-0.07444, -0.06899],
+                     [-0.06713, -0.07675], [-0.05943, -0.08128], [-0.05343, -0.08494],
+                     [-0.04749, -0.08867], [-0.04004, -0.09353]])
+    pts = np.vstack([wall, [[0.67871, -0.38412]]])                  # the inner corner
+    robots = np.array([[-0.61519, 0.5843], [0.76098, -0.49766]])    # behind; the leader
+    assert np.linalg.norm(robots[1]) < SIM.d_n - SIM.u_max          # not a taut link
+    obs = LocalObservation(robots=robots, obstacle_points=pts)
+    paper = compute_input(obs, SIM)
+    ext = compute_input(obs, SIM, ext=X.EXTENDED)
+    res = compute_input(obs, SIM, ext=X.EXTENDED | X.ANYLINK)
+    assert paper.bounds["u_bar"] == 0.0 and ext.bounds["u_bar"] == 0.0
+    assert res.bounds["u_bar"] == pytest.approx(SIM.u_max)
+    lead = robots[1] / np.linalg.norm(robots[1])
+    np.testing.assert_allclose(res.v / np.linalg.norm(res.v), lead, atol=1e-12)
+    b = input_bounds(robots, robots, pts, pts, np.zeros((0, 3)), False, lead, SIM.u_max,
+                     X.MARGIN_FRACTION * SIM.d_o, SIM.kernel)
+    assert b[5] >= np.linalg.norm(res.u) - 1e-15
+    alone = compute_input(obs, SIM, ext=X.ANYLINK)                  # needs DETOUR
+    np.testing.assert_array_equal(alone.u, paper.u)
 
 
 def test_detour_heads_for_a_taut_link_when_every_turn_is_blocked() -> None:

@@ -22,8 +22,8 @@ from ._jit import kernel
 from .bounds import (input_from_bound_xy, u_bar_col, u_bar_con1, u_bar_con2, u_bar_los,
                      u_bar_obs_circles, u_bar_obs_points)
 from .deactivation import deactivated
-from .extended import (DETOUR, DETOUR_ANGLES, FALLBACK, MARGIN, MARGIN_FRACTION, PAPER, TURN,
-                       TURN_ANGLES, extended_direction, leader_limit)
+from .extended import (ANYLINK, DETOUR, DETOUR_ANGLES, FALLBACK, MARGIN, MARGIN_FRACTION, PAPER,
+                       TURN, TURN_ANGLES, extended_direction, leader_limit)
 from .geometry import ROUNDOFF, as_points
 from .leader import (TIE, VERTEX_TOL, leader_direction_kernel, path_to_body_kernel,
                      project_on_polyline)
@@ -124,8 +124,8 @@ def control_step(robots: np.ndarray, points: np.ndarray, circles: np.ndarray,
                 if b_d[5] * c > best:
                     best, v, bounds = b_d[5] * c, d, b_d
             if bounds[5] < 0.01 * limit:            # still blocked: towards a taut link
-                for j in range(n):
-                    if sigma[j] and r[j] > p.d_n - limit:
+                for j in range(n):                  # (ANYLINK: towards any preserved one)
+                    if sigma[j] and (ext & ANYLINK or r[j] > p.d_n - limit):
                         d = np.empty(2)
                         d[0], d[1] = robots[j, 0], robots[j, 1]
                         b_d = input_bounds(robots, kept, points, pts44, circles, use_circles,

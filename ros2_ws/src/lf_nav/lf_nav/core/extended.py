@@ -6,7 +6,8 @@ the terms below change the direction of (25)-(31) (followers) or of the leader, 
 Why Theorems 1-3 still hold: docs/CONTROL_LAW.md, "The extended method".
 
 Terms (bit flags of ``ext``; ``EXTENDED``, the default of ``method: extended``, is SLIDE,
-CLOSE, COMPACT, TURN, DETOUR and MARGIN; COHESION and WAIT are for ablations and regrouping):
+CLOSE, COMPACT, TURN, DETOUR and MARGIN; COHESION and WAIT are for ablations and regrouping,
+ANYLINK for an ablation at the narrowest corners):
 
 - ``SLIDE``: the inward component removed for every obstacle point closer than d_o + m and
   every robot closer than d_c + m (m = `margin`, 2 u_max), kept only if the projection keeps
@@ -31,6 +32,12 @@ CLOSE, COMPACT, TURN, DETOUR and MARGIN; COHESION and WAIT are for ablations and
   direction turned by 45-75 deg, still a descent direction of its potential, is free. If every
   turn is still blocked (u_bar below 1 % of u_max), it heads for a preserved neighbour within
   u_max of d_n, the taut link it can release, if that direction's bound is larger.
+- ``ANYLINK`` (followers, ablation only; acts only with DETOUR): DETOUR's last resort takes
+  every preserved neighbour as a candidate direction, not only those within u_max of d_n.
+  Moving along x_ji cannot bring the line of sight of link (i, j) closer to any obstacle: the
+  new segment lies on the old one. Made for the corner stall of docs/BEYOND.md ("What limits
+  it at the narrowest widths"): a follower before the vertex whose link to the leader just
+  past it has its line of sight at d_l from the inner corner, the leader at 0.9 m, not taut.
 - ``MARGIN``: the one change of a bound, and only downwards: (44) over the *detected points*
   with d_o (1 + ``MARGIN_FRACTION``). The points sample the boundary (rays), and a robot
   sliding along a wall at exactly d_o dips below it by the sampling residual (micrometres).
@@ -56,7 +63,7 @@ from .potentials import dphi_col_z
 
 __all__ = ["SLIDE", "CLOSE", "COHESION", "WAIT", "COMPACT", "MARGIN", "PAPER", "EXTENDED",
            "TERMS", "METHODS", "MARGIN_FRACTION", "TURN", "TURN_ANGLES", "DETOUR",
-           "DETOUR_ANGLES", "DEFAULT_TERMS",
+           "DETOUR_ANGLES", "ANYLINK", "DEFAULT_TERMS",
            "FALLBACK", "method_flags", "extended_direction", "leader_limit", "margin"]
 
 PAPER = 0
@@ -68,10 +75,12 @@ COMPACT = 16
 MARGIN = 32
 TURN = 64
 DETOUR = 128
+ANYLINK = 256
 EXTENDED = SLIDE | CLOSE | COMPACT | MARGIN | TURN | DETOUR
 #: Sub-switch names (world-file ``extended_terms`` list, ``--extended-terms``) -> flag.
 TERMS = {"slide": SLIDE, "close": CLOSE, "cohesion": COHESION, "wait": WAIT,
-         "compact": COMPACT, "margin": MARGIN, "turn": TURN, "detour": DETOUR}
+         "compact": COMPACT, "margin": MARGIN, "turn": TURN, "detour": DETOUR,
+         "anylink": ANYLINK}
 #: The terms of ``EXTENDED`` by name (the default of ``method: extended``).
 DEFAULT_TERMS = tuple(name for name, flag in TERMS.items() if EXTENDED & flag)
 #: TURN's candidate rotations of the leader's direction [rad], tried in this order.
