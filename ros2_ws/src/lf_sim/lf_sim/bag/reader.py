@@ -305,10 +305,13 @@ class BagReader:
     def check_chunks(self) -> None:
         """Refuse a bag with a damaged chunk before any work: a `BagError` naming the file, how
         many chunks are damaged, the first one's offset and the recovery command."""
-        chunks = list(self.chunk_records())
-        bad = [(at, why) for at, records, why in chunks if records is None]
+        total, bad = 0, []                  # the records are not kept: one chunk at a time
+        for at, records, why in self.chunk_records():
+            total += 1
+            if records is None:
+                bad.append((at, why))
         if bad:
-            raise BagError(f"{self.path}: damaged MCAP data: {len(bad)} of {len(chunks)} "
+            raise BagError(f"{self.path}: damaged MCAP data: {len(bad)} of {total} "
                            f"chunks damaged (the first at byte {bad[0][0]}: {bad[0][1]}); the "
                            f"readable chunks can be recovered with: "
                            f"{recover_command(self.path)}")
