@@ -85,6 +85,8 @@ MUTATIONS = [
     ("extended: DETOUR heads for a taut link with the blocked direction's bound",
      "controller.py", "                            v, bounds = d, b_d",
      "                            v = d"),
+    ("extended: GATHER leaves the neighbours behind at the paper's rest length",
+     "extended.py", "every = (ext & GATHER) != 0", "every = False"),
     ("extended: WAIT without its floor", "extended.py",
      "return limit * min(max(f, WAIT_FLOOR), 1.0)", "return limit * min(max(f, 0.0), 1.0)"),
 ]

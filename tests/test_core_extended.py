@@ -97,6 +97,29 @@ def test_compact_pulls_towards_neighbours_ahead_inside_the_rest_length() -> None
     assert (w / np.linalg.norm(w)) @ u > v @ u + 1e-6
 
 
+@pytest.mark.parametrize("ext", [X.GATHER, X.GATHER | X.COMPACT])
+def test_gather_pulls_towards_neighbours_behind_inside_the_rest_length(ext: int) -> None:
+    """A preserved neighbour ahead at 0.95 m and one behind at 0.5 m (between d_r' and d_r):
+    the paper's Phi_col pushes away from the one behind (COMPACT leaves that push as it is);
+    GATHER, the shorter rest length for every preserved neighbour, pulls it in. With the one
+    behind not preserved, GATHER acts on the one ahead exactly as COMPACT does."""
+    robots = np.array([[0.95, 0.0], [-0.35, -0.35]])
+    back = robots[1] / np.linalg.norm(robots[1])
+    v, w_compact = _direction(robots, np.zeros((0, 2)), X.COMPACT)
+    assert v @ robots[1] < 0, "the second robot must be behind for this test"
+    _, w = _direction(robots, np.zeros((0, 2)), ext)
+    assert (w / np.linalg.norm(w)) @ back > v @ back + 1e-3
+    assert (w / np.linalg.norm(w)) @ back > (w_compact / np.linalg.norm(w_compact)) @ back + 1e-3
+    _, w_kept = _direction(robots, np.zeros((0, 2)), ext, sigma=[True, False])
+    v_kept, _ = _direction(robots, np.zeros((0, 2)), X.PAPER, sigma=[True, False])
+    ahead = robots[0] / 0.95
+    # only the one ahead is preserved: GATHER acts on it as COMPACT does (a stronger pull in)
+    _, w_c = _direction(robots, np.zeros((0, 2)), X.COMPACT, sigma=[True, False])
+    np.testing.assert_allclose(w_kept / np.linalg.norm(w_kept), w_c / np.linalg.norm(w_c),
+                               atol=1e-12)
+    assert (w_kept / np.linalg.norm(w_kept)) @ ahead >= v_kept @ ahead - 1e-12
+
+
 def test_cohesion_on_local_free_space() -> None:
     """A robot 1.5 m away (sensed, beyond d_n) and an obstacle point 1.2 m away (O_i not
     empty: the paper has no cohesion term): COHESION pulls towards the far robot; with the
@@ -160,9 +183,9 @@ def test_fallback_takes_the_paper_step_where_the_extended_one_is_blocked() -> No
 @settings(max_examples=300, deadline=None)
 @given(seed=st.integers(0, 2**32 - 1), ext=st.sampled_from(
     [X.PAPER, X.EXTENDED, X.SLIDE, X.CLOSE, X.COMPACT, X.COHESION, X.MARGIN, X.TURN, X.DETOUR,
-     X.EXTENDED | X.ANYLINK,
+     X.GATHER, X.EXTENDED | X.ANYLINK, X.EXTENDED | X.GATHER | X.WAIT | X.COHESION,
      X.SLIDE | X.CLOSE | X.COMPACT | X.COHESION | X.WAIT | X.MARGIN | X.TURN | X.DETOUR
-     | X.ANYLINK]),
+     | X.ANYLINK | X.GATHER]),
        leader=st.booleans())
 def test_the_applied_step_is_bounded_for_the_applied_direction(seed, ext, leader) -> None:
     """The invariant Theorem 2's argument needs (docs/CONTROL_LAW.md, "The extended method"):

@@ -9,8 +9,8 @@ from hypothesis import strategies as st
 from core_helpers import (EXP, SIM, boundary_points, pairwise, random_connected_config,
                           random_obstacles, with_)
 from lf_nav.core.controller import compute_input, input_bounds
-from lf_nav.core.extended import (ANYLINK, CLOSE, COHESION, COMPACT, DETOUR, EXTENDED, MARGIN,
-                                  PAPER, SLIDE, TURN, WAIT)
+from lf_nav.core.extended import (ANYLINK, CLOSE, COHESION, COMPACT, DETOUR, EXTENDED, GATHER,
+                                  MARGIN, PAPER, SLIDE, TURN, WAIT)
 from core_oracles import in_T
 from lf_nav.core.geometry import point_segment_distance, rotation
 from lf_nav.core.graph import is_connected, keep_matrix
@@ -28,9 +28,10 @@ TOL = 1e-9
 #: The methods the Theorem 2 tests run: the paper, the extended default, each term alone and
 #: every term at once (docs/BEYOND.md: the bounds hold for any direction).
 METHODS = st.sampled_from([PAPER, EXTENDED, SLIDE, CLOSE, COMPACT, COHESION, WAIT, MARGIN,
-                           TURN, DETOUR, EXTENDED | ANYLINK,
+                           TURN, DETOUR, GATHER, EXTENDED | ANYLINK,
+                           EXTENDED | GATHER | WAIT | COHESION,
                            SLIDE | CLOSE | COMPACT | COHESION | WAIT | MARGIN | TURN | DETOUR
-                           | ANYLINK])
+                           | ANYLINK | GATHER])
 
 
 # --------------------------------------------------------------------------- Theorem 1

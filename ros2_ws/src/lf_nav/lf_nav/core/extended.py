@@ -6,8 +6,8 @@ the terms below change the direction of (25)-(31) (followers) or of the leader, 
 Why Theorems 1-3 still hold: docs/CONTROL_LAW.md, "The extended method".
 
 Terms (bit flags of ``ext``; ``EXTENDED``, the default of ``method: extended``, is SLIDE,
-CLOSE, COMPACT, TURN, DETOUR and MARGIN; COHESION and WAIT are for ablations and regrouping,
-ANYLINK for an ablation at the narrowest corners):
+CLOSE, COMPACT, TURN, DETOUR and MARGIN; GATHER, COHESION and WAIT are for ablations and
+regrouping, ANYLINK for an ablation at the narrowest corners):
 
 - ``SLIDE``: the inward component removed for every obstacle point closer than d_o + m and
   every robot closer than d_c + m (m = `margin`, 2 u_max), kept only if the projection keeps
@@ -19,6 +19,11 @@ ANYLINK for an ablation at the narrowest corners):
   old one; a shorter link turns round a corner with less sweep (the paper's conclusion).
 - ``COMPACT``: (27) with the rest length d_r' = d_c + ``COMPACT_FRACTION`` (d_r - d_c) for
   the preserved neighbours ahead (v^T x_ji > 0): the chain closes up before a corner.
+- ``GATHER``: COMPACT's rest length d_r' for *every* preserved neighbour, behind as well as
+  ahead (alone or with COMPACT). With d_r' ahead and the paper's d_r behind, a file in motion
+  settles near d_r (0.7 m in Sec. V): the pull back towards the robot behind balances the pull
+  on. With one rest length for both the file settles near d_r' and stays short through the
+  passage and after it, which the regroup study needs (docs/BEYOND.md "Regrouping").
 - ``TURN`` (leader): when its bound (49) along the path direction is below ``FALLBACK`` of
   its limit, the leader also evaluates that direction turned by ``TURN_ANGLES`` and takes the
   one with the largest bound (ties: the first, the smallest turn). At a 90 deg vertex the
@@ -63,7 +68,7 @@ from .potentials import dphi_col_z
 
 __all__ = ["SLIDE", "CLOSE", "COHESION", "WAIT", "COMPACT", "MARGIN", "PAPER", "EXTENDED",
            "TERMS", "METHODS", "MARGIN_FRACTION", "TURN", "TURN_ANGLES", "DETOUR",
-           "DETOUR_ANGLES", "ANYLINK", "DEFAULT_TERMS",
+           "DETOUR_ANGLES", "ANYLINK", "GATHER", "DEFAULT_TERMS",
            "FALLBACK", "method_flags", "extended_direction", "leader_limit", "margin"]
 
 PAPER = 0
@@ -76,11 +81,12 @@ MARGIN = 32
 TURN = 64
 DETOUR = 128
 ANYLINK = 256
+GATHER = 512
 EXTENDED = SLIDE | CLOSE | COMPACT | MARGIN | TURN | DETOUR
 #: Sub-switch names (world-file ``extended_terms`` list, ``--extended-terms``) -> flag.
 TERMS = {"slide": SLIDE, "close": CLOSE, "cohesion": COHESION, "wait": WAIT,
          "compact": COMPACT, "margin": MARGIN, "turn": TURN, "detour": DETOUR,
-         "anylink": ANYLINK}
+         "anylink": ANYLINK, "gather": GATHER}
 #: The terms of ``EXTENDED`` by name (the default of ``method: extended``).
 DEFAULT_TERMS = tuple(name for name, flag in TERMS.items() if EXTENDED & flag)
 #: TURN's candidate rotations of the leader's direction [rad], tried in this order.
@@ -187,10 +193,11 @@ def extended_direction(robots: np.ndarray, r: np.ndarray, sigma: np.ndarray,
     """
     p = prm[0]
     wx, wy = v[0], v[1]
-    if ext & COMPACT:                   # (27) with the rest length d_r' < d_r
+    if ext & (COMPACT | GATHER):        # (27) with the rest length d_r' < d_r
         d_r2 = p.d_c + COMPACT_FRACTION * (p.d_r - p.d_c)
+        every = (ext & GATHER) != 0     # GATHER: every preserved neighbour, not only ahead
         for j in range(robots.shape[0]):
-            if sigma[j] and robots[j, 0] * v[0] + robots[j, 1] * v[1] > 0.0:   # ahead
+            if sigma[j] and (every or robots[j, 0] * v[0] + robots[j, 1] * v[1] > 0.0):
                 dw = (dphi_col_z(r[j], p.d_c, p.d_n, d_r2, p.kappa1, p.kappa2)
                       - dphi_col_z(r[j], p.d_c, p.d_n, p.d_r, p.kappa1, p.kappa2)) / r[j]
                 wx += p.c1 * dw * robots[j, 0]
