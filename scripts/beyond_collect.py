@@ -11,7 +11,10 @@ the previous default (``extended`` before DETOUR, the same code path as the labe
 that ``experiment plot --sweep OUT_DIR`` compares the three. Rows of LABEL already in DIR are
 kept and the earlier ones with the same run id are dropped. Without --sweep, OUT_DIR gets the
 earlier CSVs themselves with their ``extended`` rows relabelled (an ablation screen of the
-earlier default, to resume with new labels). Nothing else is changed.
+earlier default, to resume with new labels). With --keep-ablations the earlier rows of every
+ablation label (method ``extended:...``) are carried over too, unchanged (unless DIR has the
+same run id): the ablation screens of earlier sweeps stay beside the new rows. Nothing else is
+changed.
 """
 
 from __future__ import annotations
@@ -47,6 +50,9 @@ def main(argv: list[str] | None = None) -> int:
                     help="the method label of the earlier rows, e.g. "
                          "extended:slide+close+compact+margin+turn")
     ap.add_argument("--out", type=Path, required=True, help="where to write the CSVs")
+    ap.add_argument("--keep-ablations", action="store_true",
+                    help="also carry the earlier rows of every ablation label 'extended:...' "
+                         "over, unchanged")
     a = ap.parse_args(argv)
     if not a.label.startswith("extended:"):
         ap.error("--label must be an ablation label 'extended:TERM+...'")
@@ -65,17 +71,21 @@ def main(argv: list[str] | None = None) -> int:
         if old.is_file():
             with old.open(newline="") as f:
                 for r in csv.DictReader(f):
-                    if r.get("method") == "extended":
-                        r = relabel(r, a.label)
+                    method = r.get("method") or ""
+                    keep = a.keep_ablations and a.sweep and method.startswith("extended:")
+                    if method == "extended" or keep:
+                        r = relabel(r, a.label) if method == "extended" else r
                         if r["run_id"] not in have:
                             rows.append({k: r.get(k, "") for k in fields})
+                            have.add(r["run_id"])
                             added += 1
         with (a.out / f"{st}.csv").open("w", newline="") as f:
             w = csv.DictWriter(f, fieldnames=fields)
             w.writeheader()
             w.writerows(rows)
         print(f"{a.out / f'{st}.csv'}: {len(rows) - added} rows of {new}, {added} earlier rows "
-              f"as {a.label}")
+              f"(their 'extended' as {a.label}"
+              + (", the ablation labels as they were)" if a.keep_ablations else ")"))
     return 0
 
 

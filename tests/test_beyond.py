@@ -119,6 +119,23 @@ def test_beyond_collect_relabels_the_earlier_default(tmp_path) -> None:
         ("fig8/phi90_l0-1/extended/w0.350/s0", "extended", "success"),
         (f"fig8/phi90_l0-1/{label}/w0.350/s1", label, "success"),      # the sweep's own kept
         (f"fig8/phi90_l0-1/{label}/w0.350/s0", label, "stuck")]        # the earlier one added
+    # --keep-ablations: the earlier rows of other ablation labels come along unchanged
+    other = "extended:slide+close+wait"
+    old2 = tmp_path / "old2"
+    old2.mkdir()
+    write(old2 / "fig8.csv", [row(0, "paper", False), row(0, "extended", False),
+                              row(2, other, True), row(1, label, False)])
+    out3 = tmp_path / "out3"
+    assert mod.main(["--sweep", str(new), "--earlier", str(old2), "--label", label,
+                     "--keep-ablations", "--out", str(out3)]) == 0
+    with (out3 / "fig8.csv").open(newline="") as f:
+        got3 = [(r["run_id"], r["method"], r["outcome"]) for r in csv.DictReader(f)]
+    assert got3 == [
+        ("fig8/phi90_l0-1/paper/w0.350/s0", "paper", "stuck"),
+        ("fig8/phi90_l0-1/extended/w0.350/s0", "extended", "success"),
+        (f"fig8/phi90_l0-1/{label}/w0.350/s1", label, "success"),      # the sweep's wins
+        (f"fig8/phi90_l0-1/{label}/w0.350/s0", label, "stuck"),
+        (f"fig8/phi90_l0-1/{other}/w0.350/s2", other, "success")]
     # without --sweep: the earlier CSV itself, its 'extended' rows relabelled, none kept as is
     out2 = tmp_path / "out2"
     assert mod.main(["--earlier", str(old), "--label", label, "--out", str(out2)]) == 0
@@ -140,12 +157,15 @@ def _script(name):
 def test_corner_stall_names_the_binding_line_of_sight(tmp_path, capsys) -> None:
     """scripts/corner_stall.py on the 0.23 m corner of docs/BEYOND.md ("What limits it"): the
     leader and its one preserved neighbour stop by step 400, their link's line of sight at d_l
-    from the inner corner and (47) zero for both, paper and extended alike."""
+    from the inner corner and (47) zero for both, paper and extended without ANYLINK alike."""
     from lf_sim import experiment
     world, run = tmp_path / "w.yaml", tmp_path / "run"
     assert experiment.main(["world", "--study", "fig8", "--case", "phi30_l0-1", "--width",
                             "0.23", "--seed", "0", "--method", "extended",
                             "--out", str(world)]) == 0
+    # the extended method as it was before ANYLINK joined the default (which gets through)
+    with world.open("a") as f:
+        f.write("extended_terms: [slide, close, compact, margin, turn, detour]\n")
     assert experiment.main(["run", "--world", str(world), "--max-steps", "600", "--quiet",
                             "--out", str(run)]) == 0
     capsys.readouterr()

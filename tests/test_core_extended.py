@@ -36,7 +36,9 @@ def _direction(robots, points, ext, sigma=None, p=SIM, v=None):
 def test_method_flags_and_errors() -> None:
     assert X.method_flags("paper") == X.PAPER == 0
     assert X.method_flags("extended") == X.EXTENDED == (X.SLIDE | X.CLOSE | X.COMPACT | X.MARGIN
-                                                         | X.TURN | X.DETOUR)
+                                                         | X.TURN | X.DETOUR | X.ANYLINK
+                                                         | X.GATHER | X.COHESION | X.WAIT)
+    assert X.DEFAULT_TERMS == tuple(X.TERMS)                         # every term
     assert X.method_flags("extended", ["wait", "cohesion"]) == X.WAIT | X.COHESION
     with pytest.raises(ValueError, match="method must be one of paper, extended"):
         X.method_flags("fancy")
@@ -261,9 +263,9 @@ def test_anylink_heads_for_a_neighbour_whose_line_of_sight_binds() -> None:
     """The corner stall of docs/BEYOND.md at 2 eta = 0.25 m (Fig. 8, phi1 = 90 deg, l0 = 10 m,
     seed 0; robot_9's own view at the last sample, its wall points thinned): the leader, just
     past the vertex, is 0.909 m away (not taut: below d_n - u_max) and their line of sight is
-    at d_l from the inner corner. The paper and the extended default stay (u_bar = 0); with
-    ANYLINK the follower moves the full u_max straight towards the leader, and that
-    direction's own bounds, recomputed here, allow it."""
+    at d_l from the inner corner. The paper and the extended method without ANYLINK stay
+    (u_bar = 0); with ANYLINK (in the default) the follower moves the full u_max straight
+    towards the leader, and that direction's own bounds, recomputed here, allow it."""
     wall = np.array([[-0.08566, -0.05526], [-0.07997, -0.06209], [-0.07444, -0.06899],
                      [-0.06713, -0.07675], [-0.05943, -0.08128], [-0.05343, -0.08494],
                      [-0.04749, -0.08867], [-0.04004, -0.09353]])
@@ -272,8 +274,8 @@ def test_anylink_heads_for_a_neighbour_whose_line_of_sight_binds() -> None:
     assert np.linalg.norm(robots[1]) < SIM.d_n - SIM.u_max          # not a taut link
     obs = LocalObservation(robots=robots, obstacle_points=pts)
     paper = compute_input(obs, SIM)
-    ext = compute_input(obs, SIM, ext=X.EXTENDED)
-    res = compute_input(obs, SIM, ext=X.EXTENDED | X.ANYLINK)
+    ext = compute_input(obs, SIM, ext=X.EXTENDED & ~X.ANYLINK)
+    res = compute_input(obs, SIM, ext=X.EXTENDED)
     assert paper.bounds["u_bar"] == 0.0 and ext.bounds["u_bar"] == 0.0
     assert res.bounds["u_bar"] == pytest.approx(SIM.u_max)
     lead = robots[1] / np.linalg.norm(robots[1])

@@ -5,9 +5,9 @@ the terms below change the direction of (25)-(31) (followers) or of the leader, 
 `controller.control_step` applies the paper's bounds (36)-(50) to the direction it takes.
 Why Theorems 1-3 still hold: docs/CONTROL_LAW.md, "The extended method".
 
-Terms (bit flags of ``ext``; ``EXTENDED``, the default of ``method: extended``, is SLIDE,
-CLOSE, COMPACT, TURN, DETOUR and MARGIN; GATHER, COHESION and WAIT are for ablations and
-regrouping, ANYLINK for an ablation at the narrowest corners):
+Terms (bit flags of ``ext``; ``EXTENDED``, the default of ``method: extended``, is all ten:
+SLIDE, CLOSE, COMPACT, MARGIN, TURN, DETOUR and ANYLINK for the corners, GATHER, COHESION and
+WAIT for regrouping; any subset is an ablation):
 
 - ``SLIDE``: the inward component removed for every obstacle point closer than d_o + m and
   every robot closer than d_c + m (m = `margin`, 2 u_max), kept only if the projection keeps
@@ -37,7 +37,7 @@ regrouping, ANYLINK for an ablation at the narrowest corners):
   direction turned by 45-75 deg, still a descent direction of its potential, is free. If every
   turn is still blocked (u_bar below 1 % of u_max), it heads for a preserved neighbour within
   u_max of d_n, the taut link it can release, if that direction's bound is larger.
-- ``ANYLINK`` (followers, ablation only; acts only with DETOUR): DETOUR's last resort takes
+- ``ANYLINK`` (followers; acts only with DETOUR): DETOUR's last resort takes
   every preserved neighbour as a candidate direction, not only those within u_max of d_n.
   Moving along x_ji cannot bring the line of sight of link (i, j) closer to any obstacle: the
   new segment lies on the old one. Made for the corner stall of docs/BEYOND.md ("What limits
@@ -82,7 +82,8 @@ TURN = 64
 DETOUR = 128
 ANYLINK = 256
 GATHER = 512
-EXTENDED = SLIDE | CLOSE | COMPACT | MARGIN | TURN | DETOUR
+EXTENDED = (SLIDE | CLOSE | COMPACT | MARGIN | TURN | DETOUR | ANYLINK | GATHER | COHESION
+            | WAIT)
 #: Sub-switch names (world-file ``extended_terms`` list, ``--extended-terms``) -> flag.
 TERMS = {"slide": SLIDE, "close": CLOSE, "cohesion": COHESION, "wait": WAIT,
          "compact": COMPACT, "margin": MARGIN, "turn": TURN, "detour": DETOUR,
