@@ -74,8 +74,9 @@ def main(argv: list[str] | None = None) -> int:
         arc = np.array([project_on_path(x[i], path)[0] for i in range(n)])
         order = np.argsort(arc)
         links = np.linalg.norm(np.diff(x[order], axis=0), axis=1)
-        tag = " (clear)" if k == clear else " (cohesive)" if k == stop and regroup is not None \
-            else ""
+        tags = [t for t, on in (("clear", k == clear),
+                                ("cohesive", k == stop and regroup is not None)) if on]
+        tag = f" ({', '.join(tags)})" if tags else ""
         print(f"k {k}{tag}: spread {spread(x):.3f} m, file {arc[leader] - arc[order[0]]:.3f} m, "
               f"leader {end - arc[leader]:.3f} m before its path end; links [m]: "
               + " ".join(f"{d:.2f}" for d in links))

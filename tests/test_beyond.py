@@ -181,3 +181,40 @@ def test_corner_stall_names_the_binding_line_of_sight(tmp_path, capsys) -> None:
     # a folder that is not a run: one line, exit 2
     assert mod.main([str(tmp_path)]) == 2
     assert "no such file" in capsys.readouterr().err
+
+
+def test_regroup_profile_prints_the_file_from_clear_to_cohesive(tmp_path, capsys) -> None:
+    """scripts/regroup_profile.py on a Fig. 7 regroup world (10 m of free path, the paper's
+    method): the clear and the cohesive sample are the ones metrics.json records, the spread
+    is above the cohesion radius at clear and within it when cohesive, nine links per line;
+    folders that are not runs, or runs of a world without free path, exit 2 with one line."""
+    import json
+    import re
+    from lf_sim import experiment
+    world, run = tmp_path / "w.yaml", tmp_path / "run"
+    assert experiment.main(["world", "--study", "fig7", "--case", "deact", "--width", "0.6",
+                            "--seed", "0", "--free-path", "10", "--out", str(world)]) == 0
+    assert experiment.main(["run", "--world", str(world), "--quiet", "--out", str(run)]) == 0
+    capsys.readouterr()
+    m = json.loads((run / "metrics.json").read_text())
+    clear, regroup = m["clear_step"], m["regroup_steps"]
+    assert clear is not None and regroup > 0
+    mod = _script("regroup_profile")
+    assert mod.main([str(run), "--every", "100"]) == 0
+    out = capsys.readouterr().out
+    radius = float(re.search(r"cohesion radius ([0-9.]+) m", out).group(1))
+    rows = {int(k): (tag, float(sp), ln) for k, tag, sp, ln in re.findall(
+        r"^k (\d+)( \([a-z, ]+\))?: spread ([0-9.]+) m, .*links \[m\]: (.*)$", out, re.M)}
+    assert sorted(rows) == sorted({clear, clear + regroup, *range(clear, clear + regroup, 100)})
+    assert rows[clear][0] == " (clear)" and rows[clear][1] > radius
+    assert rows[clear + regroup][0] == " (cohesive)" and rows[clear + regroup][1] <= radius
+    assert all(len(ln.split()) == 9 for _, _, ln in rows.values())
+    # not a run folder; a run that never cleared (a world without free path: no clear_step)
+    assert mod.main([str(tmp_path)]) == 2
+    assert "no such file" in capsys.readouterr().err
+    assert mod.main([str(run), "--every", "0"]) == 2
+    assert "--every must be an integer >= 1" in capsys.readouterr().err
+    m["clear_step"] = None
+    (run / "metrics.json").write_text(json.dumps(m))
+    assert mod.main([str(run)]) == 2
+    assert "never cleared the obstacles" in capsys.readouterr().err
