@@ -169,30 +169,31 @@ def regroup_summary(rows: Rows) -> dict[tuple[str, str, str], dict]:
 
 
 def plot_regroup(rows: Rows, out: Path) -> Path:
-    """Box plot of regroup_steps per (study, case) and method (runs that regrouped)."""
+    """Box plot of regroup_steps per (study, case) and method (runs that regrouped): one
+    horizontal box per pair, the method's label beside it, the paper first in each group."""
     from lf_sim import plots
     plt = plots.plt
     summ = regroup_summary(rows)
     groups = sorted({(s, c) for s, c, _ in summ})
     methods = sorted({m for _, _, m in summ}, key=lambda m: (m != "paper", m))
-    fig, ax = plt.subplots(figsize=(max(6.0, 1.6 * len(groups) * len(methods)), 4.2))
-    pos, data, ticks, names = [], [], [], []
+    pos, data, names = [], [], []
     for gi, g in enumerate(groups):
         for mi, m in enumerate(methods):
             e = summ.get((*g, m))
             if not e:
                 continue
-            x = gi * (len(methods) + 1) + mi
+            pos.append(-(gi * (len(methods) + 1) + mi))         # top to bottom
             fin = [v for v in e["steps"] if np.isfinite(v)]
-            pos.append(x)
             data.append(fin or [np.nan])
-            ticks.append(x)
-            names.append(f"{g[0]} {g[1]}\n{m}\n{e['regrouped']}/{e['runs']}")
-    ax.boxplot(data, positions=pos, widths=0.7)
-    ax.set_xticks(ticks, names, fontsize=7)
-    ax.set_ylabel("regroup time [steps] (runs that regrouped)")
-    ax.grid(True, axis="y", alpha=0.3)
+            names.append(f"{g[0]} {g[1]}, {m} ({e['regrouped']}/{e['runs']})")
+    longest = max((len(n) for n in names), default=10)
+    fig, ax = plt.subplots(figsize=(6.0 + 0.07 * longest, 1.0 + 0.32 * len(pos)))
+    ax.boxplot(data, positions=pos, widths=0.7, vert=False)
+    ax.set_yticks(pos, names, fontsize=7)
+    ax.set_xlabel("regroup time [steps] (runs that regrouped; in brackets: regrouped / runs)")
+    ax.grid(True, axis="x", alpha=0.3)
     ax.set_title("regrouping after the obstacle area", fontsize=10)
+    fig.tight_layout()
     return plots.save_figure(fig, out)
 
 
