@@ -35,7 +35,7 @@ m['outcome'], m['steps'], 'steps', 'violations', sum(m['violations'].values()))"
 "$EXP" world --study fig8 --case phi90_l0-1 --width 0.40 --seed 0 --method extended \
   --out "$TMP/c1_ext.yaml" 2>/dev/null
 one corner_paper "$TMP/c1_paper.yaml" "0 800 1400 2000 -1" "-1 3 -1.2 2"
-one corner_extended "$TMP/c1_ext.yaml" "0 800 1400 2000 2400 -1" "-1 3 -1.2 2"
+one corner_extended "$TMP/c1_ext.yaml" "0 600 1000 1400 1800 -1" "-1 3 -1.2 2"
 
 "$EXP" world --study fig9 --case M2 --width 0.40 --seed 0 --method extended \
   --out "$TMP/c2_ext.yaml" 2>/dev/null
