@@ -79,14 +79,17 @@ def local_cluster(workers: int) -> Any:
     """A dask ``LocalCluster`` of ``workers`` single-threaded processes on this machine.
 
     Everything on loopback: the scheduler at 127.0.0.1 on a free port, no dashboard (its HTTP
-    endpoint, which dask always starts, on a free loopback port too); worker logs below ERROR
-    are silenced (a cancelled task is not news after Ctrl-C).
+    endpoint, which dask always starts, on a free loopback port too); the cluster's own logs
+    below CRITICAL are silenced: a cancelled task is not news after Ctrl-C, nor is a worker's
+    heartbeat to a scheduler that is shutting down (an ERROR with a traceback when the
+    scheduler closes first), and every failure of a task reaches the sweep through its future
+    (`DaskPool.imap_unordered` re-raises it).
     """
     from distributed import LocalCluster
     return LocalCluster(n_workers=max(1, workers), threads_per_worker=1, processes=True,
                         host="127.0.0.1", dashboard_address=None,
                         scheduler_kwargs={"dashboard_address": "127.0.0.1:0"},
-                        silence_logs=logging.ERROR)
+                        silence_logs=logging.CRITICAL)
 
 
 class DaskPool:
