@@ -49,8 +49,9 @@ def main(argv: list[str] | None = None) -> int:
               "regroup world is written by `experiment world --free-path M`)", file=sys.stderr)
         return 2
 
-    from lf_nav.core.leader import project_on_path
+    from lf_nav.core.leader import arc_lengths_of
     from lf_sim.model.metrics import cohesion_radius, spread
+    from lf_sim.model.obstacles import path_length
     from lf_sim.model.world import WorldError, load_world
 
     z = np.load(npz)
@@ -61,7 +62,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     positions, leader, path = z["positions"], int(z["leader"]), np.asarray(z["path"], float)
     n = positions.shape[1]
-    end = float(np.sum(np.linalg.norm(np.diff(path, axis=0), axis=1)))
+    end = path_length(path)
     radius = cohesion_radius(world.params, n)
     regroup = m.get("regroup_steps")
     last = positions.shape[0] - 1
@@ -71,7 +72,7 @@ def main(argv: list[str] | None = None) -> int:
     ks = sorted({clear, min(stop, last), *range(clear, min(stop, last) + 1, a.every)})
     for k in ks:
         x = positions[k]
-        arc = np.array([project_on_path(x[i], path)[0] for i in range(n)])
+        arc = arc_lengths_of(x, path)
         order = np.argsort(arc)
         links = np.linalg.norm(np.diff(x[order], axis=0), axis=1)
         tags = [t for t, on in (("clear", k == clear),

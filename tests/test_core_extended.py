@@ -184,10 +184,9 @@ def test_fallback_takes_the_paper_step_where_the_extended_one_is_blocked() -> No
 
 @settings(max_examples=300, deadline=None)
 @given(seed=st.integers(0, 2**32 - 1), ext=st.sampled_from(
-    [X.PAPER, X.EXTENDED, X.SLIDE, X.CLOSE, X.COMPACT, X.COHESION, X.MARGIN, X.TURN, X.DETOUR,
-     X.GATHER, X.EXTENDED | X.ANYLINK, X.EXTENDED | X.GATHER | X.WAIT | X.COHESION,
-     X.SLIDE | X.CLOSE | X.COMPACT | X.COHESION | X.WAIT | X.MARGIN | X.TURN | X.DETOUR
-     | X.ANYLINK | X.GATHER]),
+    [X.PAPER, X.EXTENDED, X.SLIDE, X.CLOSE, X.COMPACT, X.COHESION, X.WAIT, X.MARGIN, X.TURN,
+     X.DETOUR, X.GATHER, X.DETOUR | X.ANYLINK,
+     X.EXTENDED & ~(X.ANYLINK | X.GATHER | X.WAIT | X.COHESION)]),
        leader=st.booleans())
 def test_the_applied_step_is_bounded_for_the_applied_direction(seed, ext, leader) -> None:
     """The invariant Theorem 2's argument needs (docs/CONTROL_LAW.md, "The extended method"):

@@ -25,13 +25,12 @@ SETTINGS = settings(max_examples=300, deadline=None,
                     suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
 LAM = np.linspace(0.0, 1.0, 21)
 TOL = 1e-9
-#: The methods the Theorem 2 tests run: the paper, the extended default, each term alone and
-#: every term at once (docs/BEYOND.md: the bounds hold for any direction).
+#: The methods the Theorem 2 tests run: the paper, the extended default (every term), each
+#: term alone (ANYLINK with the DETOUR it extends) and the previous default, without ANYLINK,
+#: GATHER, WAIT and COHESION (docs/BEYOND.md: the bounds hold for any direction).
 METHODS = st.sampled_from([PAPER, EXTENDED, SLIDE, CLOSE, COMPACT, COHESION, WAIT, MARGIN,
-                           TURN, DETOUR, GATHER, EXTENDED | ANYLINK,
-                           EXTENDED | GATHER | WAIT | COHESION,
-                           SLIDE | CLOSE | COMPACT | COHESION | WAIT | MARGIN | TURN | DETOUR
-                           | ANYLINK | GATHER])
+                           TURN, DETOUR, GATHER, DETOUR | ANYLINK,
+                           EXTENDED & ~(ANYLINK | GATHER | WAIT | COHESION)])
 
 
 # --------------------------------------------------------------------------- Theorem 1
